@@ -1,0 +1,36 @@
+"""ament_python setup for tractor_trailer_ros."""
+
+from glob import glob
+
+from setuptools import find_packages, setup
+
+package_name = 'tractor_trailer_ros'
+
+setup(
+    name=package_name,
+    version='0.1.0',
+    packages=find_packages(exclude=['test', 'test.*', 'bench', 'bench.*']),
+    data_files=[
+        ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
+        ('share/' + package_name, ['package.xml']),
+        ('share/' + package_name + '/config', glob('config/*.yaml')),
+    ],
+    install_requires=['setuptools'],
+    zip_safe=True,
+    maintainer='tractor_trailer_ros maintainers',
+    maintainer_email='maintainers@tractor-trailer-ros.invalid',
+    description='Flatness-based trailer trajectory tracking for tractor-trailer AGVs',
+    license='Apache-2.0',
+    tests_require=['pytest'],
+    entry_points={
+        'console_scripts': [
+            'simulate = tractor_trailer_ros.simulate:main',
+            'trajectory_publisher = tractor_trailer_ros.nodes.trajectory_publisher:main',
+            'flatness_controller = tractor_trailer_ros.nodes.flatness_controller:main',
+            'plant_simulator = tractor_trailer_ros.nodes.plant_simulator:main',
+            'recorder = tractor_trailer_ros.nodes.recorder:main',
+            'demo = tractor_trailer_ros.nodes.demo:main',
+            'analyze = tractor_trailer_ros.analysis.cli:main',
+        ],
+    },
+)

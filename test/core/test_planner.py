@@ -1,0 +1,53 @@
+"""The cubic S-curve planner and erratum 1 (the paper's trajectory lasts 10 s, not 5 s)."""
+
+import numpy as np
+import pytest
+
+from tractor_trailer_ros.core.planner import CubicSCurve, paper_reference, solve_cubic
+
+
+def _poly(c, t):
+    return c[0] + c[1] * t + c[2] * t ** 2 + c[3] * t ** 3, c[1] + 2 * c[2] * t + 3 * c[3] * t ** 2
+
+
+def test_erratum1_paper_coefficients_belong_to_ten_seconds():
+    paper = [0.0, 0.0, 0.15, -0.01]
+    assert _poly(paper, 5.0) == pytest.approx((2.5, 0.75))    # not 5 m at rest as stated
+    assert _poly(paper, 10.0) == pytest.approx((5.0, 0.0))
+    np.testing.assert_allclose(solve_cubic(0, 0, 5, 0, 10.0), paper, atol=1e-12)
+    np.testing.assert_allclose(solve_cubic(0, 0, 5, 0, 5.0), [0, 0, 0.6, -0.08], atol=1e-12)
+    ref = paper_reference()
+    np.testing.assert_allclose(ref.coefficients[0], paper, atol=1e-12)
+    np.testing.assert_allclose(ref.coefficients[1], 3 * np.array(paper), atol=1e-12)
+
+
+@pytest.mark.parametrize('start,goal,tf', [((0, 0), (5, 15), 10.0), ((1, -2), (-3, 4), 3.0),
+                                           ((0.5, 0.5), (0.6, 0.4), 0.7)])
+def test_boundary_conditions_and_derivatives(start, goal, tf):
+    ref = CubicSCurve(start, goal, tf)
+    s0, s1 = ref.sample(0.0), ref.sample(tf)
+    np.testing.assert_allclose(s0.z, start, atol=1e-12)
+    np.testing.assert_allclose(s1.z, goal, atol=1e-12)
+    np.testing.assert_allclose(s0.dz, 0, atol=1e-12)
+    np.testing.assert_allclose(s1.dz, 0, atol=1e-12)
+    h = 1e-6
+    for t in np.linspace(0.1, tf - 0.1, 5):
+        a, b = ref.sample(t - h), ref.sample(t + h)
+        s = ref.sample(t)
+        np.testing.assert_allclose((b.z - a.z) / (2 * h), s.dz, atol=1e-6)
+        np.testing.assert_allclose((b.dz - a.dz) / (2 * h), s.ddz, atol=1e-6)
+        np.testing.assert_allclose((b.ddz - a.ddz) / (2 * h), s.dddz, atol=1e-6)
+    after = ref.sample(tf + 1.0)
+    np.testing.assert_allclose(after.z, goal)
+    assert not after.dz.any() and not after.ddz.any()
+
+
+@pytest.mark.parametrize('tf', [0.0, -1.0, float('nan'), float('inf')])
+def test_bad_duration_names_the_parameter(tf):
+    with pytest.raises(ValueError, match='duration'):
+        CubicSCurve((0, 0), (1, 1), tf)
+
+
+def test_goal_equal_to_start_rejected():
+    with pytest.raises(ValueError, match='goal'):
+        CubicSCurve((1, 1), (1, 1), 2.0)

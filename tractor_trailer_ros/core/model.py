@@ -1,0 +1,112 @@
+"""
+Kinematic model (1) of the on-axle-hitched tractor-trailer.
+
+State ``q = [x, y, phi, theta]``: trailer axle midpoint K (m), tractor heading phi (rad),
+trailer heading theta (rad). Input ``u = [v, omega]``: speed of the tractor axle centre P (m/s)
+and tractor yaw rate (rad/s). ``d`` is the hitch length PK (m).
+"""
+
+import math
+from typing import Tuple
+
+import numpy as np
+
+
+def check_positive(name: str, value: float) -> float:
+    """Return ``value`` as float; raise ValueError naming ``name`` unless finite and > 0."""
+    value = float(value)
+    if not math.isfinite(value) or value <= 0.0:
+        raise ValueError(f'{name} must be a finite number > 0, got {value!r}')
+    return value
+
+
+def wrap_angle(angle: float) -> float:
+    """Wrap an angle (rad) to (-pi, pi]."""
+    wrapped = math.remainder(angle, 2.0 * math.pi)
+    return math.pi if wrapped == -math.pi else wrapped
+
+
+def hitch_angle(phi: float, theta: float) -> float:
+    """Hitch angle beta = phi - theta (rad), wrapped to (-pi, pi]."""
+    return wrap_angle(phi - theta)
+
+
+def dynamics(q: np.ndarray, u: np.ndarray, d: float) -> np.ndarray:
+    """Right-hand side of model (1): dq/dt for state ``q`` (4,) and input ``u`` (2,)."""
+    _, _, phi, theta = q
+    v, omega = u
+    c = v * math.cos(phi - theta)
+    return np.array([c * math.cos(theta), c * math.sin(theta), omega,
+                     v * math.sin(phi - theta) / d])
+
+
+def rk4_step(q: np.ndarray, u: np.ndarray, d: float, dt: float) -> np.ndarray:
+    """Advance model (1) by one classical Runge-Kutta step of ``dt`` s with ``u`` held."""
+    k1 = dynamics(q, u, d)
+    k2 = dynamics(q + 0.5 * dt * k1, u, d)
+    k3 = dynamics(q + 0.5 * dt * k2, u, d)
+    k4 = dynamics(q + dt * k3, u, d)
+    return q + (dt / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+
+
+def integrate(q0: np.ndarray, u: np.ndarray, d: float, dt: float, steps: int) -> np.ndarray:
+    """Integrate ``steps`` RK4 steps from ``q0`` with ``u`` held; return the final state."""
+    q = np.asarray(q0, dtype=float)
+    u = np.asarray(u, dtype=float)
+    for _ in range(steps):
+        q = rk4_step(q, u, d, dt)
+    return q
+
+
+def trailer_speed(v: float, phi: float, theta: float) -> float:
+    """Signed speed of the trailer axle midpoint K (m/s): v_K = v cos(phi - theta)."""
+    return v * math.cos(phi - theta)
+
+
+def tractor_position(q: np.ndarray, d: float) -> Tuple[float, float]:
+    """Position (m) of the tractor axle centre P = K + d (cos theta, sin theta)."""
+    x, y, _, theta = q
+    return x + d * math.cos(theta), y + d * math.sin(theta)
+
+
+def r_matrix(phi: float, theta: float, d: float) -> np.ndarray:
+    """R(phi, theta) of eq. (3): [x'', y'', theta''] = R [v', v theta', v phi']."""
+    b = phi - theta
+    return np.array([
+        [math.cos(theta) * math.cos(b), math.sin(phi - 2 * theta),
+         -math.cos(theta) * math.sin(b)],
+        [math.sin(theta) * math.cos(b), math.cos(phi - 2 * theta),
+         -math.sin(theta) * math.sin(b)],
+        [math.sin(b) / d, -math.cos(b) / d, math.cos(b) / d],
+    ])
+
+
+def r_inverse(phi: float, theta: float, d: float) -> np.ndarray:
+    """
+    Corrected inverse of R (erratum 2), in the simplified form with beta = phi - theta.
+
+    Rows: [cos th cos b, sin th cos b, d sin b], [-sin th / cos b, cos th / cos b, 0],
+    [-sin th / cos b - sin b cos th, cos th / cos b - sin b sin th, d cos b].
+    Singular (rows 2, 3) at |beta| = pi/2, the jackknife.
+    """
+    b = phi - theta
+    cb, sb = math.cos(b), math.sin(b)
+    ct, st = math.cos(theta), math.sin(theta)
+    return np.array([
+        [ct * cb, st * cb, d * sb],
+        [-st / cb, ct / cb, 0.0],
+        [-st / cb - sb * ct, ct / cb - sb * st, d * cb],
+    ])
+
+
+def paper_printed_rows(phi: float, theta: float, d: float) -> np.ndarray:
+    """Rows lambda_1, lambda_2 exactly as printed below eq. (8) of the paper (wrong, erratum 2)."""
+    b = phi - theta
+    cb = math.cos(b)
+    lam1 = [(math.cos(2 * phi - theta) + math.cos(2 * phi - 3 * theta) + 2 * math.cos(theta)) / cb,
+            (math.sin(2 * phi - theta) - math.sin(2 * phi - 3 * theta) + 2 * math.sin(theta)) / cb,
+            d * math.sin(b) / cb]
+    lam2 = [(math.sin(2 * phi - theta) + math.sin(2 * phi - 3 * theta) + 4 * math.sin(theta)) / cb,
+            (math.cos(2 * phi - theta) - math.cos(2 * phi - 3 * theta) + 4 * math.cos(theta)) / cb,
+            d * math.sin(b) / cb]
+    return np.array([lam1, lam2])

@@ -1,0 +1,145 @@
+"""
+Reference trajectories for the trailer axle midpoint K: the paper's cubic S-curve and others.
+
+A reference gives the flat output z(t) = (x_r, y_r) with derivatives up to third order.
+"""
+
+from dataclasses import dataclass
+import math
+from typing import Sequence
+
+import numpy as np
+
+from .flatness import flat_to_state, FlatState, REST_SPEED
+from .model import check_positive
+
+
+@dataclass(frozen=True)
+class FlatSample:
+    """Flat output z (m) and its first three time derivatives at time t (s)."""
+
+    t: float
+    z: np.ndarray
+    dz: np.ndarray
+    ddz: np.ndarray
+    dddz: np.ndarray
+
+
+def solve_cubic(p0: float, v0: float, p1: float, v1: float, duration: float) -> np.ndarray:
+    """
+    Coefficients [a, b, c, d] of a + b t + c t^2 + d t^3 meeting p(0), p'(0), p(T), p'(T).
+
+    Solved from the boundary conditions (erratum 1: the paper's c = 0.15, d = -0.01 belong to
+    T = 10 s for 0 -> 5 m, not to the T = 5 s it states).
+    """
+    t = check_positive('duration', duration)
+    a = np.array([[1.0, 0.0, 0.0, 0.0],
+                  [0.0, 1.0, 0.0, 0.0],
+                  [1.0, t, t * t, t ** 3],
+                  [0.0, 1.0, 2.0 * t, 3.0 * t * t]])
+    return np.linalg.solve(a, np.array([p0, v0, p1, v1], dtype=float))
+
+
+class Reference:
+    """Base of reference trajectories: ``sample(t)``, ``duration`` and the flat inverse."""
+
+    duration: float = 0.0
+    reverse: bool = False
+
+    def sample(self, t: float) -> FlatSample:  # pragma: no cover - interface
+        """Flat output and derivatives at time t (s)."""
+        raise NotImplementedError
+
+    def rest_heading(self, t: float) -> float:
+        """Heading (rad) of K where the reference is at rest, from a neighbouring instant."""
+        span = max(self.duration, 1.0)
+        for eps in (1e-6 * span, 1e-4 * span, 1e-2 * span):
+            for tn in (t + eps, t - eps):
+                s = self.sample(tn)
+                if math.hypot(s.dz[0], s.dz[1]) >= REST_SPEED:
+                    sign = -1.0 if self.reverse else 1.0
+                    return math.atan2(sign * s.dz[1], sign * s.dz[0])
+        return 0.0
+
+    def state(self, t: float, d: float) -> FlatState:
+        """Feedforward state and inputs that realise the reference at time t (s)."""
+        s = self.sample(t)
+        heading = None
+        if math.hypot(s.dz[0], s.dz[1]) < REST_SPEED:
+            heading = self.rest_heading(t)
+        return flat_to_state(s.z, s.dz, s.ddz, s.dddz, d, self.reverse, heading)
+
+
+class CubicSCurve(Reference):
+    """
+    Point-to-point cubic for K from ``start`` to ``goal`` (m) in ``duration`` s, rest to rest.
+
+    Before ``t = 0`` the reference holds ``start``; after ``duration`` it holds ``goal``.
+    ``reverse`` makes the trailer back along the segment (heading opposite to the motion).
+    """
+
+    def __init__(self, start: Sequence[float], goal: Sequence[float], duration: float,
+                 reverse: bool = False) -> None:
+        self.duration = check_positive('duration', duration)
+        self.start = np.asarray(start, dtype=float).reshape(2)
+        self.goal = np.asarray(goal, dtype=float).reshape(2)
+        if not (np.all(np.isfinite(self.start)) and np.all(np.isfinite(self.goal))):
+            raise ValueError('start and goal must be finite')
+        if np.allclose(self.start, self.goal):
+            raise ValueError('goal must differ from start')
+        self.reverse = bool(reverse)
+        # z(t) = start + (goal - start) sigma(t), sigma the cubic 0 -> 1 at rest at both ends:
+        # z', z'' and z''' stay exactly parallel, so the heading is clean down to rest.
+        self.delta = self.goal - self.start
+        self.sigma = solve_cubic(0.0, 0.0, 1.0, 0.0, self.duration)
+        #: Per-axis coefficients [a, b, c, d] of eq. (2), shape (2, 4).
+        self.coefficients = np.outer(self.delta, self.sigma)
+        self.coefficients[:, 0] += self.start
+
+    def sample(self, t: float) -> FlatSample:
+        """Flat output and derivatives at time t (s), clamped to [0, duration]."""
+        zero = np.zeros(2)
+        if t < 0.0:
+            return FlatSample(t, self.start.copy(), zero, zero.copy(), zero.copy())
+        if t > self.duration:
+            return FlatSample(t, self.goal.copy(), zero, zero.copy(), zero.copy())
+        _, b, c, d = self.sigma
+        s0 = t * (b + t * (c + t * d))
+        s1 = b + t * (2.0 * c + 3.0 * d * t)
+        s2 = 2.0 * c + 6.0 * d * t
+        return FlatSample(t, self.start + s0 * self.delta, s1 * self.delta, s2 * self.delta,
+                          6.0 * d * self.delta)
+
+
+class FigureEight(Reference):
+    """
+    Lemniscate of Gerono x = A sin(w t), y = (A/2) sin(2 w t) about ``center`` (m).
+
+    Never at rest.
+
+    Exercises the curvature and omega channels that the straight S-curve leaves at zero.
+    """
+
+    def __init__(self, amplitude: float = 2.0, frequency: float = 0.2,
+                 center: Sequence[float] = (0.0, 0.0), laps: float = 1.0) -> None:
+        self.amplitude = check_positive('amplitude', amplitude)
+        self.w = check_positive('frequency', frequency)
+        self.center = np.asarray(center, dtype=float).reshape(2)
+        self.duration = check_positive('laps', laps) * 2.0 * math.pi / self.w
+
+    def sample(self, t: float) -> FlatSample:
+        """Flat output and derivatives at time t (s)."""
+        a, w = self.amplitude, self.w
+        s1, c1 = math.sin(w * t), math.cos(w * t)
+        s2, c2 = math.sin(2 * w * t), math.cos(2 * w * t)
+        h = a / 2.0
+        return FlatSample(
+            t, self.center + np.array([a * s1, h * s2]),
+            np.array([a * w * c1, 2 * h * w * c2]),
+            np.array([-a * w * w * s1, -4 * h * w * w * s2]),
+            np.array([-a * w ** 3 * c1, -8 * h * w ** 3 * c2]))
+
+
+def paper_reference() -> CubicSCurve:
+    """Build the paper's S-curve: K (0, 0) -> (5, 15) m, y_r = 3 x_r, t_f = 10 s (erratum 1)."""
+    return CubicSCurve((0.0, 0.0), (5.0, 15.0), 10.0)
