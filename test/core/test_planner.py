@@ -51,3 +51,28 @@ def test_bad_duration_names_the_parameter(tf):
 def test_goal_equal_to_start_rejected():
     with pytest.raises(ValueError, match='goal'):
         CubicSCurve((1, 1), (1, 1), 2.0)
+
+
+def test_sampled_trajectory_reproduces_the_cubic_exactly():
+    from tractor_trailer_ros.core.planner import sample_reference
+    ref = paper_reference()
+    knots = sample_reference(ref, 7.3)
+    assert knots.duration == pytest.approx(ref.duration)
+    for t in np.linspace(-1.0, 11.0, 97):
+        a, b = ref.sample(t), knots.sample(t)
+        for x, y in ((a.z, b.z), (a.dz, b.dz), (a.ddz, b.ddz), (a.dddz, b.dddz)):
+            np.testing.assert_allclose(y, x, atol=1e-9)
+
+
+def test_sampled_trajectory_approximates_a_curve_and_validates():
+    from tractor_trailer_ros.core.planner import FigureEight, sample_reference, SampledTrajectory
+    ref = FigureEight()
+    knots = sample_reference(ref, 20.0)
+    for t in np.linspace(0.0, ref.duration, 41):
+        np.testing.assert_allclose(knots.sample(t).z, ref.sample(t).z, atol=1e-8)
+        np.testing.assert_allclose(knots.sample(t).dddz, ref.sample(t).dddz, atol=1e-4)
+    z = np.zeros((3, 2))
+    with pytest.raises(ValueError, match='increasing'):
+        SampledTrajectory(np.array([0.0, 1.0, 1.0]), z, z, z)
+    with pytest.raises(ValueError, match='finite'):
+        SampledTrajectory(np.array([0.0, 1.0, np.nan]), z, z, z)

@@ -158,6 +158,16 @@ class Controller:
         """Initialise the internal state at time t (s) from the measured state q."""
         raise NotImplementedError
 
+    def reconfigure(self, config: ControllerConfig) -> None:
+        """Take new gains and limits at run time, keeping the internal (extension) state."""
+        if config.controller != self.name:
+            raise ValueError(f'cannot turn a {self.name!r} controller into {config.controller!r}')
+        self.config = config
+        self._gains()
+
+    def _gains(self) -> None:  # pragma: no cover - interface
+        raise NotImplementedError
+
     def step(self, t: float, q: np.ndarray, sample: FlatSample) -> Command:
         """
         Command for measured state q and reference sample at time t (s); advance by dt.
@@ -194,8 +204,11 @@ class PaperController(Controller):
 
     def __init__(self, config: ControllerConfig, reference: Reference) -> None:
         super().__init__(config, reference)
-        self.k1, self.k2 = char_poly(config.paper_poles)
+        self._gains()
         self.v = 0.0
+
+    def _gains(self) -> None:
+        self.k1, self.k2 = char_poly(self.config.paper_poles)
 
     def reset(self, t: float, q: np.ndarray) -> None:
         """Set the internal speed to initial_speed, or to the reference's v_r(t)."""
@@ -251,9 +264,12 @@ class FlatTracker(Controller):
 
     def __init__(self, config: ControllerConfig, reference: Reference) -> None:
         super().__init__(config, reference)
-        self.k2, self.k1, self.k0 = char_poly(config.flat_poles)
+        self._gains()
         self.v_k = 0.0
         self.a = 0.0
+
+    def _gains(self) -> None:
+        self.k2, self.k1, self.k0 = char_poly(self.config.flat_poles)
 
     def reset(self, t: float, q: np.ndarray) -> None:
         """Initialise (v_K, a) from the reference at t, or v_K from initial_speed."""

@@ -143,3 +143,67 @@ class FigureEight(Reference):
 def paper_reference() -> CubicSCurve:
     """Build the paper's S-curve: K (0, 0) -> (5, 15) m, y_r = 3 x_r, t_f = 10 s (erratum 1)."""
     return CubicSCurve((0.0, 0.0), (5.0, 15.0), 10.0)
+
+
+class SampledTrajectory(Reference):
+    """
+    A reference given as knots (t_i, z_i, z'_i, z''_i), e.g. received over a topic.
+
+    Between knots z is the quintic Hermite interpolant of position, velocity and acceleration,
+    which reproduces any polynomial of degree <= 5 exactly (the cubic S-curve among them) and
+    gives z''' for the flat tracker. Outside [t_0, t_n] the end knots are held at rest.
+    ``times`` (n,) s from the trajectory start, strictly increasing; ``z``, ``dz``, ``ddz`` (n, 2).
+    """
+
+    def __init__(self, times: np.ndarray, z: np.ndarray, dz: np.ndarray, ddz: np.ndarray,
+                 reverse: bool = False) -> None:
+        t = np.asarray(times, dtype=float)
+        arrays = [np.asarray(a, dtype=float) for a in (z, dz, ddz)]
+        if t.ndim != 1 or len(t) < 2:
+            raise ValueError('a sampled trajectory needs at least two knots')
+        if any(a.shape != (len(t), 2) for a in arrays):
+            raise ValueError('z, dz and ddz must have shape (n, 2)')
+        if not all(np.all(np.isfinite(a)) for a in [t] + arrays):
+            raise ValueError('trajectory knots must be finite')
+        if np.any(np.diff(t) <= 0.0):
+            raise ValueError('knot times must be strictly increasing')
+        self.times = t
+        self.z, self.dz, self.ddz = arrays
+        self.reverse = bool(reverse)
+        self.duration = float(t[-1])
+        h = np.diff(t)[:, None]
+        p0, v0, a0 = self.z[:-1], self.dz[:-1], self.ddz[:-1]
+        big_a = self.z[1:] - (p0 + v0 * h + 0.5 * a0 * h * h)
+        big_b = self.dz[1:] - (v0 + a0 * h)
+        big_c = self.ddz[1:] - a0
+        c3 = (10 * big_a - 4 * big_b * h + 0.5 * big_c * h * h) / h ** 3
+        c4 = (-15 * big_a + 7 * big_b * h - big_c * h * h) / h ** 4
+        c5 = (6 * big_a - 3 * big_b * h + 0.5 * big_c * h * h) / h ** 5
+        self._coef = np.stack([p0, v0, 0.5 * a0, c3, c4, c5], axis=1)  # (n-1, 6, 2)
+
+    def sample(self, t: float) -> FlatSample:
+        """Flat output and derivatives at time t (s from the trajectory start)."""
+        zero = np.zeros(2)
+        if t < self.times[0]:
+            return FlatSample(t, self.z[0].copy(), zero, zero.copy(), zero.copy())
+        if t > self.times[-1]:
+            return FlatSample(t, self.z[-1].copy(), zero, zero.copy(), zero.copy())
+        i = int(min(np.searchsorted(self.times, t, side='right') - 1, len(self.times) - 2))
+        s = t - self.times[i]
+        c = self._coef[i]
+        pos = c[0] + s * (c[1] + s * (c[2] + s * (c[3] + s * (c[4] + s * c[5]))))
+        vel = c[1] + s * (2 * c[2] + s * (3 * c[3] + s * (4 * c[4] + 5 * s * c[5])))
+        acc = 2 * c[2] + s * (6 * c[3] + s * (12 * c[4] + 20 * s * c[5]))
+        jerk = 6 * c[3] + s * (24 * c[4] + 60 * s * c[5])
+        return FlatSample(t, pos, vel, acc, jerk)
+
+
+def sample_reference(reference: Reference, rate: float) -> SampledTrajectory:
+    """Knots of ``reference`` every 1/rate s over [0, duration] (the last knot at the end)."""
+    rate = check_positive('sample_rate', rate)
+    n = max(2, int(math.ceil(reference.duration * rate - 1e-9)) + 1)
+    times = np.linspace(0.0, reference.duration, n)
+    samples = [reference.sample(t) for t in times]
+    return SampledTrajectory(times, np.array([s.z for s in samples]),
+                             np.array([s.dz for s in samples]),
+                             np.array([s.ddz for s in samples]), reference.reverse)

@@ -1,0 +1,153 @@
+"""Offline analysis of a recorded run: align trailer/odom with the plan, compute Table 3."""
+
+from dataclasses import dataclass, field
+from typing import Any, Dict, List, Optional
+
+import numpy as np
+
+from ..bag.reader import BagContents, BagError, read_bag
+from ..core.metrics import tracking_errors, TrackingSeries
+from ..core.planner import SampledTrajectory
+
+DEFAULT_TOPICS = {'trailer': 'trailer/odom', 'tractor': 'tractor/odom',
+                  'trajectory': 'reference/trajectory', 'reference': 'reference/odom',
+                  'cmd': 'cmd_vel'}
+
+
+@dataclass
+class Analysis:
+    """Aligned series, the inputs over time, metrics and notes of one bag."""
+
+    series: TrackingSeries
+    errors: Dict[str, Dict[str, float]]
+    cmd_t: np.ndarray
+    cmd_v: np.ndarray
+    cmd_omega: np.ndarray
+    hitch_length: Optional[float]
+    notes: List[str] = field(default_factory=list)
+    complete: bool = True
+
+
+def _stamp(msg: Any) -> int:
+    return int(msg.header.stamp.sec) * 1_000_000_000 + int(msg.header.stamp.nanosec)
+
+
+def _yaw(q: Any) -> float:
+    return float(np.arctan2(2.0 * (q.w * q.z + q.x * q.y), 1.0 - 2.0 * (q.y * q.y + q.z * q.z)))
+
+
+def trajectory_from_msg(msg: Any) -> tuple:
+    """(SampledTrajectory, start ns) from a decoded MultiDOFJointTrajectory (any decoder)."""
+    pts = msg.points
+    if len(pts) < 2:
+        raise BagError('reference/trajectory has fewer than two points')
+    t = np.array([p.time_from_start.sec + p.time_from_start.nanosec * 1e-9 for p in pts])
+    z = np.array([[p.transforms[0].translation.x, p.transforms[0].translation.y] for p in pts])
+    dz = np.array([[p.velocities[0].linear.x, p.velocities[0].linear.y] if p.velocities
+                   else [0.0, 0.0] for p in pts])
+    ddz = np.array([[p.accelerations[0].linear.x, p.accelerations[0].linear.y]
+                    if p.accelerations else [0.0, 0.0] for p in pts])
+    head = np.array([_yaw(p.transforms[0].rotation) for p in pts])
+    moving = np.hypot(dz[:, 0], dz[:, 1]) > 1e-6
+    reverse = bool(moving.any() and np.mean((np.cos(head) * dz[:, 0]
+                                             + np.sin(head) * dz[:, 1])[moving]) < 0)
+    return SampledTrajectory(t - t[0], z, dz, ddz, reverse), _stamp(msg)
+
+
+def hitch_length_from(contents: BagContents, names: Dict[str, str]) -> Optional[float]:
+    """Recover d from the distance between tractor and trailer poses at the same stamp."""
+    tr = {_stamp(m): m for _, m in contents.messages.get(names['tractor'], [])}
+    for _, m in contents.messages.get(names['trailer'], []):
+        other = tr.get(_stamp(m))
+        if other is not None:
+            a, b = m.pose.pose.position, other.pose.pose.position
+            return float(np.hypot(a.x - b.x, a.y - b.y))
+    return None
+
+
+def analyze(path: str, topics: Optional[Dict[str, str]] = None, t_start: Optional[float] = None,
+            t_end: Optional[float] = None, hitch_length: Optional[float] = None) -> Analysis:
+    """
+    Read the bag at ``path`` and compute the Table-3 metrics.
+
+    Samples are the trailer/odom messages; the reference is evaluated at their stamps from
+    reference/trajectory (exact), or interpolated from reference/odom when the bag has no plan.
+    The default window is the trajectory's [start, start + duration]; ``t_start``/``t_end`` (s
+    from the trajectory start) narrow it. ``hitch_length`` (m) defaults to the one in the bag.
+    """
+    names = dict(DEFAULT_TOPICS)
+    names.update(topics or {})
+    names = {k: v if v.startswith('/') else '/' + v for k, v in names.items()}
+    contents = read_bag(path, names.values())
+    notes = list(contents.notes)
+    trailer = contents.messages[names['trailer']]
+    if not trailer:
+        raise BagError(f"{path}: no messages on {names['trailer']}"
+                       + ('' if contents.complete else ' (the bag is cut off before any)'))
+    trajs = contents.messages[names['trajectory']]
+    refs = contents.messages[names['reference']]
+    if not trajs and not refs:
+        raise BagError(f"{path}: neither {names['trajectory']} nor {names['reference']} "
+                       'was recorded')
+    d = hitch_length or hitch_length_from(contents, names)
+    stamps = np.array([_stamp(m) for _, m in trailer])
+    order = np.argsort(stamps, kind='stable')
+    trailer = [trailer[i][1] for i in order]
+    stamps = stamps[order]
+    x = np.array([m.pose.pose.position.x for m in trailer])
+    y = np.array([m.pose.pose.position.y for m in trailer])
+    v_k = np.array([m.twist.twist.linear.x for m in trailer])
+    tractor = {_stamp(m): m.twist.twist.linear.x
+               for _, m in contents.messages[names['tractor']]}
+    if tractor:
+        tt = np.array(sorted(tractor))
+        v = np.interp(stamps, tt, np.array([tractor[k] for k in tt]))
+    else:
+        v = np.full(len(stamps), np.nan)
+        notes.append(f"no {names['tractor']}: tractor speed error not available")
+    if trajs:
+        if len(trajs) > 1:
+            notes.append(f'{len(trajs)} trajectories recorded (restarts): using the last')
+        ref, start_ns = trajectory_from_msg(trajs[-1][1])
+        if d is None:
+            raise BagError('hitch length unknown: pass --hitch-length')
+        tau = (stamps - start_ns) * 1e-9
+        lo = 0.0 if t_start is None else t_start
+        hi = ref.duration if t_end is None else t_end
+        keep = (tau >= lo - 1e-9) & (tau <= hi + 1e-9)
+        states = [ref.state(float(s), d) for s in tau[keep]]
+        xr = np.array([s.x for s in states])
+        yr = np.array([s.y for s in states])
+        vkr = np.array([s.v_trailer for s in states])
+        vr = np.array([s.v for s in states])
+        t_rel = tau[keep]
+    else:
+        notes.append(f"no {names['trajectory']}: reference interpolated from {names['reference']}")
+        rs = np.array([_stamp(m) for _, m in refs])
+        o = np.argsort(rs)
+        rs = rs[o]
+        rm = [refs[i][1] for i in o]
+        t0 = rs[0]
+        tau = (stamps - t0) * 1e-9
+        keep = (stamps >= rs[0]) & (stamps <= rs[-1])
+        if t_start is not None:
+            keep &= tau >= t_start
+        if t_end is not None:
+            keep &= tau <= t_end
+        interp = [np.interp(stamps[keep], rs, np.array(vals)) for vals in (
+            [m.pose.pose.position.x for m in rm], [m.pose.pose.position.y for m in rm],
+            [m.twist.twist.linear.x for m in rm])]
+        xr, yr, vkr = interp
+        vr = vkr
+        t_rel = tau[keep]
+    if not keep.any():
+        raise BagError(f'{path}: no trailer/odom samples inside the analysis window')
+    series = TrackingSeries(t_rel, x[keep], y[keep], xr, yr, v_k[keep], vkr, v[keep], vr)
+    errors = tracking_errors(series)
+    cmds = contents.messages[names['cmd']]
+    cmd_t = np.array([t for t, _ in cmds], dtype=float)
+    if trajs:
+        cmd_t = (cmd_t - start_ns) * 1e-9
+    tw = [m.twist if hasattr(m, 'header') else m for _, m in cmds]
+    return Analysis(series, errors, cmd_t, np.array([m.linear.x for m in tw]),
+                    np.array([m.angular.z for m in tw]), d, notes, contents.complete)

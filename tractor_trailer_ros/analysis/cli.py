@@ -1,0 +1,69 @@
+"""``analyze BAG``: Table 3 of a recorded run, as Markdown or JSON, with optional plots and CSV."""
+
+import argparse
+import csv
+import sys
+from typing import Any, Dict, List, Optional
+
+from .analyze import Analysis, analyze, DEFAULT_TOPICS
+from .report import markdown_table, report_dict, to_json
+from ..bag.reader import BagError
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """Build the command-line parser."""
+    p = argparse.ArgumentParser(prog='analyze', description=__doc__.splitlines()[0])
+    p.add_argument('bag', help='rosbag2 directory (or .mcap file)')
+    p.add_argument('--json', action='store_true', help='print one JSON object (SI units)')
+    p.add_argument('--plots', metavar='DIR', help='write PNG figures into DIR')
+    p.add_argument('--csv', metavar='FILE', help='write the aligned series')
+    p.add_argument('--t-start', type=float, help='window start (s from the trajectory start)')
+    p.add_argument('--t-end', type=float, help='window end (s from the trajectory start)')
+    p.add_argument('--hitch-length', type=float, help='d (m); default: measured in the bag')
+    p.add_argument('--scenario', default='recorded', help='label for the report')
+    p.add_argument('--controller', default='unknown', help='label for the report')
+    p.add_argument('--control-rate', type=float, default=None, help='label (Hz)')
+    p.add_argument('--omega-max', type=float, default=1.0, help='limit drawn in the plots')
+    p.add_argument('--v-max', type=float, default=3.0, help='limit drawn in the plots')
+    for key, default in DEFAULT_TOPICS.items():
+        p.add_argument(f'--{key}-topic', default=default, help=f'(default {default})')
+    return p
+
+
+def report_of(a: Analysis, scenario: str, controller: str,
+              control_rate: Optional[float]) -> Dict[str, Any]:
+    """Build the JSON report of an Analysis (same shape as ``simulate --json``)."""
+    return report_dict(scenario, controller, a.hitch_length, control_rate, len(a.series.t),
+                       a.errors, {'complete': a.complete, 'notes': a.notes})
+
+
+def write_csv(a: Analysis, path: str) -> None:
+    """Write the aligned series, one row per sample (SI units)."""
+    s = a.series
+    cols = list(s.__dataclass_fields__)
+    with open(path, 'w', newline='') as f:
+        w = csv.writer(f)
+        w.writerow(cols)
+        for row in zip(*(getattr(s, c) for c in cols)):
+            w.writerow([f'{v:.9g}' for v in row])
+
+
+def main(argv: Optional[List[str]] = None) -> int:
+    """Entry point; a user's mistake gives one line on stderr and exit code 1."""
+    args = build_parser().parse_args(argv)
+    topics = {k: getattr(args, f'{k}_topic') for k in DEFAULT_TOPICS}
+    try:
+        a = analyze(args.bag, topics, args.t_start, args.t_end, args.hitch_length)
+        report = report_of(a, args.scenario, args.controller, args.control_rate)
+        if args.csv:
+            write_csv(a, args.csv)
+        if args.plots:
+            from .plots import write_plots
+            write_plots(a, args.plots, args.omega_max, args.v_max)
+    except (BagError, ValueError, OSError) as exc:
+        print(f'analyze: error: {exc}', file=sys.stderr)
+        return 1
+    for note in a.notes:
+        print(f'analyze: note: {note}', file=sys.stderr)
+    print(to_json(report) if args.json else markdown_table(report))
+    return 0

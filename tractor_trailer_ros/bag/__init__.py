@@ -1,0 +1,1 @@
+"""rosbag2 (MCAP) writing and reading, without rclpy: the recorder and the analysis use it."""

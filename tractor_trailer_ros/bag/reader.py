@@ -1,0 +1,110 @@
+"""Read rosbag2 bags with rosbags; scan the records of cut-off or unclosed MCAP files."""
+
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Dict, Iterable, List, Tuple
+
+from rosbags.rosbag2 import Reader
+from rosbags.typesys import get_types_from_msg, get_typestore, Stores
+
+
+class BagError(Exception):
+    """A bag that cannot be read, with a message meant for the user."""
+
+
+@dataclass
+class BagContents:
+    """Decoded messages per topic as (receive time ns, message), and how they were read."""
+
+    messages: Dict[str, List[Tuple[int, Any]]]
+    types: Dict[str, str]
+    complete: bool = True
+    notes: List[str] = field(default_factory=list)
+
+
+def _mcap_files(path: Path) -> List[Path]:
+    if path.is_file() and path.suffix == '.mcap':
+        return [path]
+    return sorted(path.glob('*.mcap'))
+
+
+def read_bag(path: str, topics: Iterable[str]) -> BagContents:
+    """
+    Decode ``topics`` from the bag at ``path`` (a bag directory or an .mcap file).
+
+    A bag closed properly is read with rosbags' Reader. A bag without metadata.yaml, or whose
+    MCAP was cut off, is scanned record by record up to the last complete one (``complete`` is
+    False and ``notes`` says what happened). Raises BagError for a missing path or no bag.
+    """
+    p = Path(path)
+    wanted = set(topics)
+    if not p.exists():
+        raise BagError(f'{path}: no such file or directory')
+    if p.is_dir() and (p / 'metadata.yaml').is_file():
+        try:
+            return _read_rosbags(p, wanted)
+        except Exception as exc:  # noqa: B902 - any reader failure: try the tolerant scan
+            contents = _scan(p, wanted)
+            contents.notes.insert(0, f'rosbags could not read the bag ({exc}); scanned it')
+            return contents
+    if not _mcap_files(p):
+        raise BagError(f'{path}: not a rosbag2 bag (no metadata.yaml and no .mcap file)')
+    contents = _scan(p, wanted)
+    contents.notes.insert(0, 'no metadata.yaml: the bag was not closed; scanned the MCAP')
+    return contents
+
+
+def _read_rosbags(p: Path, wanted: set) -> BagContents:
+    store = get_typestore(Stores.ROS2_JAZZY)
+    out: Dict[str, List[Tuple[int, Any]]] = {t: [] for t in wanted}
+    types: Dict[str, str] = {}
+    with Reader(p) as reader:
+        conns = [c for c in reader.connections if c.topic in wanted]
+        for c in conns:
+            types[c.topic] = c.msgtype
+            if c.msgtype not in store.fielddefs:
+                store.register(get_types_from_msg(c.msgdef.data, c.msgtype))
+        for conn, t_ns, raw in reader.messages(connections=conns):
+            out[conn.topic].append((t_ns, store.deserialize_cdr(raw, conn.msgtype)))
+    return BagContents(out, types)
+
+
+def _scan(p: Path, wanted: set) -> BagContents:
+    from mcap.exceptions import McapError
+    from mcap.records import Channel, Message, Schema
+    from mcap.stream_reader import StreamReader
+
+    store = get_typestore(Stores.ROS2_JAZZY)
+    out: Dict[str, List[Tuple[int, Any]]] = {t: [] for t in wanted}
+    types: Dict[str, str] = {}
+    notes: List[str] = []
+    complete = True
+    for f in _mcap_files(p):
+        schemas: Dict[int, Schema] = {}
+        channels: Dict[int, Channel] = {}
+        n = 0
+        try:
+            with open(f, 'rb') as fh:
+                for rec in StreamReader(fh, skip_magic=False, emit_chunks=False).records:
+                    if isinstance(rec, Schema):
+                        schemas[rec.id] = rec
+                    elif isinstance(rec, Channel):
+                        channels[rec.id] = rec
+                    elif isinstance(rec, Message):
+                        ch = channels.get(rec.channel_id)
+                        if ch is None or ch.topic not in wanted:
+                            continue
+                        sc = schemas[ch.schema_id]
+                        if sc.name not in store.fielddefs:
+                            store.register(get_types_from_msg(sc.data.decode(), sc.name))
+                        types[ch.topic] = sc.name
+                        out[ch.topic].append((rec.log_time,
+                                              store.deserialize_cdr(rec.data, sc.name)))
+                        n += 1
+        except (McapError, EOFError, ValueError, KeyError, AssertionError) as exc:
+            complete = False
+            notes.append(f'{f.name} is cut off or damaged ({type(exc).__name__}: {exc}); '
+                         f'kept the {n} complete messages before it')
+    for msgs in out.values():
+        msgs.sort(key=lambda m: m[0])
+    return BagContents(out, types, complete, notes)

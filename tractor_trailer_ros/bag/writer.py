@@ -1,0 +1,153 @@
+"""Write rosbag2 bags (metadata.yaml + MCAP with ros2msg schemas) from serialized messages."""
+
+from dataclasses import dataclass
+import datetime
+import os
+from pathlib import Path
+import sys
+from typing import Dict, List, Optional, Sequence
+
+from rosbags.interfaces import (Qos, QosDurability, QosHistory, QosLiveliness, QosReliability,
+                                QosTime)
+from rosbags.rosbag2 import StoragePlugin, Writer
+from rosbags.typesys import get_types_from_msg, get_typestore, Stores
+
+#: Bag format version written (rosbag2 in Jazzy reads and writes 9).
+BAG_VERSION = 9
+
+
+@dataclass(frozen=True)
+class QosSpec:
+    """Offered QoS of one publisher, as plain values (reliable/durability/history/depth)."""
+
+    reliable: bool = True
+    transient_local: bool = False
+    keep_all: bool = False
+    depth: int = 10
+
+    def to_rosbags(self) -> Qos:
+        """Return the rosbags Qos record written into metadata.yaml and the MCAP channel."""
+        zero = QosTime(0, 0)
+        return Qos(QosHistory.KEEP_ALL if self.keep_all else QosHistory.KEEP_LAST, self.depth,
+                   QosReliability.RELIABLE if self.reliable else QosReliability.BEST_EFFORT,
+                   QosDurability.TRANSIENT_LOCAL if self.transient_local
+                   else QosDurability.VOLATILE, zero, zero, QosLiveliness.AUTOMATIC, zero, False)
+
+
+def new_bag_path(output_dir: str, prefix: str = 'run') -> Path:
+    """Return a bag directory under ``output_dir`` that does not exist yet (time-stamped)."""
+    base = Path(output_dir)
+    base.mkdir(parents=True, exist_ok=True)
+    stamp = datetime.datetime.now().strftime('%Y%m%d_%H%M%S')
+    for i in range(10000):
+        p = base / (f'{prefix}_{stamp}' + (f'_{i}' if i else ''))
+        if not p.exists():
+            return p
+    raise RuntimeError(f'no free bag name under {base}')
+
+
+def _share_dirs() -> List[Path]:
+    dirs = [Path(p) / 'share' for p in os.environ.get('AMENT_PREFIX_PATH', '').split(':') if p]
+    dirs.append(Path(sys.prefix) / 'share')
+    return dirs
+
+
+class TypeRegistry:
+    """Message definitions for the bag: Jazzy's standard types, else the installed .msg files."""
+
+    def __init__(self) -> None:
+        self.typestore = get_typestore(Stores.ROS2_JAZZY)
+
+    def ensure(self, msgtype: str) -> None:
+        """Make ``msgtype`` ('pkg/msg/Name') known, loading its .msg file if needed."""
+        if msgtype in self.typestore.fielddefs:
+            return
+        pkg, _, name = msgtype.split('/')
+        for share in _share_dirs():
+            f = share / pkg / 'msg' / f'{name}.msg'
+            if f.is_file():
+                self.typestore.register(get_types_from_msg(f.read_text(), msgtype))
+                return
+        raise ValueError(f'no message definition found for {msgtype}')
+
+
+class BagWriter:
+    """
+    A rosbag2 MCAP bag written message by message; optionally split into numbered bags.
+
+    ``split_size`` (bytes) and ``split_duration`` (ns) start a new bag ``<path>_<k>`` when the
+    current one exceeds them (0: never). ``flush()`` closes the pending MCAP chunk and hands it
+    to the OS, so that a killed process leaves a file readable up to that point.
+    """
+
+    def __init__(self, path: Path, split_size: int = 0, split_duration: int = 0,
+                 registry: Optional[TypeRegistry] = None) -> None:
+        self.base = Path(path)
+        if self.base.exists():
+            raise FileExistsError(f'{self.base} exists already; not overwriting')
+        self.split_size = int(split_size)
+        self.split_duration = int(split_duration)
+        self.registry = registry or TypeRegistry()
+        self.topics: Dict[str, tuple] = {}
+        self.counts: Dict[str, int] = {}
+        self.paths: List[Path] = []
+        self._writer: Optional[Writer] = None
+        self._conns: Dict[str, object] = {}
+        self._bytes = 0
+        self._first_ns: Optional[int] = None
+        self._open()
+
+    def _open(self) -> None:
+        path = self.base if not self.paths else Path(f'{self.base}_{len(self.paths)}')
+        self._writer = Writer(path, version=BAG_VERSION, storage_plugin=StoragePlugin.MCAP)
+        self._writer.open()
+        self.paths.append(path)
+        self._conns = {}
+        self._bytes = 0
+        self._first_ns = None
+        for topic, (msgtype, qos) in self.topics.items():
+            self._add(topic, msgtype, qos)
+
+    def _add(self, topic: str, msgtype: str, qos: Sequence[QosSpec]) -> None:
+        self._conns[topic] = self._writer.add_connection(
+            topic, msgtype, typestore=self.registry.typestore,
+            offered_qos_profiles=[q.to_rosbags() for q in qos])
+
+    def add_topic(self, topic: str, msgtype: str, qos: Sequence[QosSpec] = ()) -> None:
+        """Register ``topic`` of type ``msgtype`` ('pkg/msg/Name') with its offered QoS."""
+        if topic in self.topics:
+            return
+        self.registry.ensure(msgtype)
+        self.topics[topic] = (msgtype, tuple(qos))
+        self.counts[topic] = 0
+        self._add(topic, msgtype, qos)
+
+    def write(self, topic: str, t_ns: int, data: bytes) -> None:
+        """Write one serialized (CDR) message received at t_ns."""
+        if self._first_ns is None:
+            self._first_ns = t_ns
+        elif ((self.split_size and self._bytes + len(data) > self.split_size)
+              or (self.split_duration and t_ns - self._first_ns > self.split_duration)):
+            self._writer.close()
+            self._open()
+            self._first_ns = t_ns
+        self._writer.write(self._conns[topic], t_ns, data)
+        self._bytes += len(data)
+        self.counts[topic] += 1
+
+    def flush(self) -> None:
+        """Close the pending chunk and flush it to the OS (survives a SIGKILL from here on)."""
+        storage = getattr(self._writer, 'storage', None)
+        if storage is None:
+            return
+        if hasattr(storage, 'close_chunk') and storage.chunk.bio.tell():
+            storage.close_chunk()
+        storage.bio.flush()
+        os.fsync(storage.bio.fileno())
+
+    def close(self) -> Dict[str, int]:
+        """Close the bag (write the MCAP summary and metadata.yaml); return counts per topic."""
+        if self._writer is not None:
+            self._writer.close()
+            self._writer = None
+        return dict(self.counts)

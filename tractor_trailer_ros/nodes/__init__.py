@@ -1,0 +1,1 @@
+"""Thin rclpy adapters around the pure core: one module per node."""

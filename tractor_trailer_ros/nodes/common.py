@@ -1,0 +1,83 @@
+"""Pieces shared by the node modules: QoS profiles and the Jazzy ``main()`` shape."""
+
+import signal
+import sys
+from typing import Callable, List, Optional
+
+import rclpy
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.signals import SignalHandlerOptions
+
+#: Latched topics (the plan, the path): late joiners get the last message.
+LATCHED_QOS = QoSProfile(depth=1, history=HistoryPolicy.KEEP_LAST,
+                         reliability=ReliabilityPolicy.RELIABLE,
+                         durability=DurabilityPolicy.TRANSIENT_LOCAL)
+
+
+def check_params_files(argv: List[str]) -> Optional[str]:
+    """Say what is wrong with a ``--params-file`` argument (unreadable, not YAML), or None."""
+    import yaml
+    for i, arg in enumerate(argv[:-1]):
+        if arg == '--params-file':
+            path = argv[i + 1]
+            try:
+                with open(path) as f:
+                    data = yaml.safe_load(f)
+            except OSError as exc:
+                return f'cannot read params file {path}: {exc.strerror}'
+            except yaml.YAMLError as exc:
+                return f'params file {path} is not valid YAML: {exc}'.replace('\n', ' ')
+            if not isinstance(data, dict):
+                return f'params file {path}: expected a mapping of node names'
+    return None
+
+
+def _raise_interrupt(signum: int, frame: object) -> None:
+    raise KeyboardInterrupt
+
+
+def run_node(factory: Callable[..., Node], args: Optional[List[str]] = None,
+             on_shutdown: Optional[Callable[[Node], None]] = None) -> int:
+    """
+    Init rclpy, spin the node until SIGINT/SIGTERM, clean up; return an exit code.
+
+    SIGINT and SIGTERM are handled here rather than by rclpy, so ``on_shutdown`` (zero Twist,
+    closing a bag) still runs with a valid context. A parameter rejected at start (out of its
+    declared range, bad value) is one error line and exit code 1, not a traceback.
+    """
+    problem = check_params_files(sys.argv if args is None else args)
+    if problem:
+        print(f'[ERROR] {problem}', file=sys.stderr)
+        return 1
+    try:
+        rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    except Exception as exc:  # noqa: B902 - rclpy raises its RCLError for bad --ros-args
+        print(f'[ERROR] cannot start: {exc}'.splitlines()[0], file=sys.stderr)
+        return 1
+    signal.signal(signal.SIGINT, _raise_interrupt)
+    signal.signal(signal.SIGTERM, _raise_interrupt)
+    node = None
+    code = 0
+    try:
+        node = factory()
+        executor = SingleThreadedExecutor()
+        executor.add_node(node)
+        while rclpy.ok():
+            executor.spin_once(timeout_sec=0.1)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except (ValueError, TypeError, rclpy.exceptions.InvalidParameterValueException,
+            rclpy.exceptions.ParameterException) as exc:
+        print(f'[ERROR] {exc}', file=sys.stderr)
+        code = 1
+    finally:
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
+        signal.signal(signal.SIGTERM, signal.SIG_IGN)
+        if node is not None:
+            if on_shutdown is not None:
+                on_shutdown(node)
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return code

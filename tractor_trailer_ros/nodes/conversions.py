@@ -1,0 +1,162 @@
+"""Conversions between ROS messages and the core's numbers (REP-103: m, rad, m/s, rad/s)."""
+
+import math
+from typing import Optional, Tuple
+
+from builtin_interfaces.msg import Duration, Time
+from geometry_msgs.msg import (Point, Pose, PoseStamped, Quaternion, Transform, Twist,
+                               TwistStamped, Vector3)
+from nav_msgs.msg import Odometry, Path
+import numpy as np
+from trajectory_msgs.msg import MultiDOFJointTrajectory, MultiDOFJointTrajectoryPoint
+
+from ..core.planner import Reference, sample_reference, SampledTrajectory
+
+
+def yaw_to_quaternion(yaw: float) -> Quaternion:
+    """Quaternion of a rotation by ``yaw`` (rad) about z."""
+    return Quaternion(x=0.0, y=0.0, z=math.sin(0.5 * yaw), w=math.cos(0.5 * yaw))
+
+
+def quaternion_to_yaw(q: Quaternion) -> float:
+    """Yaw (rad) of a quaternion (rotation about z; roll and pitch ignored)."""
+    return math.atan2(2.0 * (q.w * q.z + q.x * q.y), 1.0 - 2.0 * (q.y * q.y + q.z * q.z))
+
+
+def time_to_ns(t: Time) -> int:
+    """builtin_interfaces/Time -> integer nanoseconds."""
+    return int(t.sec) * 1_000_000_000 + int(t.nanosec)
+
+
+def ns_to_time(ns: int) -> Time:
+    """Integer nanoseconds -> builtin_interfaces/Time."""
+    return Time(sec=int(ns // 1_000_000_000), nanosec=int(ns % 1_000_000_000))
+
+
+def seconds_to_duration(s: float) -> Duration:
+    """Seconds -> builtin_interfaces/Duration."""
+    ns = int(round(s * 1e9))
+    return Duration(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
+
+
+def duration_to_seconds(d: Duration) -> float:
+    """builtin_interfaces/Duration -> seconds."""
+    return d.sec + d.nanosec * 1e-9
+
+
+def make_odometry(stamp: Time, frame_id: str, child_frame_id: str, x: float, y: float,
+                  yaw: float, v_forward: float, yaw_rate: float) -> Odometry:
+    """Odometry of a planar body: pose in ``frame_id``, twist in ``child_frame_id`` (REP-105)."""
+    msg = Odometry()
+    msg.header.stamp = stamp
+    msg.header.frame_id = frame_id
+    msg.child_frame_id = child_frame_id
+    msg.pose.pose = Pose(position=Point(x=float(x), y=float(y), z=0.0),
+                         orientation=yaw_to_quaternion(yaw))
+    msg.twist.twist = Twist(linear=Vector3(x=float(v_forward)), angular=Vector3(z=float(yaw_rate)))
+    return msg
+
+
+def odometry_values(msg: Odometry) -> Tuple[float, float, float, float]:
+    """Return (x, y, yaw, forward speed) of an Odometry message (m, m, rad, m/s)."""
+    p = msg.pose.pose.position
+    return p.x, p.y, quaternion_to_yaw(msg.pose.pose.orientation), msg.twist.twist.linear.x
+
+
+def odometry_is_finite(msg: Odometry) -> bool:
+    """Tell whether every pose and twist number used by the controller is finite."""
+    p, o = msg.pose.pose.position, msg.pose.pose.orientation
+    t = msg.twist.twist
+    return all(math.isfinite(v) for v in (p.x, p.y, o.x, o.y, o.z, o.w, t.linear.x,
+                                          t.angular.z))
+
+
+def make_twist(v: float, omega: float, stamp: Optional[Time] = None,
+               frame_id: str = '') -> object:
+    """Twist (or TwistStamped when ``stamp`` is given) with linear.x = v, angular.z = omega."""
+    tw = Twist(linear=Vector3(x=float(v)), angular=Vector3(z=float(omega)))
+    if stamp is None:
+        return tw
+    msg = TwistStamped()
+    msg.header.stamp = stamp
+    msg.header.frame_id = frame_id
+    msg.twist = tw
+    return msg
+
+
+def twist_values(msg: object) -> Tuple[float, float]:
+    """Return (v, omega) of a Twist or TwistStamped."""
+    tw = msg.twist if isinstance(msg, TwistStamped) else msg
+    return tw.linear.x, tw.angular.z
+
+
+def trajectory_to_msg(reference: Reference, start: Time, frame_id: str, joint: str,
+                      sample_rate: float, d: float) -> MultiDOFJointTrajectory:
+    """
+    Encode the whole plan as knots: transforms (x, y, heading), velocities, accelerations.
+
+    header.stamp is the trajectory's start time; the heading is the trailer's (for a reversing
+    plan it points against the velocity, which is how a receiver recognises reverse).
+    """
+    knots = sample_reference(reference, sample_rate)
+    msg = MultiDOFJointTrajectory()
+    msg.header.stamp = start
+    msg.header.frame_id = frame_id
+    msg.joint_names = [joint]
+    for i, t in enumerate(knots.times):
+        heading = reference.state(float(t), d).theta
+        pt = MultiDOFJointTrajectoryPoint()
+        pt.transforms = [Transform(
+            translation=Vector3(x=float(knots.z[i, 0]), y=float(knots.z[i, 1]), z=0.0),
+            rotation=yaw_to_quaternion(heading))]
+        pt.velocities = [Twist(linear=Vector3(x=float(knots.dz[i, 0]), y=float(knots.dz[i, 1])))]
+        pt.accelerations = [Twist(linear=Vector3(x=float(knots.ddz[i, 0]),
+                                                 y=float(knots.ddz[i, 1])))]
+        pt.time_from_start = seconds_to_duration(float(t))
+        msg.points.append(pt)
+    return msg
+
+
+def msg_to_trajectory(msg: MultiDOFJointTrajectory) -> Tuple[SampledTrajectory, int]:
+    """Return (reference, start ns) of a MultiDOFJointTrajectory; ValueError if malformed."""
+    if len(msg.points) < 2:
+        raise ValueError('trajectory has fewer than two points')
+    n = len(msg.points)
+    t = np.empty(n)
+    z, dz, ddz = np.zeros((n, 2)), np.zeros((n, 2)), np.zeros((n, 2))
+    headings = np.empty(n)
+    for i, pt in enumerate(msg.points):
+        if not pt.transforms:
+            raise ValueError(f'trajectory point {i} has no transform')
+        t[i] = duration_to_seconds(pt.time_from_start)
+        tr = pt.transforms[0].translation
+        z[i] = tr.x, tr.y
+        headings[i] = quaternion_to_yaw(pt.transforms[0].rotation)
+        if pt.velocities:
+            dz[i] = pt.velocities[0].linear.x, pt.velocities[0].linear.y
+        if pt.accelerations:
+            ddz[i] = pt.accelerations[0].linear.x, pt.accelerations[0].linear.y
+    t = t - t[0]
+    moving = np.hypot(dz[:, 0], dz[:, 1]) > 1e-6
+    reverse = False
+    if moving.any():
+        along = (np.cos(headings) * dz[:, 0] + np.sin(headings) * dz[:, 1])[moving]
+        reverse = bool(np.mean(along) < 0.0)
+    return SampledTrajectory(t, z, dz, ddz, reverse), time_to_ns(msg.header.stamp)
+
+
+def trajectory_to_path(msg: MultiDOFJointTrajectory) -> Path:
+    """nav_msgs/Path of the trajectory's poses (stamped at their planned times)."""
+    path = Path()
+    path.header = msg.header
+    start = time_to_ns(msg.header.stamp)
+    for pt in msg.points:
+        ps = PoseStamped()
+        ps.header.frame_id = msg.header.frame_id
+        ps.header.stamp = ns_to_time(start + int(round(duration_to_seconds(pt.time_from_start)
+                                                       * 1e9)))
+        tr = pt.transforms[0]
+        ps.pose = Pose(position=Point(x=tr.translation.x, y=tr.translation.y, z=0.0),
+                       orientation=tr.rotation)
+        path.poses.append(ps)
+    return path

@@ -1,0 +1,183 @@
+"""
+``demo``: the whole closed loop in one process on one executor, in sim time, recorded.
+
+Trajectory publisher, flatness controller, plant simulator (owning ``/clock``, lock-step) and
+recorder run on one SingleThreadedExecutor; at the end the bag is analysed offline and the
+Table-3 report printed (``--json``: the same JSON as ``simulate --json``).
+"""
+
+import argparse
+from dataclasses import dataclass
+import sys
+import time
+from typing import Any, Dict, List, Optional
+
+import rclpy
+from rclpy.context import Context
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.parameter import Parameter
+
+from .flatness_controller import FlatnessControllerNode
+from .plant_simulator import PlantSimulatorNode
+from .recorder import RecorderNode
+from .trajectory_publisher import TrajectoryPublisherNode
+from ..analysis.report import markdown_table, to_json
+from ..config_file import ConfigError, default_params_file, load_params
+from ..core.planner import CubicSCurve
+from ..core.scenarios import make_scenario
+
+SCENARIOS = ('paper', 'paper-consistent', 'offset', 'reverse')
+SHARED = ('hitch_length', 'control_rate', 'omega_max', 'v_max', 'controller', 'paper_poles',
+          'flat_poles', 'hitch_limit', 'v_eps', 'input_timeout', 'jackknife_limit',
+          'cmd_timeout')
+
+
+def _params(values: Dict[str, Any]) -> List[Parameter]:
+    return [Parameter(k, value=v) for k, v in values.items()]
+
+
+@dataclass
+class System:
+    """The nodes of one tractor-trailer, built on one context."""
+
+    trajectory: TrajectoryPublisherNode
+    controller: FlatnessControllerNode
+    plant: PlantSimulatorNode
+    recorder: Optional[RecorderNode]
+
+    @property
+    def nodes(self) -> list:
+        """All nodes of the system."""
+        return [n for n in (self.trajectory, self.controller, self.plant, self.recorder) if n]
+
+    def destroy(self) -> None:
+        """Close the bag and destroy the nodes."""
+        if self.recorder is not None:
+            self.recorder.close()
+        for n in self.nodes:
+            n.destroy_node()
+
+
+def build_system(context: Context, scenario: str = 'paper', params: Optional[dict] = None,
+                 namespace: str = '', output_dir: Optional[str] = None,
+                 publish_clock: bool = True, real_time_factor: float = 0.0,
+                 start_delay: float = 0.5) -> System:
+    """
+    Create the nodes for ``scenario`` with shared ``params`` (ROS parameter values).
+
+    The plant owns the clock when ``publish_clock``; every other node uses sim time.
+    ``output_dir`` None records nothing. The plan starts ``start_delay`` s (sim time) after the
+    first odometry, so that every subscription has matched before it does.
+    """
+    if scenario not in SCENARIOS:
+        raise ValueError(f'scenario must be one of {SCENARIOS}, got {scenario!r}')
+    shared = {k: v for k, v in (params or {}).items() if k in SHARED}
+    d = float(shared.get('hitch_length', 0.5))
+    sc = make_scenario(scenario, d)
+    ref = sc.reference
+    assert isinstance(ref, CubicSCurve)
+    kw = {'context': context, 'namespace': namespace}
+    sim = {'use_sim_time': True}
+    traj = TrajectoryPublisherNode(**kw, parameter_overrides=_params({
+        **shared, **sim, 'start': ref.start.tolist(), 'goal': ref.goal.tolist(),
+        'duration': ref.duration, 'reverse': ref.reverse, 'start_on_odom': True,
+        'start_delay': start_delay}))
+    ctl = FlatnessControllerNode(**kw, parameter_overrides=_params({**shared, **sim}))
+    plant = PlantSimulatorNode(**kw, parameter_overrides=_params({
+        **shared, 'initial_state': [float(v) for v in sc.q0], 'publish_clock': publish_clock,
+        'real_time_factor': real_time_factor, 'use_sim_time': not publish_clock}))
+    rec = None
+    if output_dir is not None:
+        rec = RecorderNode(**kw, parameter_overrides=_params({
+            **sim, 'output_dir': output_dir,
+            'prefix': f"{scenario}_{shared.get('controller', 'flat')}"}))
+    return System(traj, ctl, plant, rec)
+
+
+def spin_until_finished(executor: SingleThreadedExecutor, systems: List[System],
+                        wall_timeout: float = 120.0, tail: float = 0.05) -> bool:
+    """Spin until every system's trajectory has ended (plus ``tail`` s of sim time)."""
+    deadline = time.monotonic() + wall_timeout
+    while time.monotonic() < deadline:
+        executor.spin_once(timeout_sec=0.05)
+        done = True
+        for s in systems:
+            t = s.trajectory
+            if t.start_ns is None or t.get_clock().now().nanoseconds < (
+                    t.start_ns + int((t.reference.duration + tail) * 1e9)):
+                done = False
+        if done:
+            return True
+    return False
+
+
+def run(scenario: str = 'paper', params: Optional[dict] = None, output_dir: str = 'bags',
+        wall_timeout: float = 300.0) -> Dict[str, Any]:
+    """Run the scenario in a fresh context; return the analysis report of the bag."""
+    from ..analysis.analyze import analyze
+    from ..analysis.cli import report_of
+    context = Context()
+    rclpy.init(context=context)
+    executor = SingleThreadedExecutor(context=context)
+    system = None
+    try:
+        system = build_system(context, scenario, params, output_dir=output_dir)
+        for n in system.nodes:
+            executor.add_node(n)
+        t0 = time.monotonic()
+        if not spin_until_finished(executor, [system], wall_timeout):
+            raise RuntimeError(f'scenario did not finish within {wall_timeout} s wall time')
+        wall = time.monotonic() - t0
+        system.controller.stop()
+        executor.spin_once(timeout_sec=0.01)
+        bag = str(system.recorder.path)
+        cfg = system.controller.config
+        system.destroy()
+        system = None
+        a = analyze(bag, hitch_length=cfg.hitch_length)
+        report = report_of(a, scenario, cfg.controller, cfg.control_rate)
+        report.update({'bag': bag, 'wall_time': wall})
+        return report
+    finally:
+        if system is not None:
+            system.destroy()
+        executor.shutdown()
+        rclpy.try_shutdown(context=context)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """Build the command-line parser."""
+    p = argparse.ArgumentParser(prog='demo', description=__doc__.splitlines()[0])
+    p.add_argument('--scenario', default='paper', choices=SCENARIOS)
+    p.add_argument('--controller', choices=('paper', 'flat'), default=None)
+    p.add_argument('--params-file', default=None, help='default: config/tractor_trailer.yaml')
+    p.add_argument('--output', default='bags', help='directory for the bag (default ./bags)')
+    p.add_argument('--json', action='store_true', help='print one JSON object (SI units)')
+    p.add_argument('--plots', metavar='DIR', help='also write the figures into DIR')
+    return p
+
+
+def main(argv: Optional[List[str]] = None) -> int:
+    """Entry point of ``ros2 run tractor_trailer_ros demo``."""
+    args = build_parser().parse_args(sys.argv[1:] if argv is None else argv)
+    try:
+        params = load_params(args.params_file or str(default_params_file()))
+        if args.controller:
+            params['controller'] = args.controller
+        report = run(args.scenario, params, args.output)
+    except (ConfigError, ValueError, RuntimeError) as exc:
+        print(f'demo: error: {exc}', file=sys.stderr)
+        return 1
+    if args.plots:
+        from ..analysis.analyze import analyze
+        from ..analysis.plots import write_plots
+        write_plots(analyze(report['bag'], hitch_length=report['hitch_length']), args.plots,
+                    params.get('omega_max'), params.get('v_max'))
+    print(to_json(report) if args.json else
+          markdown_table(report)
+          + f"\n\nBag: {report['bag']} (wall time {report['wall_time']:.1f} s)")
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())

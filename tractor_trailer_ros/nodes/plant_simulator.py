@@ -1,0 +1,167 @@
+"""
+``plant_simulator``: kinematic model (1) driven by ``cmd_vel``, standing in for the tractor.
+
+Subscribes ``cmd_vel`` (Twist, or TwistStamped with ``cmd_stamped``); publishes ``trailer/odom``
+(pose of K and heading theta in ``frame_id``, twist in the trailer's frame), ``tractor/odom``
+(P and phi) and the hitch angle phi - theta on ``joint_states``. With ``publish_clock`` it owns
+simulated time: it publishes ``/clock`` and runs ``real_time_factor`` times faster than the wall
+clock, or, at ``real_time_factor: 0``, in lock-step with the controller (it advances one
+``publish_rate`` period per cmd_vel received) as fast as the computer allows.
+"""
+
+import math
+import time
+from typing import Any, Optional
+
+from geometry_msgs.msg import Twist, TwistStamped
+from nav_msgs.msg import Odometry
+import numpy as np
+from rclpy.clock import Clock, ClockType
+from rclpy.node import Node
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+from rosgraph_msgs.msg import Clock as ClockMsg
+from sensor_msgs.msg import JointState
+
+from .common import run_node
+from .conversions import make_odometry, ns_to_time, twist_values
+from .params import declare, Spec
+from ..core.model import check_positive, dynamics, hitch_angle, rk4_step, tractor_position
+
+EXTRA = {
+    'initial_state': Spec([0.0, 0.0, 0.0, 0.0],
+                          'initial [x, y, phi, theta] of K and the headings (m, m, rad, rad)'),
+    'integration_step': Spec(0.001, 'RK4 step (s)', (1e-6, 1.0)),
+    'publish_rate': Spec(100.0, 'odometry rate and sim-time step rate (Hz)', (0.1, 10000.0)),
+    'publish_clock': Spec(False, 'publish /clock and own simulated time'),
+    'real_time_factor': Spec(1.0, 'sim seconds per wall second with publish_clock; 0 = '
+                             'lock-step with cmd_vel, as fast as possible', (0.0, 10000.0)),
+    'lockstep_timeout': Spec(0.05, 'lock-step: advance anyway after this wall time (s)',
+                             (1e-4, 10.0)),
+    'cmd_stamped': Spec(False, 'subscribe geometry_msgs/TwistStamped instead of Twist'),
+    'trailer_frame_id': Spec('trailer_link', 'child frame of trailer/odom'),
+    'tractor_frame_id': Spec('base_link', 'child frame of tractor/odom'),
+    'hitch_joint': Spec('hitch_joint', 'joint name of the hitch angle in joint_states'),
+}
+
+
+class PlantSimulatorNode(Node):
+    """Integrates the tractor-trailer from cmd_vel and publishes odometry (module docstring)."""
+
+    def __init__(self, **kwargs: Any) -> None:
+        super().__init__('plant_simulator', **kwargs)
+        self.p = declare(self, ['hitch_length', 'frame_id', 'cmd_timeout'] + list(EXTRA), EXTRA)
+        q0 = np.asarray(self.p['initial_state'], dtype=float)
+        if q0.shape != (4,) or not np.all(np.isfinite(q0)):
+            raise ValueError('initial_state must be 4 finite numbers [x, y, phi, theta]')
+        self.q = q0
+        self.d = check_positive('hitch_length', self.p['hitch_length'])
+        self.u = np.zeros(2)
+        self.period_ns = int(round(1e9 / self.p['publish_rate']))
+        self.cmd_count = 0
+        self.rejected = 0
+        self._cmd_since_step = False
+        self._stopped_for_timeout = False
+        msg_type = TwistStamped if self.p['cmd_stamped'] else Twist
+        self.create_subscription(msg_type, 'cmd_vel', self._on_cmd, 10)
+        self.trailer_pub = self.create_publisher(Odometry, 'trailer/odom', 10)
+        self.tractor_pub = self.create_publisher(Odometry, 'tractor/odom', 10)
+        self.joint_pub = self.create_publisher(JointState, 'joint_states', 10)
+        self.owns_clock = bool(self.p['publish_clock'])
+        if self.owns_clock:
+            if self.get_parameter('use_sim_time').value:
+                raise ValueError('publish_clock and use_sim_time cannot both be true')
+            self.clock_pub = self.create_publisher(
+                ClockMsg, '/clock', QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE))
+            self.sim_ns = 0
+            rtf = self.p['real_time_factor']
+            self._wall = Clock(clock_type=ClockType.STEADY_TIME)
+            self._last_step_wall = time.monotonic()
+            period = 1e-4 if rtf == 0.0 else (self.period_ns * 1e-9) / rtf
+            self.timer = self.create_timer(period, self._tick_owned, clock=self._wall)
+        else:
+            self.sim_ns = self.get_clock().now().nanoseconds
+            self.timer = self.create_timer(self.period_ns * 1e-9, self._tick_follow)
+        self.last_cmd_ns = self.sim_ns
+        self._publish()
+        self.get_logger().info(
+            f'plant: d = {self.d} m, q0 = {q0.tolist()}, '
+            + ('publishing /clock' if self.owns_clock else 'following the node clock'))
+
+    # -- inputs -------------------------------------------------------------------------
+    def _on_cmd(self, msg: object) -> None:
+        v, w = twist_values(msg)
+        if not (math.isfinite(v) and math.isfinite(w)):
+            self.rejected += 1
+            self.get_logger().error('non-finite cmd_vel ignored', throttle_duration_sec=1.0)
+            return
+        self.u = np.array([v, w])
+        self.last_cmd_ns = self.sim_ns
+        self.cmd_count += 1
+        self._cmd_since_step = True
+        self._stopped_for_timeout = False
+
+    # -- time ---------------------------------------------------------------------------
+    def _tick_owned(self) -> None:
+        if self.p['real_time_factor'] == 0.0:
+            waited = time.monotonic() - self._last_step_wall
+            if not self._cmd_since_step and waited < self.p['lockstep_timeout']:
+                return
+        self._last_step_wall = time.monotonic()
+        self._cmd_since_step = False
+        self.advance(self.period_ns)
+
+    def _tick_follow(self) -> None:
+        now = self.get_clock().now().nanoseconds
+        if now > self.sim_ns:
+            self.advance(now - self.sim_ns)
+        elif now < self.sim_ns:  # time jumped back (bag loop, sim reset): restart from here
+            self.sim_ns = now
+
+    def advance(self, dt_ns: int) -> None:
+        """Integrate by dt_ns with the held command (zero once it is older than cmd_timeout)."""
+        if (self.sim_ns + dt_ns - self.last_cmd_ns) * 1e-9 > self.p['cmd_timeout'] and \
+                self.u.any():
+            self.u = np.zeros(2)
+            if not self._stopped_for_timeout:
+                self.get_logger().warning(
+                    f"cmd_vel older than cmd_timeout = {self.p['cmd_timeout']} s: stopping")
+            self._stopped_for_timeout = True
+        dt = dt_ns * 1e-9
+        n = max(1, int(math.ceil(dt / self.p['integration_step'] - 1e-9)))
+        h = dt / n
+        for _ in range(n):
+            self.q = rk4_step(self.q, self.u, self.d, h)
+        self.sim_ns += dt_ns
+        if self.owns_clock:
+            self.clock_pub.publish(ClockMsg(clock=ns_to_time(self.sim_ns)))
+        self._publish()
+
+    # -- outputs ------------------------------------------------------------------------
+    def _publish(self) -> None:
+        stamp = ns_to_time(self.sim_ns)
+        x, y, phi, theta = self.q
+        qdot = dynamics(self.q, self.u, self.d)
+        v, w = self.u
+        beta = hitch_angle(phi, theta)
+        frame = self.p['frame_id']
+        self.trailer_pub.publish(make_odometry(stamp, frame, self.p['trailer_frame_id'], x, y,
+                                               theta, v * math.cos(beta), qdot[3]))
+        px, py = tractor_position(self.q, self.d)
+        self.tractor_pub.publish(make_odometry(stamp, frame, self.p['tractor_frame_id'], px, py,
+                                               phi, v, w))
+        js = JointState()
+        js.header.stamp = stamp
+        js.name = [self.p['hitch_joint']]
+        js.position = [beta]
+        js.velocity = [w - qdot[3]]
+        self.joint_pub.publish(js)
+
+    @property
+    def now_ns(self) -> Optional[int]:
+        """Return the simulated time of the last published state (ns)."""
+        return self.sim_ns
+
+
+def main(args: Optional[list] = None) -> int:
+    """Entry point of ``ros2 run tractor_trailer_ros plant_simulator``."""
+    return run_node(PlantSimulatorNode, args)

@@ -1,0 +1,131 @@
+"""
+``recorder``: record topics of any type into a rosbag2 MCAP bag (a new directory per run).
+
+Subscribes with serialized (raw) subscriptions, so messages are stored exactly as received.
+Types come from the graph (or ``topic_types``: ``['topic:pkg/msg/Type', ...]``); the QoS of each
+subscription matches what the publishers offer, and is stored with the topic. The bag is closed
+on shutdown (SIGINT, SIGTERM); every ``flush_period`` s the data so far is flushed to disk, so a
+SIGKILL loses at most that much (README: recovering a bag).
+"""
+
+import importlib
+from typing import Any, Dict, List, Optional
+
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+
+from .common import run_node
+from .params import declare, Spec
+from ..bag.writer import BagWriter, new_bag_path, QosSpec
+
+DEFAULT_TOPICS = ['trailer/odom', 'tractor/odom', 'joint_states', 'cmd_vel',
+                  'reference/trajectory', 'reference/odom', 'reference/path', 'diagnostics']
+
+EXTRA = {
+    'topics': Spec(DEFAULT_TOPICS, 'topics to record (relative names resolve in the namespace)'),
+    'topic_types': Spec([''], "optional 'topic:pkg/msg/Type' entries; others from the graph"),
+    'output_dir': Spec('bags', 'directory under which each run gets a new bag directory'),
+    'bag_name': Spec('', 'bag directory name (default: <prefix>_<date>_<time>)'),
+    'prefix': Spec('run', 'prefix of generated bag names'),
+    'split_size': Spec(0, 'start a new bag after this many bytes (0: never)', (0, 2 ** 62)),
+    'split_duration': Spec(0.0, 'start a new bag after this many seconds (0: never)',
+                           (0.0, 1e9)),
+    'flush_period': Spec(1.0, 'flush to disk every this many seconds (wall clock)',
+                         (0.01, 3600.0)),
+    'discovery_period': Spec(0.2, 'look for not yet typed topics this often (s)', (0.01, 60.0)),
+}
+
+
+def message_class(msgtype: str) -> type:
+    """Import the Python class of 'pkg/msg/Name'."""
+    pkg, kind, name = msgtype.split('/')
+    return getattr(importlib.import_module(f'{pkg}.{kind}'), name)
+
+
+class RecorderNode(Node):
+    """Serialized subscriptions into a BagWriter (see module docstring)."""
+
+    def __init__(self, **kwargs: Any) -> None:
+        super().__init__('recorder', **kwargs)
+        self.p = declare(self, list(EXTRA), EXTRA)
+        self.topics = [self.resolve_topic_name(t) for t in self.p['topics'] if t]
+        self.given: Dict[str, str] = {}
+        for entry in self.p['topic_types']:
+            if entry:
+                topic, _, msgtype = entry.rpartition(':')
+                if not topic or msgtype.count('/') != 2:
+                    raise ValueError(f"topic_types entry {entry!r} is not 'topic:pkg/msg/Type'")
+                self.given[self.resolve_topic_name(topic)] = msgtype
+        path = (new_bag_path(self.p['output_dir'], self.p['prefix']) if not self.p['bag_name']
+                else new_bag_path(self.p['output_dir'], self.p['bag_name']))
+        self.bag = BagWriter(path, self.p['split_size'],
+                             int(self.p['split_duration'] * 1e9))
+        self.path = path
+        self.received: Dict[str, int] = dict.fromkeys(self.topics, 0)
+        self.subs: Dict[str, object] = {}
+        self.closed = False
+        self._discover()
+        self.create_timer(self.p['discovery_period'], self._discover)
+        self.create_timer(self.p['flush_period'], self.bag.flush)
+        self.get_logger().info(f'recording {len(self.topics)} topics into {path}')
+
+    def _discover(self) -> None:
+        if len(self.subs) == len(self.topics):
+            return
+        graph = dict(self.get_topic_names_and_types())
+        for topic in self.topics:
+            if topic in self.subs:
+                continue
+            msgtype = self.given.get(topic) or (graph.get(topic) or [None])[0]
+            if msgtype is None:
+                continue
+            self._subscribe(topic, msgtype)
+
+    def _offered_qos(self, topic: str) -> List[QosSpec]:
+        out = []
+        for info in self.get_publishers_info_by_topic(topic):
+            q = info.qos_profile
+            out.append(QosSpec(reliable=q.reliability == ReliabilityPolicy.RELIABLE,
+                               transient_local=q.durability == DurabilityPolicy.TRANSIENT_LOCAL,
+                               depth=max(1, int(q.depth))))
+        return out
+
+    def _subscribe(self, topic: str, msgtype: str) -> None:
+        offered = self._offered_qos(topic)
+        reliable = all(q.reliable for q in offered) if offered else True
+        latched = bool(offered) and all(q.transient_local for q in offered)
+        qos = QoSProfile(depth=100,
+                         reliability=(ReliabilityPolicy.RELIABLE if reliable
+                                      else ReliabilityPolicy.BEST_EFFORT),
+                         durability=(DurabilityPolicy.TRANSIENT_LOCAL if latched
+                                     else DurabilityPolicy.VOLATILE))
+        try:
+            cls = message_class(msgtype)
+            self.bag.add_topic(topic, msgtype, offered or [QosSpec()])
+        except (ImportError, AttributeError, ValueError) as exc:
+            self.get_logger().error(f'cannot record {topic} ({msgtype}): {exc}',
+                                    throttle_duration_sec=10.0)
+            return
+
+        def callback(data: bytes, topic: str = topic) -> None:
+            self.received[topic] += 1
+            self.bag.write(topic, self.get_clock().now().nanoseconds, data)
+
+        self.subs[topic] = self.create_subscription(cls, topic, callback, qos, raw=True)
+        self.get_logger().info(f'recording {topic} [{msgtype}]')
+
+    def close(self) -> Dict[str, int]:
+        """Close the bag; log received and written counts per topic; return written counts."""
+        if self.closed:
+            return dict(self.bag.counts)
+        written = self.bag.close()
+        self.closed = True
+        lines = [f'  {t}: received {self.received.get(t, 0)}, written {written.get(t, 0)}'
+                 for t in self.topics]
+        self.get_logger().info(f'bag closed: {self.path}\n' + '\n'.join(lines))
+        return written
+
+
+def main(args: Optional[list] = None) -> int:
+    """Entry point of ``ros2 run tractor_trailer_ros recorder``."""
+    return run_node(RecorderNode, args, on_shutdown=lambda n: n.close())
