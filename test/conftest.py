@@ -1,4 +1,51 @@
-"""Shared pytest configuration."""
+"""Shared pytest configuration and in-process ROS helpers (one Context per test, no sleeps)."""
+
+import time
+from typing import Callable
+
+import pytest
+import rclpy
+from rclpy.context import Context
+from rclpy.executors import SingleThreadedExecutor
+
+
+@pytest.fixture
+def ctx():
+    """A fresh, initialised Context, shut down after the test."""
+    context = Context()
+    rclpy.init(context=context)
+    yield context
+    rclpy.try_shutdown(context=context)
+
+
+@pytest.fixture
+def executor(ctx):
+    """A SingleThreadedExecutor on the test's Context; its nodes are destroyed afterwards."""
+    ex = SingleThreadedExecutor(context=ctx)
+    yield ex
+    for node in list(ex.get_nodes()):
+        ex.remove_node(node)
+        node.destroy_node()
+    ex.shutdown()
+
+
+def spin_until(executor: SingleThreadedExecutor, condition: Callable[[], bool],
+               timeout: float = 10.0) -> bool:
+    """Spin until ``condition()`` is true; False if ``timeout`` wall seconds pass first."""
+    deadline = time.monotonic() + timeout
+    while not condition():
+        if time.monotonic() > deadline:
+            return False
+        executor.spin_once(timeout_sec=0.01)
+    return True
+
+
+@pytest.fixture
+def spin(executor):
+    """spin(condition, timeout=10.0) on the test's executor."""
+    return lambda condition, timeout=10.0: spin_until(executor, condition, timeout)
+
+
 
 
 def pytest_configure(config):

@@ -82,9 +82,12 @@ def build_system(context: Context, scenario: str = 'paper', params: Optional[dic
         **shared, **sim, 'start': ref.start.tolist(), 'goal': ref.goal.tolist(),
         'duration': ref.duration, 'reverse': ref.reverse, 'start_on_odom': True,
         'start_delay': start_delay}))
-    ctl = FlatnessControllerNode(**kw, parameter_overrides=_params({**shared, **sim}))
+    stamped = {'cmd_stamped': True}  # exact lock-step (plant_simulator docstring)
+    ctl = FlatnessControllerNode(**kw, parameter_overrides=_params({**shared, **sim,
+                                                                    **stamped}))
     plant = PlantSimulatorNode(**kw, parameter_overrides=_params({
-        **shared, 'initial_state': [float(v) for v in sc.q0], 'publish_clock': publish_clock,
+        **shared, **stamped, 'initial_state': [float(v) for v in sc.q0],
+        'publish_clock': publish_clock,
         'real_time_factor': real_time_factor, 'use_sim_time': not publish_clock}))
     rec = None
     if output_dir is not None:

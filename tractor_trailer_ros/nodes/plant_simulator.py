@@ -6,7 +6,8 @@ Subscribes ``cmd_vel`` (Twist, or TwistStamped with ``cmd_stamped``); publishes 
 (P and phi) and the hitch angle phi - theta on ``joint_states``. With ``publish_clock`` it owns
 simulated time: it publishes ``/clock`` and runs ``real_time_factor`` times faster than the wall
 clock, or, at ``real_time_factor: 0``, in lock-step with the controller (it advances one
-``publish_rate`` period per cmd_vel received) as fast as the computer allows.
+``publish_rate`` period per cmd_vel received; with ``cmd_stamped``, per command stamped at the
+current sim time, which keeps the loop exactly in step) as fast as the computer allows.
 """
 
 import math
@@ -58,6 +59,7 @@ class PlantSimulatorNode(Node):
         self.u = np.zeros(2)
         self.period_ns = int(round(1e9 / self.p['publish_rate']))
         self.cmd_count = 0
+        self.lockstep_timeouts = 0
         self.rejected = 0
         self._cmd_since_step = False
         self._stopped_for_timeout = False
@@ -97,15 +99,21 @@ class PlantSimulatorNode(Node):
         self.u = np.array([v, w])
         self.last_cmd_ns = self.sim_ns
         self.cmd_count += 1
-        self._cmd_since_step = True
+        # Lock-step: a TwistStamped counts only if computed for the state now published (a late
+        # command for an older state would make the loop slip one step); a Twist always counts.
+        if not isinstance(msg, TwistStamped) or \
+                msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec >= self.sim_ns:
+            self._cmd_since_step = True
         self._stopped_for_timeout = False
 
     # -- time ---------------------------------------------------------------------------
     def _tick_owned(self) -> None:
         if self.p['real_time_factor'] == 0.0:
             waited = time.monotonic() - self._last_step_wall
-            if not self._cmd_since_step and waited < self.p['lockstep_timeout']:
-                return
+            if not self._cmd_since_step:
+                if waited < self.p['lockstep_timeout']:
+                    return
+                self.lockstep_timeouts += 1
         self._last_step_wall = time.monotonic()
         self._cmd_since_step = False
         self.advance(self.period_ns)

@@ -1,0 +1,193 @@
+"""flatness_controller alone against a probe that plays clock, odometry and the plan."""
+
+import math
+import time
+
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+from geometry_msgs.msg import Twist, TwistStamped
+from nav_msgs.msg import Odometry
+import pytest
+import rclpy
+from rclpy.clock import Clock, ClockType
+from rclpy.parameter import Parameter
+from rosgraph_msgs.msg import Clock as ClockMsg
+from sensor_msgs.msg import JointState
+from trajectory_msgs.msg import MultiDOFJointTrajectory
+
+from tractor_trailer_ros.core.planner import paper_reference
+from tractor_trailer_ros.nodes.common import LATCHED_QOS
+from tractor_trailer_ros.nodes.conversions import make_odometry, ns_to_time, trajectory_to_msg
+from tractor_trailer_ros.nodes.flatness_controller import FlatnessControllerNode
+
+D = 0.5
+START_NS = 1_000_000_000
+REF = paper_reference()
+
+
+class Feeder:
+    """Probe node: /clock and consistent odometry every 10 ms (steady timer), records cmd_vel."""
+
+    def __init__(self, ctx, executor, cmd_type=Twist):
+        self.node = rclpy.create_node('feeder', context=ctx)
+        n = self.node
+        self.clock_pub = n.create_publisher(ClockMsg, '/clock', 10)
+        self.trailer_pub = n.create_publisher(Odometry, 'trailer/odom', 10)
+        self.tractor_pub = n.create_publisher(Odometry, 'tractor/odom', 10)
+        self.joint_pub = n.create_publisher(JointState, 'joint_states', 10)
+        self.traj_pub = n.create_publisher(MultiDOFJointTrajectory, 'reference/trajectory',
+                                           LATCHED_QOS)
+        self.cmds = []
+        self.cmd_wall = []
+        self.diags = []
+        n.create_subscription(cmd_type, 'cmd_vel', self._on_cmd, 100)
+        n.create_subscription(DiagnosticArray, 'diagnostics', self.diags.append, 100)
+        self.t_ns = 0
+        self.feeding = True
+        self.nan = False
+        self.extra_beta = 0.0
+        self.last_feed_wall = None
+        n.create_timer(0.01, self.tick, clock=Clock(clock_type=ClockType.STEADY_TIME))
+        executor.add_node(n)
+
+    def _on_cmd(self, msg):
+        tw = msg.twist if isinstance(msg, TwistStamped) else msg
+        self.cmds.append((self.t_ns, tw.linear.x, tw.angular.z))
+        self.cmd_wall.append(time.monotonic())
+
+    def send_plan(self):
+        self.traj_pub.publish(trajectory_to_msg(REF, ns_to_time(START_NS), 'odom', 'trailer',
+                                                100.0, D))
+
+    def tick(self):
+        self.t_ns += 10_000_000
+        stamp = ns_to_time(self.t_ns)
+        self.clock_pub.publish(ClockMsg(clock=stamp))
+        if not self.feeding:
+            return
+        st = REF.state(max(0.0, (self.t_ns - START_NS) * 1e-9), D)
+        x = float('nan') if self.nan else st.x
+        phi = st.phi + self.extra_beta
+        self.trailer_pub.publish(make_odometry(stamp, 'odom', 'trailer_link', x, st.y,
+                                               st.theta, st.v_trailer, st.theta_dot))
+        self.tractor_pub.publish(make_odometry(stamp, 'odom', 'base_link', 0.0, 0.0, phi,
+                                               st.v, st.omega))
+        js = JointState(name=['hitch_joint'], position=[phi - st.theta])
+        js.header.stamp = stamp
+        self.joint_pub.publish(js)
+        self.last_feed_wall = time.monotonic()
+
+
+def _controller(ctx, executor, **over):
+    params = {'use_sim_time': True, 'hitch_length': D, 'diagnostics_rate': 50.0}
+    params.update(over)
+    node = FlatnessControllerNode(context=ctx, parameter_overrides=[
+        Parameter(k, value=v) for k, v in params.items()])
+    executor.add_node(node)
+    return node
+
+
+def _all_finite(cmds):
+    return all(math.isfinite(v) and math.isfinite(w) for _, v, w in cmds)
+
+
+@pytest.mark.parametrize('controller', ['paper', 'flat'])
+def test_zero_until_plan_and_start_then_feedforward(ctx, executor, spin, controller):
+    node = _controller(ctx, executor, controller=controller)
+    feed = Feeder(ctx, executor)
+    assert spin(lambda: len(feed.cmds) >= 5)
+    assert all(v == 0.0 and w == 0.0 for _, v, w in feed.cmds)
+    assert node.status[1].startswith('waiting for reference')
+    feed.send_plan()
+    assert spin(lambda: feed.t_ns > START_NS + 3_000_000_000)
+    t, v, w = feed.cmds[-1]
+    st = REF.state((t - START_NS) * 1e-9, D)
+    assert v == pytest.approx(st.v, abs=0.02) and abs(v) > 0.5
+    assert abs(w) < 1e-3
+    assert node.status == (DiagnosticStatus.OK, 'tracking')
+
+
+def test_stale_odometry_gives_zero_within_timeout_and_resumes(ctx, executor, spin):
+    node = _controller(ctx, executor, input_timeout=0.1)
+    feed = Feeder(ctx, executor)
+    feed.send_plan()
+    assert spin(lambda: feed.t_ns > START_NS + 2_000_000_000 and feed.cmds[-1][1] > 0.3)
+    feed.feeding = False
+    stop_wall = feed.last_feed_wall
+    n0 = len(feed.cmds)
+    assert spin(lambda: len(feed.cmds) > n0 and feed.cmds[-1][1] == 0.0)
+    first_zero = next(w for (c, w) in zip(feed.cmds[n0:], feed.cmd_wall[n0:]) if c[1] == 0.0)
+    # timeout plus one control period, with slack for the executor's own latency
+    assert first_zero - stop_wall <= 0.1 + 0.01 + 0.05
+    assert node.status[0] == DiagnosticStatus.WARN and 'stale' in node.status[1]
+    assert spin(lambda: any(s.level == DiagnosticStatus.WARN and 'stale' in s.message
+                            for a in feed.diags for s in a.status))
+    feed.feeding = True
+    assert spin(lambda: feed.cmds[-1][1] > 0.3)
+
+
+def test_nan_odometry_never_reaches_cmd_vel(ctx, executor, spin):
+    node = _controller(ctx, executor)
+    feed = Feeder(ctx, executor)
+    feed.send_plan()
+    assert spin(lambda: feed.t_ns > START_NS + 1_000_000_000)
+    feed.nan = True
+    assert spin(lambda: node.counts['rejected_inputs'] >= 10)
+    assert spin(lambda: feed.cmds[-1][1] == 0.0)  # goes stale: only NaN arrives
+    assert _all_finite(feed.cmds)
+
+
+def test_jackknife_gives_zero_and_error_diagnostic(ctx, executor, spin):
+    node = _controller(ctx, executor)
+    feed = Feeder(ctx, executor)
+    feed.send_plan()
+    assert spin(lambda: feed.t_ns > START_NS + 1_000_000_000 and feed.cmds[-1][1] > 0.05)
+    feed.extra_beta = 1.6
+    assert spin(lambda: node.status[0] == DiagnosticStatus.ERROR)
+    assert 'jackknife' in node.status[1]
+    n0 = len(feed.cmds)
+    assert spin(lambda: len(feed.cmds) > n0 + 3)
+    assert all(v == 0.0 and w == 0.0 for _, v, w in feed.cmds[n0 + 1:])
+    assert spin(lambda: any(s.level == DiagnosticStatus.ERROR and 'jackknife' in s.message
+                            for a in feed.diags for s in a.status))
+
+
+def test_twist_stamped_and_hitch_angle_from_joint_states(ctx, executor, spin):
+    _controller(ctx, executor, cmd_stamped=True, heading_source='joint_states')
+    feed = Feeder(ctx, executor, TwistStamped)
+    feed.send_plan()
+    assert spin(lambda: feed.t_ns > START_NS + 2_000_000_000 and feed.cmds[-1][1] > 0.3)
+
+
+@pytest.mark.parametrize('name,value', [('hitch_length', -1.0), ('omega_max', 0.0),
+                                        ('flat_poles', [-1.0, 2.0, -3.0]),
+                                        ('controller', 'pid'), ('heading_source', 'imu')])
+def test_bad_parameter_at_start_names_it(ctx, name, value):
+    with pytest.raises(Exception) as exc:
+        FlatnessControllerNode(context=ctx, parameter_overrides=[Parameter(name, value=value)])
+    assert name in str(exc.value)
+
+
+def test_runtime_parameter_changes_are_validated(ctx, executor):
+    node = _controller(ctx, executor)
+    bad = node.set_parameters([Parameter('flat_poles', value=[-1.0, 1.0, -2.0])])[0]
+    assert not bad.successful and 'flat_poles' in bad.reason
+    bad = node.set_parameters([Parameter('jackknife_limit', value=0.5)])[0]
+    assert not bad.successful and 'jackknife_limit' in bad.reason
+    bad = node.set_parameters([Parameter('control_rate', value=50.0)])[0]
+    assert not bad.successful and 'control_rate' in bad.reason
+    bad = node.set_parameters([Parameter('omega_max', value=-2.0)])[0]
+    assert not bad.successful
+    ok = node.set_parameters([Parameter('omega_max', value=0.5)])[0]
+    assert ok.successful and node.config.omega_max == 0.5
+    assert list(node.get_parameter('flat_poles').value) == [-6.0, -6.0, -6.0]
+
+
+def test_stop_publishes_zero(ctx, executor, spin):
+    node = _controller(ctx, executor)
+    feed = Feeder(ctx, executor)
+    assert spin(lambda: node.cmd_pub.get_subscription_count() > 0)
+    n0 = len(feed.cmds)
+    node.publish(0.4, 0.1)
+    node.stop()
+    assert spin(lambda: len(feed.cmds) >= n0 + 2)
+    assert feed.cmds[-1][1:] == (0.0, 0.0)

@@ -1,0 +1,67 @@
+"""The whole closed loop in one process, in sim time, against the core simulator."""
+
+import numpy as np
+import pytest
+from rclpy.executors import SingleThreadedExecutor
+
+from tractor_trailer_ros.analysis.analyze import analyze
+from tractor_trailer_ros.core.controllers import ControllerConfig, make_controller
+from tractor_trailer_ros.core.metrics import tracking_errors, TrackingSeries
+from tractor_trailer_ros.core.scenarios import make_scenario
+from tractor_trailer_ros.core.simulation import simulate
+from tractor_trailer_ros.nodes.demo import build_system, spin_until_finished
+
+ROS_VS_CORE_TOL = 1e-3  # m, position RMS
+
+
+def _core(controller, scenario, d=0.5):
+    s = make_scenario(scenario, d)
+    r = simulate(make_controller(ControllerConfig(controller=controller, hitch_length=d),
+                                 s.reference), s.q0)
+    ser = r.series()
+    idx = np.arange(0, len(ser.t), 10)  # the nodes' 100 Hz odometry instants
+    return tracking_errors(TrackingSeries(*[getattr(ser, k)[idx]
+                                            for k in ser.__dataclass_fields__]))
+
+
+@pytest.mark.parametrize('controller,scenario', [('flat', 'paper'), ('paper', 'paper'),
+                                                 ('flat', 'paper-consistent')])
+def test_closed_loop_over_topics_reproduces_the_core(ctx, tmp_path, controller, scenario):
+    ex = SingleThreadedExecutor(context=ctx)
+    system = build_system(ctx, scenario, {'controller': controller}, output_dir=str(tmp_path))
+    try:
+        for n in system.nodes:
+            ex.add_node(n)
+        assert spin_until_finished(ex, [system], wall_timeout=120.0)
+        bag = system.recorder.path
+    finally:
+        system.destroy()
+        ex.shutdown()
+    ros = analyze(str(bag), hitch_length=0.5).errors
+    core = _core(controller, scenario)
+    assert abs(ros['position']['rms'] - core['position']['rms']) < ROS_VS_CORE_TOL
+    assert abs(ros['x']['max'] - core['x']['max']) < 5 * ROS_VS_CORE_TOL
+    assert abs(ros['v']['rms'] - core['v']['rms']) < 0.01
+
+
+def test_two_namespaced_vehicles_do_not_interfere(ctx):
+    ex = SingleThreadedExecutor(context=ctx)
+    a = build_system(ctx, 'paper-consistent', {'controller': 'flat'}, namespace='tt1')
+    b = build_system(ctx, 'reverse', {'controller': 'flat', 'hitch_length': 0.8},
+                     namespace='tt2', publish_clock=False)
+    try:
+        for n in a.nodes + b.nodes:
+            ex.add_node(n)
+        names = dict(a.plant.get_topic_names_and_types())
+        for t in ('/tt1/trailer/odom', '/tt2/trailer/odom', '/tt1/cmd_vel', '/tt2/cmd_vel'):
+            assert t in names
+        assert '/trailer/odom' not in names
+        assert spin_until_finished(ex, [a, b], wall_timeout=120.0)
+        for system, goal, d in ((a, (5.0, 15.0), 0.5), (b, (-3.0, -1.0), 0.8)):
+            assert np.hypot(*(system.plant.q[:2] - np.array(goal))) < 0.01
+            assert system.plant.d == d and system.controller.config.hitch_length == d
+        assert b.plant.q[2] == pytest.approx(b.plant.q[3], abs=0.01)  # b backed up straight
+    finally:
+        a.destroy()
+        b.destroy()
+        ex.shutdown()
