@@ -11,7 +11,7 @@ from rclpy.executors import SingleThreadedExecutor
 
 @pytest.fixture
 def ctx():
-    """A fresh, initialised Context, shut down after the test."""
+    """Give a fresh, initialised Context, shut down after the test."""
     context = Context()
     rclpy.init(context=context)
     yield context
@@ -20,7 +20,7 @@ def ctx():
 
 @pytest.fixture
 def executor(ctx):
-    """A SingleThreadedExecutor on the test's Context; its nodes are destroyed afterwards."""
+    """Give a SingleThreadedExecutor on the test's Context; its nodes are destroyed afterwards."""
     ex = SingleThreadedExecutor(context=ctx)
     yield ex
     for node in list(ex.get_nodes()):
@@ -42,10 +42,8 @@ def spin_until(executor: SingleThreadedExecutor, condition: Callable[[], bool],
 
 @pytest.fixture
 def spin(executor):
-    """spin(condition, timeout=10.0) on the test's executor."""
+    """Give spin_until bound to the test's executor (condition, timeout in s)."""
     return lambda condition, timeout=10.0: spin_until(executor, condition, timeout)
-
-
 
 
 def pytest_configure(config):

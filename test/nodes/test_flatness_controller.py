@@ -12,12 +12,11 @@ from rclpy.clock import Clock, ClockType
 from rclpy.parameter import Parameter
 from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import JointState
-from trajectory_msgs.msg import MultiDOFJointTrajectory
-
 from tractor_trailer_ros.core.planner import paper_reference
 from tractor_trailer_ros.nodes.common import LATCHED_QOS
 from tractor_trailer_ros.nodes.conversions import make_odometry, ns_to_time, trajectory_to_msg
 from tractor_trailer_ros.nodes.flatness_controller import FlatnessControllerNode
+from trajectory_msgs.msg import MultiDOFJointTrajectory
 
 D = 0.5
 START_NS = 1_000_000_000

@@ -264,3 +264,8 @@ class FlatnessControllerNode(Node):
 def main(args: Optional[list] = None) -> int:
     """Entry point of ``ros2 run tractor_trailer_ros flatness_controller``."""
     return run_node(FlatnessControllerNode, args, on_shutdown=lambda n: n.stop())
+
+
+if __name__ == '__main__':
+    import sys
+    sys.exit(main())

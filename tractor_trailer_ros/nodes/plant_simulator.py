@@ -173,3 +173,8 @@ class PlantSimulatorNode(Node):
 def main(args: Optional[list] = None) -> int:
     """Entry point of ``ros2 run tractor_trailer_ros plant_simulator``."""
     return run_node(PlantSimulatorNode, args)
+
+
+if __name__ == '__main__':
+    import sys
+    sys.exit(main())

@@ -129,3 +129,8 @@ class RecorderNode(Node):
 def main(args: Optional[list] = None) -> int:
     """Entry point of ``ros2 run tractor_trailer_ros recorder``."""
     return run_node(RecorderNode, args, on_shutdown=lambda n: n.close())
+
+
+if __name__ == '__main__':
+    import sys
+    sys.exit(main())

@@ -102,3 +102,8 @@ class TrajectoryPublisherNode(Node):
 def main(args: Optional[list] = None) -> int:
     """Entry point of ``ros2 run tractor_trailer_ros trajectory_publisher``."""
     return run_node(TrajectoryPublisherNode, args)
+
+
+if __name__ == '__main__':
+    import sys
+    sys.exit(main())

@@ -1,0 +1,110 @@
+#!/usr/bin/env python3
+"""
+Run trajectory_publisher, flatness_controller and plant_simulator as three processes.
+
+Each with its defaults, on the wall clock, talking over DDS on loopback
+(ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST). A monitor node here waits for the trailer to come
+to rest at the end of the trajectory and checks it is at the goal. Exit code 0 on success.
+Executables come from the ament index (``ros2 run``'s layout) when the package is installed,
+else from ``python -m``. Usage: ``python scripts/three_processes.py [--tolerance M]``
+"""
+
+import argparse
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import rclpy
+from rclpy.executors import SingleThreadedExecutor
+
+NODES = ('trajectory_publisher', 'flatness_controller', 'plant_simulator')
+
+
+def command(name: str) -> list:
+    """Return the command line that ``ros2 run tractor_trailer_ros <name>`` would run."""
+    try:
+        from ament_index_python.packages import get_package_prefix
+        exe = os.path.join(get_package_prefix('tractor_trailer_ros'), 'lib',
+                           'tractor_trailer_ros', name)
+        if os.access(exe, os.X_OK):
+            return [sys.executable, exe]
+    except Exception:  # noqa: B902 - not installed: run the module
+        pass
+    return [sys.executable, '-m', f'tractor_trailer_ros.nodes.{name}']
+
+
+def main() -> int:
+    """Start the three processes, watch the trailer, stop them; print a JSON summary."""
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument('--tolerance', type=float, default=0.02, help='final error allowed (m)')
+    ap.add_argument('--timeout', type=float, default=60.0, help='wall seconds')
+    ap.add_argument('--goal', type=float, nargs=2, default=(5.0, 15.0))
+    ap.add_argument('--duration', type=float, default=10.0)
+    args = ap.parse_args()
+    env = dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST',
+               ROS_DOMAIN_ID=os.environ.get('ROS_DOMAIN_ID', str(40 + os.getpid() % 50)))
+    os.environ.update(env)
+    procs = [subprocess.Popen(command(n), env=env, stdout=subprocess.PIPE,
+                              stderr=subprocess.STDOUT, text=True) for n in NODES]
+    rclpy.init()
+    node = rclpy.create_node('three_process_monitor')
+    from nav_msgs.msg import Odometry
+    from geometry_msgs.msg import Twist
+    state = {'odom': None, 'first': None, 'cmds': 0, 'moving': 0}
+
+    def on_odom(msg: Odometry) -> None:
+        state['odom'] = msg
+        if state['first'] is None:
+            state['first'] = time.monotonic()
+
+    def on_cmd(msg: Twist) -> None:
+        state['cmds'] += 1
+        state['moving'] += msg.linear.x != 0.0
+
+    node.create_subscription(Odometry, 'trailer/odom', on_odom, 10)
+    node.create_subscription(Twist, 'cmd_vel', on_cmd, 10)
+    ex = SingleThreadedExecutor()
+    ex.add_node(node)
+    deadline = time.monotonic() + args.timeout
+    result = {'ok': False}
+    try:
+        while time.monotonic() < deadline:
+            ex.spin_once(timeout_sec=0.1)
+            if any(p.poll() is not None for p in procs):
+                result['error'] = 'a node exited early'
+                break
+            first = state['first']
+            if first is not None and time.monotonic() - first > args.duration + 3.0:
+                p = state['odom'].pose.pose.position
+                err = ((p.x - args.goal[0]) ** 2 + (p.y - args.goal[1]) ** 2) ** 0.5
+                result = {'ok': err < args.tolerance and state['moving'] > 0,
+                          'final_position': [p.x, p.y], 'goal': list(args.goal),
+                          'final_error': err, 'cmd_vel_received': state['cmds'],
+                          'cmd_vel_nonzero': state['moving']}
+                break
+        else:
+            result['error'] = f'timed out after {args.timeout} s'
+    finally:
+        for p in procs:
+            if p.poll() is None:
+                p.send_signal(signal.SIGINT)
+        for p, n in zip(procs, NODES):
+            try:
+                out, _ = p.communicate(timeout=10)
+            except subprocess.TimeoutExpired:
+                p.kill()
+                out, _ = p.communicate()
+            if not result.get('ok'):
+                print(f'--- {n} ---\n{out}', file=sys.stderr)
+        ex.shutdown()
+        node.destroy_node()
+        rclpy.try_shutdown()
+    print(json.dumps(result))
+    return 0 if result.get('ok') else 1
+
+
+if __name__ == '__main__':
+    sys.exit(main())

@@ -1,0 +1,124 @@
+"""BagWriter round trips through rosbags and through mcap + mcap-ros2-support; cut-off files."""
+
+import shutil
+
+from mcap_ros2.reader import read_ros2_messages
+import pytest
+from rosbags.rosbag2 import Reader
+from rosbags.typesys import get_typestore, Stores
+from tractor_trailer_ros.bag.reader import BagError, read_bag
+from tractor_trailer_ros.bag.writer import BagWriter, new_bag_path, QosSpec
+import yaml
+
+STORE = get_typestore(Stores.ROS2_JAZZY)
+Odometry = STORE.types['nav_msgs/msg/Odometry']
+
+
+def _odom(i):
+    stamp = STORE.types['builtin_interfaces/msg/Time'](sec=i // 100, nanosec=(i % 100) * 10**7)
+    h = STORE.types['std_msgs/msg/Header'](stamp=stamp, frame_id='odom')
+    pose = STORE.types['geometry_msgs/msg/PoseWithCovariance'](
+        pose=STORE.types['geometry_msgs/msg/Pose'](
+            position=STORE.types['geometry_msgs/msg/Point'](x=0.1 * i, y=-0.2 * i, z=0.0),
+            orientation=STORE.types['geometry_msgs/msg/Quaternion'](x=0.0, y=0.0, z=0.0, w=1.0)),
+        covariance=__import__('numpy').zeros(36))
+    tw = STORE.types['geometry_msgs/msg/TwistWithCovariance'](
+        twist=STORE.types['geometry_msgs/msg/Twist'](
+            linear=STORE.types['geometry_msgs/msg/Vector3'](x=float(i), y=0.0, z=0.0),
+            angular=STORE.types['geometry_msgs/msg/Vector3'](x=0.0, y=0.0, z=0.5)),
+        covariance=__import__('numpy').zeros(36))
+    return Odometry(header=h, child_frame_id='trailer_link', pose=pose, twist=tw)
+
+
+def _write(path, n=250, **kw):
+    w = BagWriter(path, **kw)
+    w.add_topic('/trailer/odom', 'nav_msgs/msg/Odometry', [QosSpec(depth=10)])
+    w.add_topic('/reference/path', 'nav_msgs/msg/Path', [QosSpec(transient_local=True, depth=1)])
+    for i in range(n):
+        w.write('/trailer/odom', 1_000 + i * 10_000_000,
+                bytes(STORE.serialize_cdr(_odom(i), 'nav_msgs/msg/Odometry')))
+    return w
+
+
+def test_round_trip_with_rosbags_and_mcap(tmp_path):
+    path = tmp_path / 'bag'
+    counts = _write(path).close()
+    assert counts == {'/trailer/odom': 250, '/reference/path': 0}
+    meta = yaml.safe_load((path / 'metadata.yaml').read_text())['rosbag2_bagfile_information']
+    assert meta['version'] == 9 and meta['storage_identifier'] == 'mcap'
+    assert meta['message_count'] == 250
+    qos = {t['topic_metadata']['name']: t['topic_metadata']['offered_qos_profiles']
+           for t in meta['topics_with_message_count']}
+    assert qos['/reference/path'][0]['durability'] == 'transient_local'
+    with Reader(path) as r:
+        msgs = [(t, STORE.deserialize_cdr(raw, c.msgtype)) for c, t, raw in r.messages()]
+    assert [t for t, _ in msgs] == [1_000 + i * 10_000_000 for i in range(250)]
+    assert msgs[17][1].pose.pose.position.x == pytest.approx(1.7)
+    assert msgs[17][1].header.stamp.nanosec == 17 * 10**7
+    mcap_file = next(path.glob('*.mcap'))
+    got = list(read_ros2_messages(str(mcap_file)))
+    assert len(got) == 250
+    assert got[42].channel.topic == '/trailer/odom'
+    assert got[42].schema.encoding == 'ros2msg'
+    assert got[42].ros_msg.twist.twist.linear.x == 42.0
+    assert got[42].log_time_ns == 1_000 + 42 * 10_000_000
+
+
+def test_never_overwrites_and_new_names_are_fresh(tmp_path):
+    path = tmp_path / 'bag'
+    _write(path, n=1).close()
+    with pytest.raises(FileExistsError):
+        BagWriter(path)
+    a = new_bag_path(str(tmp_path), 'run')
+    a.mkdir()
+    assert new_bag_path(str(tmp_path), 'run') != a
+
+
+def test_split_by_size(tmp_path):
+    w = _write(tmp_path / 'bag', n=300, split_size=20_000)
+    w.close()
+    assert len(w.paths) > 1
+    total = sum(len(read_bag(str(p), ['/trailer/odom']).messages['/trailer/odom'])
+                for p in w.paths)
+    assert total == 300
+
+
+def test_unclosed_bag_readable_up_to_last_flush(tmp_path):
+    path = tmp_path / 'bag'
+    w = _write(path, n=120)
+    w.flush()
+    for i in range(120, 130):  # written after the flush, still in memory: lost on SIGKILL
+        w.write('/trailer/odom', i, bytes(STORE.serialize_cdr(_odom(i), 'nav_msgs/msg/Odometry')))
+    copy = tmp_path / 'killed'
+    copy.mkdir()
+    shutil.copy(next(path.glob('*.mcap')), copy / 'killed_0.mcap')  # as a SIGKILL leaves it
+    w.close()
+    c = read_bag(str(copy), ['/trailer/odom'])
+    assert len(c.messages['/trailer/odom']) == 120
+    assert any('not closed' in n for n in c.notes)
+
+
+def test_cut_off_mcap_keeps_complete_messages(tmp_path):
+    path = tmp_path / 'bag'
+    w = _write(path, n=0)
+    for k in range(8):
+        for i in range(50):
+            w.write('/trailer/odom', 10**10 + k * 10**9 + i,
+                    bytes(STORE.serialize_cdr(_odom(i), 'nav_msgs/msg/Odometry')))
+        w.flush()
+    w.close()
+    mcap_file = next(path.glob('*.mcap'))
+    data = mcap_file.read_bytes()
+    mcap_file.write_bytes(data[:len(data) // 2])
+    c = read_bag(str(path), ['/trailer/odom'])
+    assert not c.complete
+    n = len(c.messages['/trailer/odom'])
+    assert n % 50 == 0 and 100 <= n < 400  # whole flushed chunks only
+    assert c.notes
+
+
+def test_not_a_bag(tmp_path):
+    with pytest.raises(BagError, match='no such file'):
+        read_bag(str(tmp_path / 'missing'), ['/x'])
+    with pytest.raises(BagError, match='not a rosbag2 bag'):
+        read_bag(str(tmp_path), ['/x'])

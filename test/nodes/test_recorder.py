@@ -1,0 +1,133 @@
+"""recorder in-process (types from the graph, QoS, values) and as a process (SIGINT, SIGKILL)."""
+
+import os
+from pathlib import Path
+import signal
+import subprocess
+import sys
+import time
+
+from nav_msgs.msg import Odometry, Path as PathMsg
+import pytest
+import rclpy
+from rclpy.parameter import Parameter
+from tractor_trailer_ros.bag.reader import read_bag
+from tractor_trailer_ros.nodes.common import LATCHED_QOS
+from tractor_trailer_ros.nodes.conversions import make_odometry, ns_to_time
+from tractor_trailer_ros.nodes.recorder import RecorderNode
+import yaml
+
+
+def _odom(i):
+    return make_odometry(ns_to_time(i * 10_000_000), 'odom', 'trailer_link', 0.1 * i, 2.0,
+                         0.01 * i, 1.5, 0.0)
+
+
+def test_records_discovered_types_with_their_qos(ctx, executor, spin, tmp_path):
+    probe = rclpy.create_node('probe', context=ctx)
+    odom_pub = probe.create_publisher(Odometry, 'trailer/odom', 10)
+    path_pub = probe.create_publisher(PathMsg, 'reference/path', LATCHED_QOS)
+    path_pub.publish(PathMsg())
+    executor.add_node(probe)
+    rec = RecorderNode(context=ctx, parameter_overrides=[
+        Parameter('output_dir', value=str(tmp_path)),
+        Parameter('topics', value=['trailer/odom', 'reference/path', 'not/published'])])
+    executor.add_node(rec)
+    assert spin(lambda: len(rec.subs) == 2 and odom_pub.get_subscription_count() > 0)
+    for i in range(30):
+        odom_pub.publish(_odom(i))
+    assert spin(lambda: rec.received['/trailer/odom'] == 30
+                and rec.received['/reference/path'] == 1)
+    written = rec.close()
+    assert written == {'/trailer/odom': 30, '/reference/path': 1, '/not/published': 0} or \
+        written == {'/trailer/odom': 30, '/reference/path': 1}
+    c = read_bag(str(rec.path), ['/trailer/odom', '/reference/path'])
+    msgs = [m for _, m in c.messages['/trailer/odom']]
+    assert [m.header.stamp.nanosec for m in msgs] == [(i * 10_000_000) % 10**9 for i in range(30)]
+    assert msgs[7].pose.pose.position.x == pytest.approx(0.7)
+    assert c.types['/trailer/odom'] == 'nav_msgs/msg/Odometry'
+    meta = yaml.safe_load((rec.path / 'metadata.yaml').read_text())
+    topics = {t['topic_metadata']['name']: t['topic_metadata']
+              for t in meta['rosbag2_bagfile_information']['topics_with_message_count']}
+    assert topics['/reference/path']['offered_qos_profiles'][0]['durability'] == \
+        'transient_local'
+
+
+def _start_recorder(tmp_path, domain):
+    env = dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST', ROS_DOMAIN_ID=domain)
+    return subprocess.Popen(
+        [sys.executable, '-m', 'tractor_trailer_ros.nodes.recorder', '--ros-args',
+         '-p', f'output_dir:={tmp_path}', '-p', 'topics:=[trailer/odom]',
+         '-p', 'flush_period:=0.05', '-p', 'bag_name:=proc'],
+        env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+
+
+def _publish_and_wait(tmp_path, n, domain, proc):
+    os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
+    from rclpy.context import Context
+    ctx = Context()
+    rclpy.init(context=ctx, domain_id=int(domain))
+    from rclpy.executors import SingleThreadedExecutor
+    node = rclpy.create_node('pub', context=ctx)
+    ex = SingleThreadedExecutor(context=ctx)
+    ex.add_node(node)
+    pub = node.create_publisher(Odometry, 'trailer/odom', 100)
+    deadline = time.monotonic() + 20
+    while pub.get_subscription_count() == 0 and time.monotonic() < deadline:
+        ex.spin_once(timeout_sec=0.05)
+    assert pub.get_subscription_count() > 0, 'recorder never subscribed'
+    for i in range(n):
+        pub.publish(_odom(i))
+        ex.spin_once(timeout_sec=0.001)
+    ex.shutdown()
+    node.destroy_node()
+    rclpy.try_shutdown(context=ctx)
+    bag_dir = next(tmp_path.glob('proc*'))
+    deadline = time.monotonic() + 20
+    while time.monotonic() < deadline:  # wait until everything is flushed to disk
+        got = read_bag(str(bag_dir), ['/trailer/odom']).messages['/trailer/odom']
+        if len(got) >= n:
+            return bag_dir
+    pytest.fail(f'recorder flushed only {len(got)} of {n}')
+
+
+@pytest.mark.parametrize('sig', [signal.SIGINT, signal.SIGTERM])
+def test_process_stopped_by_signal_holds_every_message(tmp_path, sig):
+    domain = str(60 + os.getpid() % 30)
+    proc = _start_recorder(tmp_path, domain)
+    try:
+        bag_dir = _publish_and_wait(tmp_path, 200, domain, proc)
+        proc.send_signal(sig)
+        out, _ = proc.communicate(timeout=20)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert proc.returncode == 0, out
+    assert 'received 200, written 200' in out
+    c = read_bag(str(bag_dir), ['/trailer/odom'])
+    assert c.complete and (bag_dir / 'metadata.yaml').is_file()
+    assert len(c.messages['/trailer/odom']) == 200
+
+
+def test_process_killed_keeps_messages_up_to_last_flush(tmp_path):
+    domain = str(60 + (os.getpid() + 7) % 30)
+    proc = _start_recorder(tmp_path, domain)
+    try:
+        bag_dir = _publish_and_wait(tmp_path, 150, domain, proc)
+        proc.kill()
+        proc.communicate(timeout=20)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert not (bag_dir / 'metadata.yaml').exists()
+    c = read_bag(str(bag_dir), ['/trailer/odom'])
+    msgs = [m for _, m in c.messages['/trailer/odom']]
+    assert len(msgs) == 150
+    assert [round(m.pose.pose.position.x, 6) for m in msgs] == [round(0.1 * i, 6)
+                                                                for i in range(150)]
+    assert any('not closed' in n for n in c.notes)
+    out = Path(tmp_path / 'recovered')
+    from tractor_trailer_ros.bag.recover import recover
+    counts = recover(str(bag_dir), str(out))
+    assert counts == {'/trailer/odom': 150}
+    assert read_bag(str(out), ['/trailer/odom']).complete
