@@ -81,6 +81,7 @@ class Command:
     omega_saturated: bool = False
     hitch_limited: bool = False
     finished: bool = False
+    invalid: bool = False
 
     @property
     def limited(self) -> bool:
@@ -177,7 +178,10 @@ class Controller:
         """
         if sample.t > self.reference.duration:
             return Command(0.0, 0.0, finished=True)
-        return self._step(q, sample)
+        cmd = self._step(q, sample)
+        if not (math.isfinite(cmd.v) and math.isfinite(cmd.omega)):
+            return Command(0.0, 0.0, invalid=True)  # never a non-finite command
+        return cmd
 
     def _step(self, q: np.ndarray, sample: FlatSample) -> Command:  # pragma: no cover
         raise NotImplementedError

@@ -235,7 +235,7 @@ class FlatnessControllerNode(Node):
             self.controller.reset(t, q)
             self.started = True
         cmd = self.controller.step(t, q, self.reference.sample(t))
-        if not (math.isfinite(cmd.v) and math.isfinite(cmd.omega)):
+        if cmd.invalid or not (math.isfinite(cmd.v) and math.isfinite(cmd.omega)):
             self.counts['non_finite_commands'] += 1
             self._set_status(ERROR, 'controller produced a non-finite command')
             return None

@@ -1,0 +1,156 @@
+"""Node benchmarks: the demo's sim-time speed-up, and odometry-in to cmd_vel-out latency.
+
+Run: ``python bench/bench_nodes.py``. Ratios are against baselines measured in the same run:
+the demo against the pure-core simulation of the same scenario; the controller's latency against
+an echo node (odometry in, Twist out from the subscription callback), in-process and across
+processes over DDS on loopback.
+"""
+
+import os
+import statistics
+import subprocess
+import sys
+import time
+
+from geometry_msgs.msg import Twist
+from nav_msgs.msg import Odometry
+import numpy as np
+import rclpy
+from rclpy.context import Context
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.node import Node
+
+from tractor_trailer_ros.core.controllers import ControllerConfig, make_controller
+from tractor_trailer_ros.core.planner import paper_reference
+from tractor_trailer_ros.core.scenarios import make_scenario
+from tractor_trailer_ros.core.simulation import simulate
+from tractor_trailer_ros.nodes import demo
+from tractor_trailer_ros.nodes.common import LATCHED_QOS
+from tractor_trailer_ros.nodes.conversions import make_odometry, ns_to_time, trajectory_to_msg
+from trajectory_msgs.msg import MultiDOFJointTrajectory
+
+ECHO = '''
+import rclpy, sys
+from nav_msgs.msg import Odometry
+from geometry_msgs.msg import Twist
+rclpy.init()
+n = rclpy.create_node("echo")
+pub = n.create_publisher(Twist, "cmd_vel", 10)
+n.create_subscription(Odometry, "trailer/odom", lambda m: pub.publish(Twist()), 10)
+try:
+    rclpy.spin(n)
+except BaseException:
+    pass
+'''
+
+
+class Feeder(Node):
+    """Publishes the plan and odometry at 100 Hz (wall clock); times each cmd_vel's lag."""
+
+    def __init__(self, context: Context) -> None:
+        super().__init__('feeder', context=context)
+        self.ref = paper_reference()
+        self.t0 = self.get_clock().now().nanoseconds
+        self.traj = self.create_publisher(MultiDOFJointTrajectory, 'reference/trajectory',
+                                          LATCHED_QOS)
+        self.traj.publish(trajectory_to_msg(self.ref, ns_to_time(self.t0), 'odom', 'trailer',
+                                            100.0, 0.5))
+        self.trailer = self.create_publisher(Odometry, 'trailer/odom', 10)
+        self.tractor = self.create_publisher(Odometry, 'tractor/odom', 10)
+        self.create_subscription(Twist, 'cmd_vel', self._on_cmd, 10)
+        self.last_pub = None
+        self.lags = []
+        self.create_timer(0.01, self._tick)
+
+    def _tick(self) -> None:
+        now = self.get_clock().now().nanoseconds
+        st = self.ref.state(min(9.0, (now - self.t0) * 1e-9), 0.5)
+        stamp = ns_to_time(now)
+        self.tractor.publish(make_odometry(stamp, 'odom', 'base_link', 0, 0, st.phi, st.v, 0))
+        self.trailer.publish(make_odometry(stamp, 'odom', 'trailer_link', st.x, st.y,
+                                           st.theta, st.v_trailer, 0))
+        self.last_pub = time.perf_counter()
+
+    def _on_cmd(self, msg: Twist) -> None:
+        if self.last_pub is not None:
+            self.lags.append(time.perf_counter() - self.last_pub)
+
+
+def latency(target: str, seconds: float = 5.0) -> tuple:
+    """p50, p99 (s) of odometry-publish to cmd_vel-receipt for 'controller'/'echo', in/out."""
+    env_domain = str(70 + os.getpid() % 20)
+    os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
+    os.environ['ROS_DOMAIN_ID'] = env_domain
+    ctx = Context()
+    rclpy.init(context=ctx)
+    ex = SingleThreadedExecutor(context=ctx)
+    feeder = Feeder(ctx)
+    ex.add_node(feeder)
+    proc = None
+    other = None
+    kind, where = target.split('/')
+    if where == 'in':
+        if kind == 'controller':
+            from tractor_trailer_ros.nodes.flatness_controller import FlatnessControllerNode
+            other = FlatnessControllerNode(context=ctx)
+        else:
+            other = rclpy.create_node('echo', context=ctx)
+            pub = other.create_publisher(Twist, 'cmd_vel', 10)
+            other.create_subscription(Odometry, 'trailer/odom', lambda m: pub.publish(Twist()),
+                                      10)
+        ex.add_node(other)
+    else:
+        cmd = ([sys.executable, '-m', 'tractor_trailer_ros.nodes.flatness_controller']
+               if kind == 'controller' else [sys.executable, '-c', ECHO])
+        proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    try:
+        deadline = time.monotonic() + 20
+        while len(feeder.lags) < 20 and time.monotonic() < deadline:
+            ex.spin_once(timeout_sec=0.01)
+        feeder.lags.clear()
+        end = time.monotonic() + seconds
+        while time.monotonic() < end:
+            ex.spin_once(timeout_sec=0.01)
+        lags = np.array(feeder.lags)
+    finally:
+        if proc is not None:
+            proc.terminate()
+            proc.wait(timeout=10)
+        ex.shutdown()
+        for n in (feeder, other):
+            if n is not None:
+                n.destroy_node()
+        rclpy.try_shutdown(context=ctx)
+    return float(np.percentile(lags, 50)), float(np.percentile(lags, 99)), len(lags)
+
+
+def main() -> None:
+    """Print the benchmark tables."""
+    sc = make_scenario('paper', 0.5)
+    t0 = time.perf_counter()
+    simulate(make_controller(ControllerConfig(), sc.reference), sc.q0)
+    core = sc.reference.duration / (time.perf_counter() - t0)
+    import tempfile
+    with tempfile.TemporaryDirectory() as tmp:
+        report = demo.run('paper', {'controller': 'flat'}, tmp)
+    sim_seconds = sc.reference.duration + 0.5
+    speed = sim_seconds / report['wall_time']
+    print('| run | sim s per wall s | ratio to the pure core |')
+    print('|---|---:|---:|')
+    print(f'| core simulate (1 ms plant) | {core:.1f} | 1.00 |')
+    print(f'| demo over topics, recorded (lock-step) | {speed:.1f} | {speed / core:.2f} |')
+    print()
+    print('| odometry -> cmd_vel | p50 (ms) | p99 (ms) | samples | p50 / echo p50 |')
+    print('|---|---:|---:|---:|---:|')
+    for where in ('in', 'out'):
+        echo = latency(f'echo/{where}')
+        ctl = latency(f'controller/{where}')
+        label = 'in-process' if where == 'in' else 'across processes'
+        print(f'| echo node, {label} | {echo[0] * 1e3:.2f} | {echo[1] * 1e3:.2f} | {echo[2]} '
+              '| 1.00 |')
+        print(f'| flatness_controller (100 Hz timer), {label} | {ctl[0] * 1e3:.2f} | '
+              f'{ctl[1] * 1e3:.2f} | {ctl[2]} | {ctl[0] / echo[0]:.2f} |')
+
+
+if __name__ == '__main__':
+    main()
