@@ -1,4 +1,5 @@
-"""Controller step cost and closed-loop simulation speed, as ratios to the model's RK4 step.
+"""
+Controller step cost and closed-loop simulation speed, as ratios to the model's RK4 step.
 
 Run: ``python bench/bench_core.py``. Everything is measured in this run on this machine; the
 ratios (not the absolute times) are what to compare across machines.

@@ -1,4 +1,5 @@
-"""Node benchmarks: the demo's sim-time speed-up, and odometry-in to cmd_vel-out latency.
+"""
+Node benchmarks: the demo's sim-time speed-up, and odometry-in to cmd_vel-out latency.
 
 Run: ``python bench/bench_nodes.py``. Ratios are against baselines measured in the same run:
 the demo against the pure-core simulation of the same scenario; the controller's latency against
@@ -7,7 +8,6 @@ processes over DDS on loopback.
 """
 
 import os
-import statistics
 import subprocess
 import sys
 import time
@@ -29,7 +29,7 @@ from tractor_trailer_ros.nodes.common import LATCHED_QOS
 from tractor_trailer_ros.nodes.conversions import make_odometry, ns_to_time, trajectory_to_msg
 from trajectory_msgs.msg import MultiDOFJointTrajectory
 
-ECHO = '''
+ECHO = """
 import rclpy, sys
 from nav_msgs.msg import Odometry
 from geometry_msgs.msg import Twist
@@ -41,7 +41,7 @@ try:
     rclpy.spin(n)
 except BaseException:
     pass
-'''
+"""
 
 
 class Feeder(Node):
