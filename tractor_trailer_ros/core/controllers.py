@@ -17,7 +17,7 @@ from .flatness import flat_to_state, FlatState, REST_SPEED
 from .model import check_positive, hitch_angle, paper_printed_rows, r_inverse, wrap_angle
 from .planner import FlatSample, Reference
 
-CONTROLLERS = ('paper', 'flat')
+CONTROLLERS = ('paper', 'flat', 'optimal')
 
 
 @dataclass(frozen=True)
@@ -69,6 +69,10 @@ class ControllerConfig:
     def dt(self) -> float:
         """Control period (s)."""
         return 1.0 / self.control_rate
+
+    def _replace_controller(self, controller: str) -> 'ControllerConfig':
+        import dataclasses
+        return dataclasses.replace(self, controller=controller)
 
 
 @dataclass(frozen=True)
@@ -327,4 +331,7 @@ def make_controller(config: ControllerConfig, reference: Reference) -> Controlle
     """Build the controller named by ``config.controller``."""
     if config.controller == 'paper':
         return PaperController(config, reference)
+    if config.controller == 'optimal':
+        from .optimal import OptimalPlanController
+        return OptimalPlanController(config, reference)
     return FlatTracker(config, reference)

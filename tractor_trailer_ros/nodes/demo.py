@@ -152,7 +152,7 @@ def build_parser() -> argparse.ArgumentParser:
     """Build the command-line parser."""
     p = argparse.ArgumentParser(prog='demo', description=__doc__.splitlines()[0])
     p.add_argument('--scenario', default='paper', choices=SCENARIOS)
-    p.add_argument('--controller', choices=('paper', 'flat'), default=None)
+    p.add_argument('--controller', choices=('paper', 'flat', 'optimal'), default=None)
     p.add_argument('--params-file', default=None, help='default: config/tractor_trailer.yaml')
     p.add_argument('--output', default='bags', help='directory for the bag (default ./bags)')
     p.add_argument('--json', action='store_true', help='print one JSON object (SI units)')

@@ -150,10 +150,26 @@ class FlatnessControllerNode(Node):
             return
         self.controller = make_controller(self.config, self.reference)
         self.started = False
+        if self.config.controller == 'optimal':
+            self._plan_ahead()
         self.get_logger().info(
             f'new trajectory: {len(msg.points)} points, {self.reference.duration:.3f} s, '
             f"{'reverse' if self.reference.reverse else 'forward'}, starts at "
             f'{self.start_ns * 1e-9:.3f} s')
+
+    def _plan_ahead(self) -> None:
+        """Solve the optimal controller's plan now, before the start, from the state at rest."""
+        now = self.get_clock().now().nanoseconds
+        q = self.measured_state(now)
+        if q is None or now >= self.start_ns:
+            return  # planned at the first control tick instead
+        t0 = time.monotonic()
+        self.controller.reset(0.0, q)
+        self.started = True
+        ctl = self.controller
+        self.get_logger().info(
+            f'optimal plan from the measured state in {time.monotonic() - t0:.1f} s'
+            + (f'; falling back to the flat tracker: {ctl.reason}' if ctl.use_fallback else ''))
 
     # -- control ------------------------------------------------------------------------
     def measured_state(self, now_ns: int) -> Optional[np.ndarray]:

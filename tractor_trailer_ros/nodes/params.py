@@ -28,7 +28,8 @@ SPECS: Dict[str, Spec] = {
     'control_rate': Spec(100.0, 'controller rate (Hz)', (0.1, 2000.0)),
     'omega_max': Spec(1.0, 'limit on |omega| of the tractor (rad/s)', (1e-3, 100.0)),
     'v_max': Spec(3.0, 'limit on |v| of the tractor (m/s)', (1e-3, 100.0)),
-    'controller': Spec('flat', "tracking law: 'paper' (eqs 3-8, corrected) or 'flat' (exact)"),
+    'controller': Spec('flat', "tracking law: 'paper' (eqs 3-8, corrected), 'flat' (exact) or "
+                       "'optimal' (OCP plan from the measured state, then TV-LQR)"),
     'paper_poles': Spec([-40.0, -40.0], "two error poles of the paper's law (1/s, < 0)"),
     'flat_poles': Spec([-6.0, -6.0, -6.0], 'three error poles of the flat tracker (1/s, < 0)'),
     'hitch_limit': Spec(math.radians(85.0), 'never command |phi - theta| beyond this (rad)',

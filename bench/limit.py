@@ -1,0 +1,169 @@
+"""
+The physical limit on a scenario: the optimal-control lower bound on J, beside the controllers.
+
+J = integral |p_K - p_r|^2 dt (m^2 s) over the trajectory, minimised over every command held for
+one control period (100 Hz) subject to model (1), |omega| <= omega_max, |v| <= v_max,
+|phi - theta| <= pi/2, from the scenario's initial state (``core/optimal.py``). The bound is
+solved from three initial guesses (the flat tracker's run, the paper law's run, and rest), and
+its commands are replayed with the package's RK4 at 1 ms, measured exactly like the controllers.
+
+Run: ``python bench/limit.py [--scenario paper] [--hitch-length 0.5 1.0] [--figure PNG]``.
+"""
+
+import argparse
+import json
+import statistics
+import time
+from typing import Dict, List
+
+import numpy as np
+
+from tractor_trailer_ros.core.controllers import ControllerConfig, make_controller
+from tractor_trailer_ros.core.metrics import PAPER_TABLE3, tracking_errors
+from tractor_trailer_ros.core.optimal import solve_tracking_ocp
+from tractor_trailer_ros.core.scenarios import make_scenario
+from tractor_trailer_ros.core.simulation import simulate
+
+
+class Replay:
+    """A 'controller' that plays a command sequence, one entry per control period."""
+
+    def __init__(self, cfg: ControllerConfig, reference, u: np.ndarray) -> None:
+        self.config, self.reference, self.u = cfg, reference, u
+
+    def reset(self, t: float, q: np.ndarray) -> None:
+        """Nothing to initialise."""
+
+    def reference_state(self, sample):
+        """Flat inverse of the reference, as the controllers do."""
+        from tractor_trailer_ros.core.controllers import Controller
+        return Controller.reference_state(self, sample)
+
+    def step(self, t: float, q: np.ndarray, sample):
+        """Return the planned command of this period."""
+        from tractor_trailer_ros.core.controllers import Command
+        k = min(int(round(t / self.config.dt)), len(self.u) - 1)
+        return Command(float(self.u[k, 0]), float(self.u[k, 1]))
+
+
+def bound(scenario: str, d: float) -> Dict:
+    """Solve the bound from three guesses; replay the best; return numbers and traces."""
+    sc = make_scenario(scenario, d)
+    cfg = ControllerConfig(hitch_length=d)
+    runs = {}
+    for name in ('flat', 'paper', 'rest'):
+        gu = gx = None
+        if name != 'rest':
+            r = simulate(make_controller(ControllerConfig(controller=name, hitch_length=d),
+                                         sc.reference), sc.q0)
+            gu, gx = np.stack([r.v[:-1:10], r.omega[:-1:10]], 1), r.q[::10]
+        runs[name] = solve_tracking_ocp(sc.reference, sc.q0, cfg, guess_u=gu, guess_x=gx)
+    best = min(runs.values(), key=lambda r: r.J)
+    replay = simulate(Replay(cfg, sc.reference, best.U), sc.q0)
+    return {'scenario': scenario, 'hitch_length': d,
+            'J_by_guess': {k: v.J for k, v in runs.items()},
+            'success': {k: v.success for k, v in runs.items()},
+            'solve_time': {k: v.solve_time for k, v in runs.items()},
+            'J_opt': best.J, 'replay': tracking_errors(replay.series()),
+            'replay_result': replay}
+
+
+def controller_run(name: str, scenario: str, d: float) -> Dict:
+    """Closed-loop run of one controller, with per-step compute times (s)."""
+    sc = make_scenario(scenario, d)
+    ctl = make_controller(ControllerConfig(controller=name, hitch_length=d), sc.reference)
+    times: List[float] = []
+    original = ctl._step
+
+    def timed(q, sample):
+        t0 = time.perf_counter()
+        out = original(q, sample)
+        times.append(time.perf_counter() - t0)
+        return out
+
+    ctl._step = timed
+    t0 = time.perf_counter()
+    r = simulate(ctl, sc.q0)
+    wall = time.perf_counter() - t0
+    return {'errors': tracking_errors(r.series()), 'result': r, 'step_times': times,
+            'plan_time': getattr(ctl, 'plan_time', 0.0), 'wall': wall,
+            'fallback': getattr(ctl, 'use_fallback', None)}
+
+
+def main() -> None:
+    """Print the bound and the controllers against it; optionally draw the error traces."""
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument('--scenario', default='paper')
+    ap.add_argument('--hitch-length', type=float, nargs='+', default=[0.5, 1.0])
+    ap.add_argument('--figure', default=None, help='PNG of the x/y error traces (first d)')
+    ap.add_argument('--json', default=None, help='also write the numbers to this file')
+    args = ap.parse_args()
+    table3_j = (PAPER_TABLE3['x']['rms'] ** 2 + PAPER_TABLE3['y']['rms'] ** 2) * 10.0
+    out = []
+    for i, d in enumerate(args.hitch_length):
+        b = bound(args.scenario, d)
+        spread = (max(b['J_by_guess'].values()) - min(b['J_by_guess'].values())) / b['J_opt']
+        print(f'## {args.scenario}, d = {d} m, 100 Hz, |omega| <= 1 rad/s, |v| <= 3 m/s')
+        print(f"bound J* = {b['J_opt']:.6g} m^2 s from guesses "
+              + ', '.join(f'{k}: {v:.6g} ({b["solve_time"][k]:.1f} s)'
+                          for k, v in b['J_by_guess'].items())
+              + f'; spread {spread:.2e}; replay J = {b["replay"]["position"]["integral_sq"]:.6g}'
+              f' (ratio {b["replay"]["position"]["integral_sq"] / b["J_opt"]:.6f})')
+        print('| | J (m^2 s) | ratio to bound | x RMS | x max | y RMS | y max | position RMS | '
+              'position max | step p50 (us) | step p99 (us) |')
+        print('|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|')
+        rows = {}
+        for name in ('paper', 'flat', 'optimal'):
+            rows[name] = controller_run(name, args.scenario, d)
+        rows['bound (replayed)'] = {'errors': b['replay'], 'step_times': [],
+                                    'result': b['replay_result']}
+        for name, r in rows.items():
+            e = r['errors']
+            st = np.array(r['step_times']) * 1e6
+            p50 = f'{np.percentile(st, 50):.0f}' if len(st) else ''
+            p99 = f'{np.percentile(st, 99):.0f}' if len(st) else ''
+            print(f"| {name} | {e['position']['integral_sq']:.4g} | "
+                  f"{e['position']['integral_sq'] / b['J_opt']:.3f} | "
+                  f"{e['x']['rms'] * 1e3:.1f} | {e['x']['max'] * 1e3:.1f} | "
+                  f"{e['y']['rms'] * 1e3:.1f} | {e['y']['max'] * 1e3:.1f} | "
+                  f"{e['position']['rms'] * 1e3:.1f} | {e['position']['max'] * 1e3:.1f} | "
+                  f'{p50} | {p99} |')
+        print(f"| paper's Table 3 (J from its x, y RMS over 10 s) | {table3_j:.4g} | "
+              f"{table3_j / b['J_opt']:.3f} | 23.6 | 103.8 | 13.1 | 52.7 | "
+              f'{(table3_j / 10) ** 0.5 * 1e3:.1f} | | | |')
+        opt = rows['optimal']
+        print(f"optimal: plan {opt['plan_time']:.1f} s once at start; per step p99 "
+              f"{np.percentile(np.array(opt['step_times']) * 1e6, 99):.0f} us = "
+              f"{np.percentile(opt['step_times'], 99) / 0.01 * 100:.2f} % of the 10 ms period;"
+              f" fallback used: {opt['fallback']}")
+        print()
+        out.append({'hitch_length': d, 'J_opt': b['J_opt'], 'J_by_guess': b['J_by_guess'],
+                    'spread': spread, 'replay_J': b['replay']['position']['integral_sq'],
+                    'controllers': {k: v['errors'] for k, v in rows.items()},
+                    'optimal_step_p50': statistics.median(opt['step_times']),
+                    'optimal_step_p99': float(np.percentile(opt['step_times'], 99)),
+                    'optimal_plan_time': opt['plan_time']})
+        if args.figure and i == 0:
+            import matplotlib
+            matplotlib.use('Agg')
+            import matplotlib.pyplot as plt
+            fig, axs = plt.subplots(2, 1, figsize=(7, 6), sharex=True)
+            for name, r in rows.items():
+                ser = r['result'].series()
+                axs[0].plot(ser.t, 1e3 * (ser.x - ser.x_ref), label=name)
+                axs[1].plot(ser.t, 1e3 * (ser.y - ser.y_ref), label=name)
+            axs[0].set(ylabel='x - x_r (mm)',
+                       title=f'{args.scenario} scenario, d = {d} m: tracking errors')
+            axs[1].set(ylabel='y - y_r (mm)', xlabel='t (s)')
+            axs[0].legend()
+            for a in axs:
+                a.grid(alpha=0.3)
+            fig.tight_layout()
+            fig.savefig(args.figure, dpi=100)
+    if args.json:
+        with open(args.json, 'w') as f:
+            json.dump(out, f, indent=1)
+
+
+if __name__ == '__main__':
+    main()

@@ -1,0 +1,137 @@
+"""The optimal-control lower bound and the 'optimal' controller built on it."""
+
+import json
+import math
+
+import numpy as np
+import pytest
+
+from tractor_trailer_ros.core import optimal
+from tractor_trailer_ros.core.controllers import ControllerConfig, make_controller
+from tractor_trailer_ros.core.metrics import PAPER_TABLE3, tracking_errors
+from tractor_trailer_ros.core.scenarios import make_scenario
+from tractor_trailer_ros.core.simulation import simulate
+from tractor_trailer_ros.simulate import main as simulate_main
+
+RESTART_TOL = 0.01   # the bound must be stable under restarts to 1 %
+REPLAY_TOL = 0.01
+
+
+def _guess(name, sc, d):
+    if name == 'rest':
+        return None, None
+    r = simulate(make_controller(ControllerConfig(controller=name, hitch_length=d),
+                                 sc.reference), sc.q0)
+    return np.stack([r.v[:-1:10], r.omega[:-1:10]], 1), r.q[::10]
+
+
+class _Replay:
+    def __init__(self, cfg, reference, u):
+        self.config, self.reference, self.u = cfg, reference, u
+
+    def reset(self, t, q):
+        pass
+
+    def reference_state(self, sample):
+        from tractor_trailer_ros.core.controllers import Controller
+        return Controller.reference_state(self, sample)
+
+    def step(self, t, q, sample):
+        from tractor_trailer_ros.core.controllers import Command
+        k = min(int(round(t / self.config.dt)), len(self.u) - 1)
+        return Command(*self.u[k])
+
+
+@pytest.fixture(scope='module')
+def bound_05():
+    sc = make_scenario('paper', 0.5)
+    cfg = ControllerConfig()
+    runs = {n: optimal.solve_tracking_ocp(sc.reference, sc.q0, cfg, guess_u=gu, guess_x=gx)
+            for n in ('flat', 'paper', 'rest') for gu, gx in [_guess(n, sc, 0.5)]}
+    return sc, cfg, runs
+
+
+def _simulate_json(capsys, *argv):
+    assert simulate_main(list(argv) + ['--json']) == 0
+    return json.loads(capsys.readouterr().out)
+
+
+def test_bound_is_stable_under_restarts_and_replays_exactly(bound_05):
+    sc, cfg, runs = bound_05
+    js = [r.J for r in runs.values()]
+    assert all(r.success for r in runs.values())
+    assert (max(js) - min(js)) / min(js) < RESTART_TOL
+    best = min(runs.values(), key=lambda r: r.J)
+    assert np.abs(best.U[:, 1]).max() <= cfg.omega_max + 1e-7
+    assert np.abs(best.U[:, 0]).max() <= cfg.v_max + 1e-7
+    replay = simulate(_Replay(cfg, sc.reference, best.U), sc.q0)
+    j_replay = tracking_errors(replay.series())['position']['integral_sq']
+    assert abs(j_replay - best.J) / best.J < REPLAY_TOL
+
+
+def test_table3_is_below_the_physical_limit(bound_05):
+    """Table 3's x and y RMS over 10 s imply a J far below what any admissible command reaches."""
+    _, _, runs = bound_05
+    j_table3 = (PAPER_TABLE3['x']['rms'] ** 2 + PAPER_TABLE3['y']['rms'] ** 2) * 10.0
+    assert min(r.J for r in runs.values()) > 10 * j_table3
+
+
+def test_optimal_controller_within_1_25_of_the_bound(bound_05, capsys):
+    _, _, runs = bound_05
+    j_star = min(r.J for r in runs.values())
+    r = _simulate_json(capsys, '--scenario', 'paper', '--controller', 'optimal')
+    assert r['controller'] == 'optimal'
+    assert r['errors']['position']['integral_sq'] <= 1.25 * j_star
+    flat = _simulate_json(capsys, '--scenario', 'paper', '--controller', 'flat')
+    assert flat['errors']['position']['integral_sq'] > 1.25 * j_star  # the gap is real
+
+
+def test_optimal_controller_respects_the_limits_at_every_step():
+    sc = make_scenario('paper', 0.5)
+    cfg = ControllerConfig(controller='optimal')
+    ctl = make_controller(cfg, sc.reference)
+    r = simulate(ctl, sc.q0)
+    assert not ctl.use_fallback
+    assert np.abs(r.omega).max() <= cfg.omega_max + 1e-12
+    assert np.abs(r.v).max() <= cfg.v_max + 1e-12
+    assert np.abs(r.q[:, 2] - r.q[:, 3]).max() <= cfg.hitch_limit + 1e-3
+
+
+def test_optimal_within_1_5_of_the_bound_at_one_metre():
+    sc = make_scenario('paper', 1.0)
+    cfg = ControllerConfig(hitch_length=1.0)
+    gu, gx = _guess('flat', sc, 1.0)
+    j_star = optimal.solve_tracking_ocp(sc.reference, sc.q0, cfg, guess_u=gu, guess_x=gx).J
+    r = simulate(make_controller(ControllerConfig(controller='optimal', hitch_length=1.0),
+                                 sc.reference), sc.q0)
+    assert tracking_errors(r.series())['position']['integral_sq'] <= 1.5 * j_star
+
+
+def test_consistent_start_matches_the_exact_tracker():
+    res = {}
+    for name in ('optimal', 'flat'):
+        sc = make_scenario('paper-consistent', 0.5)
+        r = simulate(make_controller(ControllerConfig(controller=name), sc.reference), sc.q0)
+        res[name] = r
+        assert tracking_errors(r.series())['position']['rms'] < 1e-3
+    diff = np.hypot(*(res['optimal'].q[:, :2] - res['flat'].q[:, :2]).T)
+    assert diff.max() < 1e-3
+
+
+@pytest.mark.parametrize('failure', ['timeout', 'exception'])
+def test_solver_failure_falls_back_to_the_exact_tracker(monkeypatch, failure):
+    sc = make_scenario('paper', 0.5)
+    cfg = ControllerConfig(controller='optimal')
+    ctl = make_controller(cfg, sc.reference)
+    if failure == 'timeout':
+        ctl.max_plan_time = 1e-3
+    else:
+        def boom(*a, **k):
+            raise RuntimeError('solver crashed')
+        monkeypatch.setattr(optimal, 'solve_tracking_ocp', boom)
+    r = simulate(ctl, sc.q0)
+    assert ctl.use_fallback and ctl.reason
+    assert np.all(np.isfinite(r.v)) and np.all(np.isfinite(r.omega))
+    flat = simulate(make_controller(ControllerConfig(controller='flat'), sc.reference), sc.q0)
+    np.testing.assert_allclose(r.q, flat.q, atol=1e-9)
+    assert math.isfinite(tracking_errors(r.series())['position']['integral_sq'])

@@ -1,0 +1,244 @@
+"""
+Optimal-control lower bound on the tracking error, and the controller built on it.
+
+The bound: minimise J = integral |p_K(t) - p_r(t)|^2 dt over [t0, t_f] subject to model (1),
+|omega| <= omega_max, |v| <= v_max, |phi - theta| <= pi/2, from a given initial state, over
+every command held constant for one control period (the same zero-order hold the controllers
+use). Direct multiple shooting, each interval integrated with the package's RK4 at the plant
+step, J by the trapezoid rule on the plant-step grid (exactly as ``tracking_errors`` measures
+it); solved with CasADi + IPOPT (imported lazily: only this module needs it).
+"""
+
+from dataclasses import dataclass
+import math
+import time
+from typing import Optional
+
+import numpy as np
+
+from .controllers import Command, Controller, ControllerConfig, FlatTracker
+from .planner import FlatSample, Reference
+
+
+@dataclass(frozen=True)
+class OcpResult:
+    """Solution of the tracking OCP: node times t (N+1,), states X (N+1, 4), inputs U (N, 2)."""
+
+    t: np.ndarray
+    X: np.ndarray
+    U: np.ndarray
+    J: float
+    success: bool
+    status: str
+    solve_time: float
+    iterations: int
+
+
+def solve_tracking_ocp(reference: Reference, q0: np.ndarray, cfg: ControllerConfig,
+                       t0: float = 0.0, t_end: Optional[float] = None,
+                       plant_dt: float = 1e-3, guess_u: Optional[np.ndarray] = None,
+                       guess_x: Optional[np.ndarray] = None, max_iter: int = 500,
+                       max_cpu_time: float = 120.0, tol: float = 1e-10,
+                       beta_max: float = math.pi / 2) -> OcpResult:
+    """
+    Solve the tracking OCP from q0 at t0 (s) to t_end (default: the reference's end).
+
+    Control intervals of cfg.dt, each integrated with ``round(cfg.dt / plant_dt)`` RK4 steps.
+    ``guess_u`` (N, 2) and/or ``guess_x`` (N+1, 4) initialise IPOPT.
+    """
+    import casadi as ca
+
+    dt = cfg.dt
+    m = int(round(dt / plant_dt))
+    h = dt / m
+    t_end = reference.duration if t_end is None else t_end
+    n = int(round((t_end - t0) / dt))
+    t_nodes = t0 + dt * np.arange(n + 1)
+    sub_t = t0 + h * np.arange(n * m + 1)
+    zr = np.array([reference.sample(float(t)).z for t in sub_t])  # (n*m+1, 2)
+    d = cfg.hitch_length
+
+    x = ca.SX.sym('x', 4)
+    u = ca.SX.sym('u', 2)
+    zref = ca.SX.sym('zref', 2, m + 1)
+
+    def f(s: ca.SX) -> ca.SX:
+        c = u[0] * ca.cos(s[2] - s[3])
+        return ca.vertcat(c * ca.cos(s[3]), c * ca.sin(s[3]), u[1],
+                          u[0] * ca.sin(s[2] - s[3]) / d)
+
+    s = x
+    cost = 0
+    e0 = s[0:2] - zref[:, 0]
+    prev = ca.dot(e0, e0)
+    for j in range(m):
+        k1 = f(s)
+        k2 = f(s + 0.5 * h * k1)
+        k3 = f(s + 0.5 * h * k2)
+        k4 = f(s + h * k3)
+        s = s + (h / 6.0) * (k1 + 2 * k2 + 2 * k3 + k4)
+        e = s[0:2] - zref[:, j + 1]
+        cur = ca.dot(e, e)
+        cost = cost + 0.5 * h * (prev + cur)
+        prev = cur
+    step = ca.Function('step', [x, u, zref], [s, cost]).expand()
+    stepn = step.map(n, 'serial')
+
+    opti = ca.Opti()
+    X = opti.variable(4, n + 1)
+    U = opti.variable(2, n)
+    zr_blocks = np.hstack([zr[k * m:(k + 1) * m + 1].T for k in range(n)])  # (2, n*(m+1))
+    xn, cn = stepn(X[:, :n], U, zr_blocks)
+    opti.subject_to(X[:, 1:] == xn)
+    opti.subject_to(X[:, 0] == np.asarray(q0, dtype=float))
+    opti.subject_to(opti.bounded(-cfg.v_max, U[0, :], cfg.v_max))
+    opti.subject_to(opti.bounded(-cfg.omega_max, U[1, :], cfg.omega_max))
+    opti.subject_to(opti.bounded(-beta_max, X[2, :] - X[3, :], beta_max))
+    total = ca.sum2(cn)
+    opti.minimize(total)
+    if guess_u is not None:
+        opti.set_initial(U, np.asarray(guess_u, dtype=float).T)
+    if guess_x is not None:
+        opti.set_initial(X, np.asarray(guess_x, dtype=float).T)
+    else:
+        opti.set_initial(X, np.tile(np.asarray(q0, dtype=float)[:, None], (1, n + 1)))
+    opti.solver('ipopt', {'print_time': False},
+                {'max_iter': max_iter, 'tol': tol, 'print_level': 0, 'sb': 'yes',
+                 'max_cpu_time': max_cpu_time, 'acceptable_tol': 1e-8})
+    t_start = time.perf_counter()
+    try:
+        sol = opti.solve()
+        success = True
+        get = sol.value
+        stats = sol.stats()
+    except RuntimeError:
+        success = False
+        get = opti.debug.value
+        stats = opti.debug.stats()
+    elapsed = time.perf_counter() - t_start
+    return OcpResult(t_nodes, np.array(get(X)).T.reshape(n + 1, 4),
+                     np.array(get(U)).T.reshape(n, 2), float(get(total)),
+                     success, str(stats.get('return_status', '')), elapsed,
+                     int(stats.get('iter_count', -1)))
+
+
+def _linearisations(res: OcpResult, cfg: ControllerConfig, plant_dt: float) -> tuple:
+    """Jacobians A_k (N, 4, 4), B_k (N, 4, 2) of the one-period map along the plan."""
+    from .model import rk4_step
+    m = int(round(cfg.dt / plant_dt))
+    h = cfg.dt / m
+    d = cfg.hitch_length
+
+    def period(q: np.ndarray, u: np.ndarray) -> np.ndarray:
+        for _ in range(m):
+            q = rk4_step(q, u, d, h)
+        return q
+
+    n = len(res.U)
+    a = np.empty((n, 4, 4))
+    b = np.empty((n, 4, 2))
+    eps = 1e-6
+    for k in range(n):
+        x, u = res.X[k], res.U[k]
+        for i in range(4):
+            dx = np.zeros(4)
+            dx[i] = eps
+            a[k, :, i] = (period(x + dx, u) - period(x - dx, u)) / (2 * eps)
+        for i in range(2):
+            du = np.zeros(2)
+            du[i] = eps
+            b[k, :, i] = (period(x, u + du) - period(x, u - du)) / (2 * eps)
+    return a, b
+
+
+def tv_lqr(a: np.ndarray, b: np.ndarray, q: np.ndarray, r: np.ndarray) -> np.ndarray:
+    """Gains K_k (N, 2, 4) of the finite-horizon discrete LQR along (A_k, B_k)."""
+    n = len(a)
+    p = q.copy()
+    k_gain = np.empty((n, 2, 4))
+    for k in range(n - 1, -1, -1):
+        bt_p = b[k].T @ p
+        k_gain[k] = np.linalg.solve(r + bt_p @ b[k], bt_p @ a[k])
+        p = q + a[k].T @ p @ (a[k] - b[k] @ k_gain[k])
+        p = 0.5 * (p + p.T)
+    return k_gain
+
+
+class OptimalPlanController(Controller):
+    """
+    Plan the best rejoin from the measured state, then track the plan (``controller: optimal``).
+
+    At ``reset`` it solves the tracking OCP (the same problem as the lower bound) from the
+    measured state over the rest of the reference, and a time-varying LQR around that plan.
+    Each step applies u_k* - K_k (q - x_k*), saturated: microseconds per step; the plan itself
+    takes seconds, once (``plan_time``). If the solver fails or exceeds ``max_plan_time``, or
+    the state leaves the plan by more than ``max_deviation`` m, it falls back to the exact flat
+    tracker, which is also what a consistent start reduces to (the plan is then the feedforward).
+    """
+
+    name = 'optimal'
+
+    def __init__(self, config: ControllerConfig, reference: Reference,
+                 max_plan_time: float = 60.0, max_deviation: float = 0.25,
+                 plant_dt: float = 1e-3) -> None:
+        super().__init__(config, reference)
+        self.max_plan_time = max_plan_time
+        self.max_deviation = max_deviation
+        self.plant_dt = plant_dt
+        self.fallback = FlatTracker(config._replace_controller('flat'), reference)
+        self.plan: Optional[OcpResult] = None
+        self.gains: Optional[np.ndarray] = None
+        self.use_fallback = False
+        self.plan_time = 0.0
+        self.reason = ''
+
+    def _gains(self) -> None:
+        self.fallback.reconfigure(self.config._replace_controller('flat'))
+
+    def reset(self, t: float, q: np.ndarray) -> None:
+        """Solve the OCP from q at t and the TV-LQR around it; fall back on failure."""
+        self.fallback.reset(t, q)
+        self.use_fallback = False
+        t_end = self.reference.duration
+        if t_end - t < 2 * self.config.dt:
+            self.use_fallback, self.reason = True, 'too little of the plan left'
+            return
+        t0 = time.perf_counter()
+        try:
+            # the plan respects the package's hitch_limit (the bound allows pi/2)
+            res = solve_tracking_ocp(self.reference, q, self.config, t, t_end, self.plant_dt,
+                                     max_cpu_time=self.max_plan_time,
+                                     beta_max=self.config.hitch_limit)
+        except Exception as exc:  # noqa: B902 - any solver trouble means: use the fallback
+            self.use_fallback, self.reason = True, f'solver error: {exc}'
+            self.plan_time = time.perf_counter() - t0
+            return
+        if not res.success or not np.all(np.isfinite(res.U)):
+            self.use_fallback, self.reason = True, f'solver: {res.status}'
+            self.plan_time = time.perf_counter() - t0
+            return
+        a, b = _linearisations(res, self.config, self.plant_dt)
+        dt = self.config.dt
+        self.gains = tv_lqr(a, b, np.diag([1.0, 1.0, 0.1, 0.1]) * dt,
+                            np.diag([0.05, 0.05]) * dt)
+        self.plan = res
+        self.plan_time = time.perf_counter() - t0
+
+    def _step(self, q: np.ndarray, sample: FlatSample) -> Command:
+        if not self.use_fallback and self.plan is not None:
+            k = int(round((sample.t - self.plan.t[0]) / self.config.dt))
+            if 0 <= k < len(self.plan.U):
+                dx = np.asarray(q, dtype=float) - self.plan.X[k]
+                if math.hypot(dx[0], dx[1]) > self.max_deviation:
+                    self.use_fallback, self.reason = True, 'left the plan'
+                    self.fallback.reset(sample.t, q)
+                else:
+                    dx[2] = math.remainder(dx[2], 2 * math.pi)
+                    dx[3] = math.remainder(dx[3], 2 * math.pi)
+                    u = self.plan.U[k] - self.gains[k] @ dx
+                    v = max(-self.config.v_max, min(self.config.v_max, float(u[0])))
+                    w = max(-self.config.omega_max, min(self.config.omega_max, float(u[1])))
+                    # keep the fallback's extension state warm for a later switch
+                    self.fallback.v_k = v * math.cos(q[2] - q[3])
+                    return Command(v, w, v != u[0], w != u[1])
+        return self.fallback._step(q, sample)
