@@ -122,3 +122,25 @@ def test_not_a_bag(tmp_path):
         read_bag(str(tmp_path / 'missing'), ['/x'])
     with pytest.raises(BagError, match='not a rosbag2 bag'):
         read_bag(str(tmp_path), ['/x'])
+
+
+@pytest.mark.parametrize('frame,child', [('odom', 'trailer_link'), ('', ''), ('a' * 13, 'bc')])
+def test_fast_odometry_decoder_matches_full_deserialisation(frame, child):
+    from tractor_trailer_ros.bag.reader import decode_odometry
+    msg = _odom(123)
+    msg.header.frame_id = frame
+    msg.child_frame_id = child
+    msg.pose.pose.orientation.z = 0.3
+    msg.twist.twist.angular.z = -0.7
+    raw = bytes(STORE.serialize_cdr(msg, 'nav_msgs/msg/Odometry'))
+    full = STORE.deserialize_cdr(raw, 'nav_msgs/msg/Odometry')
+    fast = decode_odometry(raw)
+    assert fast.stamp_ns == full.header.stamp.sec * 10**9 + full.header.stamp.nanosec
+    assert fast.frame_id == frame and fast.child_frame_id == child
+    p, o = full.pose.pose.position, full.pose.pose.orientation
+    lin, ang = full.twist.twist.linear, full.twist.twist.angular
+    assert (fast.x, fast.y, fast.z, fast.qx, fast.qy, fast.qz, fast.qw) == (
+        p.x, p.y, p.z, o.x, o.y, o.z, o.w)
+    assert (fast.vx, fast.vy, fast.vz, fast.wx, fast.wy, fast.wz) == (
+        lin.x, lin.y, lin.z, ang.x, ang.y, ang.z)
+    assert fast.qz == 0.3 and fast.wz == -0.7

@@ -43,8 +43,8 @@ def test_records_discovered_types_with_their_qos(ctx, executor, spin, tmp_path):
         written == {'/trailer/odom': 30, '/reference/path': 1}
     c = read_bag(str(rec.path), ['/trailer/odom', '/reference/path'])
     msgs = [m for _, m in c.messages['/trailer/odom']]
-    assert [m.header.stamp.nanosec for m in msgs] == [(i * 10_000_000) % 10**9 for i in range(30)]
-    assert msgs[7].pose.pose.position.x == pytest.approx(0.7)
+    assert [m.stamp_ns for m in msgs] == [i * 10_000_000 for i in range(30)]
+    assert msgs[7].x == pytest.approx(0.7) and msgs[7].child_frame_id == 'trailer_link'
     assert c.types['/trailer/odom'] == 'nav_msgs/msg/Odometry'
     meta = yaml.safe_load((rec.path / 'metadata.yaml').read_text())
     topics = {t['topic_metadata']['name']: t['topic_metadata']
@@ -123,8 +123,7 @@ def test_process_killed_keeps_messages_up_to_last_flush(tmp_path):
     c = read_bag(str(bag_dir), ['/trailer/odom'])
     msgs = [m for _, m in c.messages['/trailer/odom']]
     assert len(msgs) == 150
-    assert [round(m.pose.pose.position.x, 6) for m in msgs] == [round(0.1 * i, 6)
-                                                                for i in range(150)]
+    assert [round(m.x, 6) for m in msgs] == [round(0.1 * i, 6) for i in range(150)]
     assert any('not closed' in n for n in c.notes)
     out = Path(tmp_path / 'recovered')
     from tractor_trailer_ros.bag.recover import recover

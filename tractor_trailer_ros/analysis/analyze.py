@@ -5,7 +5,7 @@ from typing import Any, Dict, List, Optional
 
 import numpy as np
 
-from ..bag.reader import BagContents, BagError, read_bag
+from ..bag.reader import BagContents, BagError, Odom, read_bag
 from ..core.metrics import tracking_errors, TrackingSeries
 from ..core.planner import SampledTrajectory
 
@@ -29,6 +29,8 @@ class Analysis:
 
 
 def _stamp(msg: Any) -> int:
+    if isinstance(msg, Odom):
+        return msg.stamp_ns
     return int(msg.header.stamp.sec) * 1_000_000_000 + int(msg.header.stamp.nanosec)
 
 
@@ -60,8 +62,7 @@ def hitch_length_from(contents: BagContents, names: Dict[str, str]) -> Optional[
     for _, m in contents.messages.get(names['trailer'], []):
         other = tr.get(_stamp(m))
         if other is not None:
-            a, b = m.pose.pose.position, other.pose.pose.position
-            return float(np.hypot(a.x - b.x, a.y - b.y))
+            return float(np.hypot(m.x - other.x, m.y - other.y))
     return None
 
 
@@ -94,11 +95,10 @@ def analyze(path: str, topics: Optional[Dict[str, str]] = None, t_start: Optiona
     order = np.argsort(stamps, kind='stable')
     trailer = [trailer[i][1] for i in order]
     stamps = stamps[order]
-    x = np.array([m.pose.pose.position.x for m in trailer])
-    y = np.array([m.pose.pose.position.y for m in trailer])
-    v_k = np.array([m.twist.twist.linear.x for m in trailer])
-    tractor = {_stamp(m): m.twist.twist.linear.x
-               for _, m in contents.messages[names['tractor']]}
+    x = np.array([m.x for m in trailer])
+    y = np.array([m.y for m in trailer])
+    v_k = np.array([m.vx for m in trailer])
+    tractor = {m.stamp_ns: m.vx for _, m in contents.messages[names['tractor']]}
     if tractor:
         tt = np.array(sorted(tractor))
         v = np.interp(stamps, tt, np.array([tractor[k] for k in tt]))
@@ -135,8 +135,7 @@ def analyze(path: str, topics: Optional[Dict[str, str]] = None, t_start: Optiona
         if t_end is not None:
             keep &= tau <= t_end
         interp = [np.interp(stamps[keep], rs, np.array(vals)) for vals in (
-            [m.pose.pose.position.x for m in rm], [m.pose.pose.position.y for m in rm],
-            [m.twist.twist.linear.x for m in rm])]
+            [m.x for m in rm], [m.y for m in rm], [m.vx for m in rm])]
         xr, yr, vkr = interp
         vr = vkr
         t_rel = tau[keep]

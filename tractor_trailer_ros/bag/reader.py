@@ -1,7 +1,9 @@
 """Read rosbag2 bags with rosbags; scan the records of cut-off or unclosed MCAP files."""
 
+from collections import namedtuple
 from dataclasses import dataclass, field
 from pathlib import Path
+import struct
 from typing import Any, Dict, Iterable, List, Tuple
 
 from rosbags.rosbag2 import Reader
@@ -20,6 +22,43 @@ class BagContents:
     types: Dict[str, str]
     complete: bool = True
     notes: List[str] = field(default_factory=list)
+
+
+_TIME = struct.Struct('<iI')
+_U32 = struct.Struct('<I')
+_POSE = struct.Struct('<7d')
+_TWIST = struct.Struct('<6d')
+
+
+#: The fields of a nav_msgs/Odometry that the analysis uses (SI units, stamp in ns).
+Odom = namedtuple('Odom', 'stamp_ns frame_id child_frame_id x y z qx qy qz qw vx vy vz wx wy wz')
+
+
+def decode_odometry(raw: bytes) -> Odom:
+    """Decode a CDR (little-endian) nav_msgs/Odometry into an Odom, skipping the covariances.
+
+    Many times faster than a full deserialisation, which also builds both 6 x 6 covariances.
+    Raises ValueError for big-endian data.
+    """
+    if raw[1] != 1:
+        raise ValueError('big-endian CDR')
+    b = memoryview(raw)[4:]
+    sec, nsec = _TIME.unpack_from(b, 0)
+    (n1,) = _U32.unpack_from(b, 8)
+    frame = bytes(b[12:12 + n1 - 1]).decode()
+    pos = (12 + n1 + 3) & ~3
+    (n2,) = _U32.unpack_from(b, pos)
+    child = bytes(b[pos + 4:pos + 4 + n2 - 1]).decode()
+    pos = (pos + 4 + n2 + 7) & ~7
+    pose = _POSE.unpack_from(b, pos)
+    twist = _TWIST.unpack_from(b, pos + 8 * (7 + 36))
+    return Odom(sec * 1_000_000_000 + nsec, frame, child, *pose, *twist)
+
+
+def _decoder(store: Any, msgtype: str) -> Any:
+    if msgtype == 'nav_msgs/msg/Odometry':
+        return decode_odometry
+    return lambda raw: store.deserialize_cdr(raw, msgtype)
 
 
 def _mcap_files(path: Path) -> List[Path]:
@@ -64,8 +103,9 @@ def _read_rosbags(p: Path, wanted: set) -> BagContents:
             types[c.topic] = c.msgtype
             if c.msgtype not in store.fielddefs:
                 store.register(get_types_from_msg(c.msgdef.data, c.msgtype))
+        decoders = {c.id: _decoder(store, c.msgtype) for c in conns}
         for conn, t_ns, raw in reader.messages(connections=conns):
-            out[conn.topic].append((t_ns, store.deserialize_cdr(raw, conn.msgtype)))
+            out[conn.topic].append((t_ns, decoders[conn.id](raw)))
     return BagContents(out, types)
 
 
@@ -98,8 +138,7 @@ def _scan(p: Path, wanted: set) -> BagContents:
                         if sc.name not in store.fielddefs:
                             store.register(get_types_from_msg(sc.data.decode(), sc.name))
                         types[ch.topic] = sc.name
-                        out[ch.topic].append((rec.log_time,
-                                              store.deserialize_cdr(rec.data, sc.name)))
+                        out[ch.topic].append((rec.log_time, _decoder(store, sc.name)(rec.data)))
                         n += 1
         except (McapError, EOFError, ValueError, KeyError, AssertionError) as exc:
             complete = False

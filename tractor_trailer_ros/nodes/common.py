@@ -56,8 +56,8 @@ def run_node(factory: Callable[..., Node], args: Optional[List[str]] = None,
     except Exception as exc:  # noqa: B902 - rclpy raises its RCLError for bad --ros-args
         print(f'[ERROR] cannot start: {exc}'.splitlines()[0], file=sys.stderr)
         return 1
-    signal.signal(signal.SIGINT, _raise_interrupt)
-    signal.signal(signal.SIGTERM, _raise_interrupt)
+    previous = {sig: signal.signal(sig, _raise_interrupt)
+                for sig in (signal.SIGINT, signal.SIGTERM)}
     node = None
     code = 0
     try:
@@ -80,4 +80,6 @@ def run_node(factory: Callable[..., Node], args: Optional[List[str]] = None,
                 on_shutdown(node)
             node.destroy_node()
         rclpy.try_shutdown()
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
     return code

@@ -32,6 +32,7 @@ EXTRA = {
                            (0.0, 1e9)),
     'flush_period': Spec(1.0, 'flush to disk every this many seconds (wall clock)',
                          (0.01, 3600.0)),
+    'queue_size': Spec(1000, 'subscription queue depth per topic (messages)', (1, 1_000_000)),
     'discovery_period': Spec(0.2, 'look for not yet typed topics this often (s)', (0.01, 60.0)),
 }
 
@@ -94,7 +95,7 @@ class RecorderNode(Node):
         offered = self._offered_qos(topic)
         reliable = all(q.reliable for q in offered) if offered else True
         latched = bool(offered) and all(q.transient_local for q in offered)
-        qos = QoSProfile(depth=100,
+        qos = QoSProfile(depth=self.p['queue_size'],
                          reliability=(ReliabilityPolicy.RELIABLE if reliable
                                       else ReliabilityPolicy.BEST_EFFORT),
                          durability=(DurabilityPolicy.TRANSIENT_LOCAL if latched
