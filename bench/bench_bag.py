@@ -11,11 +11,11 @@ Run: ``python bench/bench_bag.py [--messages 20000] [--hours 1.0]``.
 """
 
 import argparse
+from pathlib import Path
 import shutil
 import subprocess
 import tempfile
 import time
-from pathlib import Path
 
 from nav_msgs.msg import Odometry
 import rclpy

@@ -35,7 +35,8 @@ Odom = namedtuple('Odom', 'stamp_ns frame_id child_frame_id x y z qx qy qz qw vx
 
 
 def decode_odometry(raw: bytes) -> Odom:
-    """Decode a CDR (little-endian) nav_msgs/Odometry into an Odom, skipping the covariances.
+    """
+    Decode a CDR (little-endian) nav_msgs/Odometry into an Odom, skipping the covariances.
 
     Many times faster than a full deserialisation, which also builds both 6 x 6 covariances.
     Raises ValueError for big-endian data.
