@@ -190,3 +190,20 @@ def test_stop_publishes_zero(ctx, executor, spin):
     node.stop()
     assert spin(lambda: len(feed.cmds) >= n0 + 2)
     assert feed.cmds[-1][1:] == (0.0, 0.0)
+
+
+def test_optimal_plans_in_background_and_falls_back_when_late(ctx, executor, spin):
+    """Zero Twist while the plan is solved; ready after the start, it yields to the flat law."""
+    node = _controller(ctx, executor, controller='optimal')
+    feed = Feeder(ctx, executor)
+    assert spin(lambda: node.trailer is not None and node.heading is not None)
+    feed.send_plan()
+    assert spin(lambda: node._planner is not None)
+    assert spin(lambda: node.status[1].startswith('planning'))
+    n0 = len(feed.cmds)
+    assert spin(lambda: len(feed.cmds) > n0 + 20)
+    assert all(v == 0.0 and w == 0.0 for _, v, w in feed.cmds[n0:])  # executor kept running
+    tracking = (DiagnosticStatus.OK, 'tracking')
+    assert spin(lambda: node._planner is None and node.status == tracking, timeout=60.0)
+    assert node.controller.name == 'flat'  # the plan was late for the 1 s start
+    assert spin(lambda: feed.cmds[-1][1] > 0.3)

@@ -83,8 +83,9 @@ def build_system(context: Context, scenario: str = 'paper', params: Optional[dic
         'duration': ref.duration, 'reverse': ref.reverse, 'start_on_odom': True,
         'start_delay': start_delay}))
     stamped = {'cmd_stamped': True}  # exact lock-step (plant_simulator docstring)
-    ctl = FlatnessControllerNode(**kw, parameter_overrides=_params({**shared, **sim,
-                                                                    **stamped}))
+    # lock-step sim time stands still while the optimal plan is solved in the foreground
+    ctl = FlatnessControllerNode(**kw, parameter_overrides=_params({
+        **shared, **sim, **stamped, 'plan_in_background': False}))
     plant = PlantSimulatorNode(**kw, parameter_overrides=_params({
         **shared, **stamped, 'initial_state': [float(v) for v in sc.q0],
         'publish_clock': publish_clock,

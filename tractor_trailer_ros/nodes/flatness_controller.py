@@ -12,6 +12,7 @@ hide it), a non-finite input or result, or a hitch angle beyond ``jackknife_limi
 """
 
 import math
+import threading
 import time
 from typing import Any, Dict, List, Optional
 
@@ -40,6 +41,8 @@ EXTRA = {
     'predict_latency': Spec(True, 'predict the state from its stamp to now with model (1) and '
                             'the last command'),
     'diagnostics_rate': Spec(2.0, 'rate of diagnostics (Hz)', (0.01, 100.0)),
+    'plan_in_background': Spec(True, "controller 'optimal': solve the plan in a thread, zero "
+                               'Twist meanwhile (false: block the executor, for lock-step sim)'),
 }
 RUNTIME = CONTROLLER_KEYS + ('input_timeout', 'jackknife_limit', 'predict_latency')
 OK, WARN, ERROR = DiagnosticStatus.OK, DiagnosticStatus.WARN, DiagnosticStatus.ERROR
@@ -66,6 +69,8 @@ class FlatnessControllerNode(Node):
         self.controller = None
         self.started = False
         self.last_u = np.zeros(2)
+        self._planner: Optional[threading.Thread] = None
+        self._plan_done_ns = 0
         self.status = (OK, 'waiting for reference/trajectory')
         self.counts = {'commands': 0, 'saturated': 0, 'rejected_inputs': 0, 'stale': 0,
                        'non_finite_commands': 0}
@@ -158,18 +163,53 @@ class FlatnessControllerNode(Node):
             f'{self.start_ns * 1e-9:.3f} s')
 
     def _plan_ahead(self) -> None:
-        """Solve the optimal controller's plan now, before the start, from the state at rest."""
+        """Solve the optimal controller's plan before the start, from the state at rest.
+
+        In a thread (``plan_in_background``) the node keeps publishing zero Twists and serving
+        its watchdogs meanwhile; a plan that is only ready after the start is discarded for the
+        flat tracker (the vehicle has not followed it).
+        """
         now = self.get_clock().now().nanoseconds
         q = self.measured_state(now)
         if q is None or now >= self.start_ns:
             return  # planned at the first control tick instead
-        t0 = time.monotonic()
-        self.controller.reset(0.0, q)
-        self.started = True
         ctl = self.controller
-        self.get_logger().info(
-            f'optimal plan from the measured state in {time.monotonic() - t0:.1f} s'
-            + (f'; falling back to the flat tracker: {ctl.reason}' if ctl.use_fallback else ''))
+
+        def work() -> None:
+            t0 = time.monotonic()
+            ctl.reset(0.0, q)
+            self._plan_done_ns = self.get_clock().now().nanoseconds
+            self.get_logger().info(
+                f'optimal plan from the measured state in {time.monotonic() - t0:.1f} s'
+                + (f'; falling back to the flat tracker: {ctl.reason}' if ctl.use_fallback
+                   else ''))
+
+        self.started = True
+        if self.p['plan_in_background']:
+            self._planner = threading.Thread(target=work, name='optimal_plan', daemon=True)
+            self._planner.start()
+        else:
+            work()
+
+    def _planning(self, t: float) -> bool:
+        """Tell whether a background plan is still being solved; handle a late one."""
+        if self._planner is None:
+            return False
+        if self._planner.is_alive():
+            if t >= 0.0:
+                self._set_status(WARN, 'planning: the plan is late for the start')
+            else:
+                self._set_status(OK, 'planning')
+            return True
+        self._planner = None
+        if self._plan_done_ns > self.start_ns:
+            self.get_logger().warning('the optimal plan was ready only after the start: '
+                                      'tracking with the flat tracker instead (raise '
+                                      'start_delay above the planning time)')
+            self.controller = make_controller(self.config._replace_controller('flat'),
+                                              self.reference)
+            self.started = False
+        return False
 
     # -- control ------------------------------------------------------------------------
     def measured_state(self, now_ns: int) -> Optional[np.ndarray]:
@@ -235,6 +275,8 @@ class FlatnessControllerNode(Node):
                 self._set_status(WARN, f"stale input: {', '.join(stale)} older than {timeout} s")
             return None
         t = (now_ns - self.start_ns) * 1e-9
+        if self._planning(t):
+            return None
         if t < 0.0:
             self._set_status(OK, f'waiting for the trajectory start in {-t:.2f} s')
             return None
