@@ -163,7 +163,8 @@ class FlatnessControllerNode(Node):
             f'{self.start_ns * 1e-9:.3f} s')
 
     def _plan_ahead(self) -> None:
-        """Solve the optimal controller's plan before the start, from the state at rest.
+        """
+        Solve the optimal controller's plan before the start, from the state at rest.
 
         In a thread (``plan_in_background``) the node keeps publishing zero Twists and serving
         its watchdogs meanwhile; a plan that is only ready after the start is discarded for the
