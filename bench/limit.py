@@ -18,32 +18,11 @@ from typing import Dict, List
 
 import numpy as np
 
-from tractor_trailer_ros.core.controllers import ControllerConfig, make_controller
+from tractor_trailer_ros.core.controllers import CommandReplay, ControllerConfig, make_controller
 from tractor_trailer_ros.core.metrics import PAPER_TABLE3, tracking_errors
 from tractor_trailer_ros.core.optimal import solve_tracking_ocp
 from tractor_trailer_ros.core.scenarios import make_scenario
 from tractor_trailer_ros.core.simulation import simulate
-
-
-class Replay:
-    """A 'controller' that plays a command sequence, one entry per control period."""
-
-    def __init__(self, cfg: ControllerConfig, reference, u: np.ndarray) -> None:
-        self.config, self.reference, self.u = cfg, reference, u
-
-    def reset(self, t: float, q: np.ndarray) -> None:
-        """Nothing to initialise."""
-
-    def reference_state(self, sample):
-        """Flat inverse of the reference, as the controllers do."""
-        from tractor_trailer_ros.core.controllers import Controller
-        return Controller.reference_state(self, sample)
-
-    def step(self, t: float, q: np.ndarray, sample):
-        """Return the planned command of this period."""
-        from tractor_trailer_ros.core.controllers import Command
-        k = min(int(round(t / self.config.dt)), len(self.u) - 1)
-        return Command(float(self.u[k, 0]), float(self.u[k, 1]))
 
 
 def bound(scenario: str, d: float) -> Dict:
@@ -59,7 +38,7 @@ def bound(scenario: str, d: float) -> Dict:
             gu, gx = np.stack([r.v[:-1:10], r.omega[:-1:10]], 1), r.q[::10]
         runs[name] = solve_tracking_ocp(sc.reference, sc.q0, cfg, guess_u=gu, guess_x=gx)
     best = min(runs.values(), key=lambda r: r.J)
-    replay = simulate(Replay(cfg, sc.reference, best.U), sc.q0)
+    replay = simulate(CommandReplay(cfg, sc.reference, best.U), sc.q0)
     return {'scenario': scenario, 'hitch_length': d,
             'J_by_guess': {k: v.J for k, v in runs.items()},
             'success': {k: v.success for k, v in runs.items()},

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from tractor_trailer_ros.core import optimal
-from tractor_trailer_ros.core.controllers import ControllerConfig, make_controller
+from tractor_trailer_ros.core.controllers import CommandReplay, ControllerConfig, make_controller
 from tractor_trailer_ros.core.metrics import PAPER_TABLE3, tracking_errors
 from tractor_trailer_ros.core.scenarios import make_scenario
 from tractor_trailer_ros.core.simulation import simulate
@@ -23,23 +23,6 @@ def _guess(name, sc, d):
     r = simulate(make_controller(ControllerConfig(controller=name, hitch_length=d),
                                  sc.reference), sc.q0)
     return np.stack([r.v[:-1:10], r.omega[:-1:10]], 1), r.q[::10]
-
-
-class _Replay:
-    def __init__(self, cfg, reference, u):
-        self.config, self.reference, self.u = cfg, reference, u
-
-    def reset(self, t, q):
-        pass
-
-    def reference_state(self, sample):
-        from tractor_trailer_ros.core.controllers import Controller
-        return Controller.reference_state(self, sample)
-
-    def step(self, t, q, sample):
-        from tractor_trailer_ros.core.controllers import Command
-        k = min(int(round(t / self.config.dt)), len(self.u) - 1)
-        return Command(*self.u[k])
 
 
 @pytest.fixture(scope='module')
@@ -64,7 +47,7 @@ def test_bound_is_stable_under_restarts_and_replays_exactly(bound_05):
     best = min(runs.values(), key=lambda r: r.J)
     assert np.abs(best.U[:, 1]).max() <= cfg.omega_max + 1e-7
     assert np.abs(best.U[:, 0]).max() <= cfg.v_max + 1e-7
-    replay = simulate(_Replay(cfg, sc.reference, best.U), sc.q0)
+    replay = simulate(CommandReplay(cfg, sc.reference, best.U), sc.q0)
     j_replay = tracking_errors(replay.series())['position']['integral_sq']
     assert abs(j_replay - best.J) / best.J < REPLAY_TOL
 

@@ -7,7 +7,7 @@ dynamic-extension state (the paper integrates v' = lambda_1 xi; the flat tracker
 v_K and a), advanced by ``dt`` inside ``step``.
 """
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 import math
 from typing import Optional, Sequence, Tuple
 
@@ -42,7 +42,6 @@ class ControllerConfig:
     v_eps: float = 0.05
     initial_speed: Optional[float] = None
     paper_rows: str = 'corrected'
-    extra: dict = field(default_factory=dict, compare=False, repr=False)
 
     def __post_init__(self) -> None:
         """Validate every field; raise ValueError naming the offending parameter."""
@@ -325,6 +324,28 @@ class FlatTracker(Controller):
         self.v_k = v_k + a * dt + 0.5 * jerk * dt * dt
         self.a = a + jerk * dt
         return Command(v_cmd, omega, v_sat, w_sat, limited)
+
+
+class CommandReplay(Controller):
+    """
+    Play a command sequence ``commands`` (N, 2) = [v, omega], one row per control period.
+
+    Open loop: how the bound's optimal commands are replayed through ``simulate``.
+    """
+
+    name = 'replay'
+
+    def __init__(self, config: ControllerConfig, reference: Reference,
+                 commands: np.ndarray) -> None:
+        super().__init__(config, reference)
+        self.commands = np.asarray(commands, dtype=float)
+
+    def reset(self, t: float, q: np.ndarray) -> None:
+        """Nothing to initialise."""
+
+    def _step(self, q: np.ndarray, sample: FlatSample) -> Command:
+        k = min(int(round(sample.t / self.config.dt)), len(self.commands) - 1)
+        return Command(float(self.commands[k, 0]), float(self.commands[k, 1]))
 
 
 def make_controller(config: ControllerConfig, reference: Reference) -> Controller:

@@ -164,11 +164,6 @@ class PlantSimulatorNode(Node):
         js.velocity = [w - qdot[3]]
         self.joint_pub.publish(js)
 
-    @property
-    def now_ns(self) -> Optional[int]:
-        """Return the simulated time of the last published state (ns)."""
-        return self.sim_ns
-
 
 def main(args: Optional[list] = None) -> int:
     """Entry point of ``ros2 run tractor_trailer_ros plant_simulator``."""
