@@ -68,8 +68,9 @@ class Feeder:
         phi = st.phi + self.extra_beta
         self.trailer_pub.publish(make_odometry(stamp, 'odom', 'trailer_link', x, st.y,
                                                st.theta, st.v_trailer, st.theta_dot))
-        self.tractor_pub.publish(make_odometry(stamp, 'odom', 'base_link', 0.0, 0.0, phi,
-                                               st.v, st.omega))
+        self.tractor_pub.publish(make_odometry(
+            stamp, 'odom', 'base_link', st.x + D * math.cos(st.theta),
+            st.y + D * math.sin(st.theta), phi, st.v, st.omega))
         js = JointState(name=['hitch_joint'], position=[phi - st.theta])
         js.header.stamp = stamp
         self.joint_pub.publish(js)
@@ -150,11 +151,18 @@ def test_jackknife_gives_zero_and_error_diagnostic(ctx, executor, spin):
                             for a in feed.diags for s in a.status))
 
 
-def test_twist_stamped_and_hitch_angle_from_joint_states(ctx, executor, spin):
-    _controller(ctx, executor, cmd_stamped=True, heading_source='joint_states')
+@pytest.mark.parametrize('source', [{'heading_source': 'joint_states'},
+                                    {'trailer_pose_source': 'tractor_and_hitch'}])
+def test_twist_stamped_and_other_state_sources(ctx, executor, spin, source):
+    node = _controller(ctx, executor, cmd_stamped=True, **source)
     feed = Feeder(ctx, executor, TwistStamped)
     feed.send_plan()
     assert spin(lambda: feed.t_ns > START_NS + 2_000_000_000 and feed.cmds[-1][1] > 0.3)
+    q = node.measured_state(feed.t_ns)
+    st = REF.state((feed.t_ns - START_NS) * 1e-9, D)
+    assert q == pytest.approx([st.x, st.y, st.phi, st.theta], abs=0.05)
+    t, v, _ = feed.cmds[-1]
+    assert v == pytest.approx(REF.state((t - START_NS) * 1e-9, D).v, abs=0.02)
 
 
 @pytest.mark.parametrize('name,value', [('hitch_length', -1.0), ('omega_max', 0.0),
@@ -196,7 +204,7 @@ def test_optimal_plans_in_background_and_falls_back_when_late(ctx, executor, spi
     """Zero Twist while the plan is solved; ready after the start, it yields to the flat law."""
     node = _controller(ctx, executor, controller='optimal')
     feed = Feeder(ctx, executor)
-    assert spin(lambda: node.trailer is not None and node.heading is not None)
+    assert spin(lambda: all(v is not None for v in node.inputs.values()))
     feed.send_plan()
     assert spin(lambda: node._planner is not None)
     assert spin(lambda: node.status[1].startswith('planning'))

@@ -2,7 +2,10 @@
 ``flatness_controller``: makes the trailer track ``reference/trajectory`` through ``cmd_vel``.
 
 Inputs: ``trailer/odom`` (K and theta), the tractor heading phi from ``tractor/odom`` or the hitch
-angle from ``joint_states`` (``heading_source``), and the plan on ``reference/trajectory``.
+angle from ``joint_states`` (``heading_source``), and the plan on ``reference/trajectory``. A
+tractor without trailer odometry sets ``trailer_pose_source: tractor_and_hitch``: K and theta are
+then computed from ``tractor/odom`` and the hitch angle in ``joint_states`` (theta = phi - beta,
+K = P - d (cos theta, sin theta)).
 Output: ``cmd_vel`` (Twist; TwistStamped with ``cmd_stamped``, as ros2_control's
 diff_drive_controller takes in Jazzy) at ``control_rate``, and ``diagnostics``.
 
@@ -36,6 +39,8 @@ from ..core.model import hitch_angle, rk4_step
 EXTRA = {
     'heading_source': Spec('tractor_odom', "tractor heading from 'tractor_odom' or "
                            "'joint_states' (hitch angle)"),
+    'trailer_pose_source': Spec('trailer_odom', "trailer pose from 'trailer_odom', or from "
+                                "'tractor_and_hitch' (tractor/odom + joint_states)"),
     'hitch_joint': Spec('hitch_joint', 'joint name of the hitch angle in joint_states'),
     'cmd_stamped': Spec(False, 'publish geometry_msgs/TwistStamped instead of Twist'),
     'predict_latency': Spec(True, 'predict the state from its stamp to now with model (1) and '
@@ -60,10 +65,19 @@ class FlatnessControllerNode(Node):
         if self.p['heading_source'] not in ('tractor_odom', 'joint_states'):
             raise ValueError("heading_source must be 'tractor_odom' or 'joint_states', got "
                              f"{self.p['heading_source']!r}")
-        self.trailer: Optional[tuple] = None   # (x, y, theta, stamp_ns), steady rx time
-        self.trailer_rx = -math.inf
-        self.heading: Optional[tuple] = None   # ('phi' | 'beta', value, stamp_ns)
-        self.heading_rx = -math.inf
+        if self.p['trailer_pose_source'] not in ('trailer_odom', 'tractor_and_hitch'):
+            raise ValueError("trailer_pose_source must be 'trailer_odom' or "
+                             f"'tractor_and_hitch', got {self.p['trailer_pose_source']!r}")
+        if self.p['trailer_pose_source'] == 'tractor_and_hitch':
+            self.required = ('tractor/odom', 'joint_states')
+        else:
+            self.required = ('trailer/odom', 'tractor/odom' if self.p['heading_source'] ==
+                             'tractor_odom' else 'joint_states')
+        # latest value and steady-clock receipt time of each input:
+        # trailer/odom (x, y, theta, stamp_ns), tractor/odom (x, y, phi, stamp_ns),
+        # joint_states (beta, stamp_ns)
+        self.inputs: Dict[str, Optional[tuple]] = dict.fromkeys(self.required)
+        self.received: Dict[str, float] = dict.fromkeys(self.required, -math.inf)
         self.reference = None
         self.start_ns = 0
         self.controller = None
@@ -77,11 +91,12 @@ class FlatnessControllerNode(Node):
         self.cmd_pub = self.create_publisher(
             TwistStamped if self.p['cmd_stamped'] else Twist, 'cmd_vel', 10)
         self.diag_pub = self.create_publisher(DiagnosticArray, 'diagnostics', 10)
-        self.create_subscription(Odometry, 'trailer/odom', self._on_trailer, 10)
-        if self.p['heading_source'] == 'tractor_odom':
-            self.create_subscription(Odometry, 'tractor/odom', self._on_tractor, 10)
-        else:
-            self.create_subscription(JointState, 'joint_states', self._on_joints, 10)
+        callbacks = {'trailer/odom': (Odometry, self._on_trailer),
+                     'tractor/odom': (Odometry, self._on_tractor),
+                     'joint_states': (JointState, self._on_joints)}
+        for name in self.required:
+            msg_type, cb = callbacks[name]
+            self.create_subscription(msg_type, name, cb, 10)
         self.create_subscription(MultiDOFJointTrajectory, 'reference/trajectory',
                                  self._on_trajectory, LATCHED_QOS)
         self.add_on_set_parameters_callback(self._on_set_parameters)
@@ -102,7 +117,8 @@ class FlatnessControllerNode(Node):
 
     def _on_set_parameters(self, params: List[Parameter]) -> SetParametersResult:
         fixed = [p.name for p in params if p.name in ('control_rate', 'heading_source',
-                                                      'cmd_stamped', 'controller')
+                                                      'trailer_pose_source', 'cmd_stamped',
+                                                      'controller')
                  and p.value != self.p.get(p.name)]
         if fixed:
             return SetParametersResult(successful=False,
@@ -122,20 +138,24 @@ class FlatnessControllerNode(Node):
         self.counts['rejected_inputs'] += 1
         self.get_logger().error(f'non-finite {what} dropped', throttle_duration_sec=1.0)
 
+    def _store(self, name: str, value: tuple) -> None:
+        self.inputs[name] = value
+        self.received[name] = time.monotonic()
+
     def _on_trailer(self, msg: Odometry) -> None:
         if not odometry_is_finite(msg):
             return self._reject('trailer/odom')
         x, y, theta, _ = odometry_values(msg)
         stamp = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
-        self.trailer = (x, y, theta, stamp)
-        self.trailer_rx = time.monotonic()
+        self._store('trailer/odom', (x, y, theta, stamp))
 
     def _on_tractor(self, msg: Odometry) -> None:
         if not odometry_is_finite(msg):
             return self._reject('tractor/odom')
         stamp = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
-        self.heading = ('phi', quaternion_to_yaw(msg.pose.pose.orientation), stamp)
-        self.heading_rx = time.monotonic()
+        p = msg.pose.pose.position
+        self._store('tractor/odom', (p.x, p.y, quaternion_to_yaw(msg.pose.pose.orientation),
+                                     stamp))
 
     def _on_joints(self, msg: JointState) -> None:
         if self.p['hitch_joint'] not in msg.name:
@@ -144,8 +164,7 @@ class FlatnessControllerNode(Node):
         if i >= len(msg.position) or not math.isfinite(msg.position[i]):
             return self._reject('joint_states hitch angle')
         stamp = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
-        self.heading = ('beta', msg.position[i], stamp)
-        self.heading_rx = time.monotonic()
+        self._store('joint_states', (msg.position[i], stamp))
 
     def _on_trajectory(self, msg: MultiDOFJointTrajectory) -> None:
         try:
@@ -215,17 +234,25 @@ class FlatnessControllerNode(Node):
     # -- control ------------------------------------------------------------------------
     def measured_state(self, now_ns: int) -> Optional[np.ndarray]:
         """[x, y, phi, theta] at now_ns, predicted from the odometry stamp if enabled."""
-        if self.trailer is None or self.heading is None:
+        if any(v is None for v in self.inputs.values()):
             return None
-        x, y, theta, stamp = self.trailer
-        kind, value, _ = self.heading
-        phi = value if kind == 'phi' else theta + value
+        d = self.config.hitch_length
+        if 'trailer/odom' in self.inputs:
+            x, y, theta, stamp = self.inputs['trailer/odom']
+            if 'tractor/odom' in self.inputs:
+                phi = self.inputs['tractor/odom'][2]
+            else:
+                phi = theta + self.inputs['joint_states'][0]
+        else:  # tractor_and_hitch: K behind P along the trailer's heading
+            px, py, phi, stamp = self.inputs['tractor/odom']
+            theta = phi - self.inputs['joint_states'][0]
+            x, y = px - d * math.cos(theta), py - d * math.sin(theta)
         q = np.array([x, y, theta + hitch_angle(phi, theta), theta])
         lag = (now_ns - stamp) * 1e-9
         if self.p['predict_latency'] and 0.0 < lag <= self.p['input_timeout']:
             n = max(1, int(math.ceil(lag / 1e-3)))
             for _ in range(n):
-                q = rk4_step(q, self.last_u, self.config.hitch_length, lag / n)
+                q = rk4_step(q, self.last_u, d, lag / n)
         return q
 
     def _set_status(self, level: int, message: str, log: bool = True) -> None:
@@ -263,13 +290,10 @@ class FlatnessControllerNode(Node):
             return None
         wall = time.monotonic()
         timeout = self.p['input_timeout']
-        stale = [name for name, rx in (('trailer/odom', self.trailer_rx),
-                                       (self.p['heading_source'], self.heading_rx))
-                 if wall - rx > timeout]
+        stale = [name for name, rx in self.received.items() if wall - rx > timeout]
         if stale:
             self.counts['stale'] += 1
-            never = [n for n, v in (('trailer/odom', self.trailer), ('heading', self.heading))
-                     if v is None]
+            never = [n for n, v in self.inputs.items() if v is None]
             if never and not self.started:
                 self._set_status(OK, 'waiting for ' + ', '.join(never))
             else:
