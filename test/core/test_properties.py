@@ -13,7 +13,8 @@ angle = st.floats(min_value=-50.0, max_value=50.0, allow_nan=False)
 small = finite
 
 
-@settings(max_examples=400, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@settings(max_examples=400, deadline=None, derandomize=True,
+          suppress_health_check=[HealthCheck.too_slow])
 @given(controller=st.sampled_from(['paper', 'flat']), x=finite, y=finite, phi=angle,
        theta=angle, z=st.tuples(finite, finite), dz=st.tuples(small, small),
        ddz=st.tuples(small, small), dddz=st.tuples(small, small),

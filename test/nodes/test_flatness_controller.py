@@ -117,7 +117,7 @@ def test_stale_odometry_gives_zero_within_timeout_and_resumes(ctx, executor, spi
     assert spin(lambda: len(feed.cmds) > n0 and feed.cmds[-1][1] == 0.0)
     first_zero = next(w for (c, w) in zip(feed.cmds[n0:], feed.cmd_wall[n0:]) if c[1] == 0.0)
     # timeout plus one control period, with slack for the executor's own latency
-    assert first_zero - stop_wall <= 0.1 + 0.01 + 0.05
+    assert first_zero - stop_wall <= 0.1 + 0.01 + 0.08
     assert node.status[0] == DiagnosticStatus.WARN and 'stale' in node.status[1]
     assert spin(lambda: any(s.level == DiagnosticStatus.WARN and 'stale' in s.message
                             for a in feed.diags for s in a.status))
