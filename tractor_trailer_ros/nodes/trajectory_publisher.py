@@ -27,7 +27,8 @@ EXTRA = {
     'duration': Spec(10.0, 'duration t_f of the S-curve (s)', (1e-3, 1e6)),
     'reverse': Spec(False, 'back the trailer along the segment'),
     'start_delay': Spec(0.0, 'delay before the trajectory starts (s)', (0.0, 1e6)),
-    'start_on_odom': Spec(True, 'start on the first trailer/odom (else at node start)'),
+    'start_on_odom': Spec(True, 'start on the first message on start_topic (else at node start)'),
+    'start_topic': Spec('trailer/odom', 'nav_msgs/Odometry topic whose first message starts it'),
     'sample_rate': Spec(100.0, 'knots per second in reference/trajectory (Hz)', (0.1, 10000.0)),
     'publish_rate': Spec(100.0, 'rate of reference/odom (Hz)', (0.1, 10000.0)),
     'child_frame_id': Spec('trailer_reference', 'child frame of reference/odom'),
@@ -50,7 +51,8 @@ class TrajectoryPublisherNode(Node):
         self.sampled = None
         self.odom_sub = None
         if self.p['start_on_odom']:
-            self.odom_sub = self.create_subscription(Odometry, 'trailer/odom', self._on_odom, 10)
+            self.odom_sub = self.create_subscription(Odometry, self.p['start_topic'],
+                                                     self._on_odom, 10)
         else:
             self._start(self.get_clock().now().nanoseconds)
         self.srv = self.create_service(Trigger, '~/restart', self._on_restart)
@@ -58,7 +60,7 @@ class TrajectoryPublisherNode(Node):
         self.get_logger().info(
             f"S-curve {list(self.p['start'])} -> {list(self.p['goal'])} m in "
             f"{self.p['duration']} s; "
-            + ('waiting for trailer/odom' if self.odom_sub else 'started'))
+            + (f"waiting for {self.p['start_topic']}" if self.odom_sub else 'started'))
 
     def _start(self, now_ns: int) -> None:
         self.start_ns = now_ns + int(round(self.p['start_delay'] * 1e9))
