@@ -144,3 +144,13 @@ def test_fast_odometry_decoder_matches_full_deserialisation(frame, child):
     assert (fast.vx, fast.vy, fast.vz, fast.wx, fast.wy, fast.wz) == (
         lin.x, lin.y, lin.z, ang.x, ang.y, ang.z)
     assert fast.qz == 0.3 and fast.wz == -0.7
+
+
+def test_split_by_duration(tmp_path):
+    # 250 messages 10 ms apart = 2.49 s; a new bag every 1 s of receive time
+    w = _write(tmp_path / 'bag', n=250, split_duration=1_000_000_000)
+    w.close()
+    assert [p.name for p in w.paths] == ['bag', 'bag_1', 'bag_2']
+    counts = [len(read_bag(str(p), ['/trailer/odom']).messages['/trailer/odom'])
+              for p in w.paths]
+    assert sum(counts) == 250 and counts[0] == 101
