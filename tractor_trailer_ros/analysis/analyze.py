@@ -5,9 +5,9 @@ from typing import Any, Dict, List, Optional
 
 import numpy as np
 
+from ..bag.messages import stamp_ns, trajectory_from_msg
 from ..bag.reader import BagContents, BagError, Odom, read_bag
 from ..core.metrics import tracking_errors, TrackingSeries
-from ..core.planner import SampledTrajectory
 
 DEFAULT_TOPICS = {'trailer': 'trailer/odom', 'tractor': 'tractor/odom',
                   'trajectory': 'reference/trajectory', 'reference': 'reference/odom',
@@ -29,31 +29,7 @@ class Analysis:
 
 
 def _stamp(msg: Any) -> int:
-    if isinstance(msg, Odom):
-        return msg.stamp_ns
-    return int(msg.header.stamp.sec) * 1_000_000_000 + int(msg.header.stamp.nanosec)
-
-
-def _yaw(q: Any) -> float:
-    return float(np.arctan2(2.0 * (q.w * q.z + q.x * q.y), 1.0 - 2.0 * (q.y * q.y + q.z * q.z)))
-
-
-def trajectory_from_msg(msg: Any) -> tuple:
-    """(SampledTrajectory, start ns) from a decoded MultiDOFJointTrajectory (any decoder)."""
-    pts = msg.points
-    if len(pts) < 2:
-        raise BagError('reference/trajectory has fewer than two points')
-    t = np.array([p.time_from_start.sec + p.time_from_start.nanosec * 1e-9 for p in pts])
-    z = np.array([[p.transforms[0].translation.x, p.transforms[0].translation.y] for p in pts])
-    dz = np.array([[p.velocities[0].linear.x, p.velocities[0].linear.y] if p.velocities
-                   else [0.0, 0.0] for p in pts])
-    ddz = np.array([[p.accelerations[0].linear.x, p.accelerations[0].linear.y]
-                    if p.accelerations else [0.0, 0.0] for p in pts])
-    head = np.array([_yaw(p.transforms[0].rotation) for p in pts])
-    moving = np.hypot(dz[:, 0], dz[:, 1]) > 1e-6
-    reverse = bool(moving.any() and np.mean((np.cos(head) * dz[:, 0]
-                                             + np.sin(head) * dz[:, 1])[moving]) < 0)
-    return SampledTrajectory(t - t[0], z, dz, ddz, reverse), _stamp(msg)
+    return msg.stamp_ns if isinstance(msg, Odom) else stamp_ns(msg)
 
 
 def hitch_length_from(contents: BagContents, names: Dict[str, str]) -> Optional[float]:
@@ -108,7 +84,10 @@ def analyze(path: str, topics: Optional[Dict[str, str]] = None, t_start: Optiona
     if trajs:
         if len(trajs) > 1:
             notes.append(f'{len(trajs)} trajectories recorded (restarts): using the last')
-        ref, start_ns = trajectory_from_msg(trajs[-1][1])
+        try:
+            ref, start_ns = trajectory_from_msg(trajs[-1][1])
+        except ValueError as exc:
+            raise BagError(f"{names['trajectory']}: {exc}") from None
         if d is None:
             raise BagError('hitch length unknown: pass --hitch-length')
         tau = (stamps - start_ns) * 1e-9

@@ -4,7 +4,7 @@ from collections import namedtuple
 from dataclasses import dataclass, field
 from pathlib import Path
 import struct
-from typing import Any, Dict, Iterable, List, Tuple
+from typing import Any, Dict, Iterable, Iterator, List, Tuple
 
 from rosbags.rosbag2 import Reader
 from rosbags.typesys import get_types_from_msg, get_typestore, Stores
@@ -110,40 +110,55 @@ def _read_rosbags(p: Path, wanted: set) -> BagContents:
     return BagContents(out, types)
 
 
-def _scan(p: Path, wanted: set) -> BagContents:
+def mcap_messages(path: Path, status: Dict[str, Any]
+                  ) -> Iterator[Tuple[str, str, str, int, bytes]]:
+    """
+    Yield (topic, msgtype, msgdef, log time ns, CDR data) of each complete message in order.
+
+    Reads record by record (no summary or index needed), so an unclosed or cut-off file yields
+    everything before the damage; then ``status['error']`` says what stopped it.
+    """
     from mcap.exceptions import McapError
     from mcap.records import Channel, Message, Schema
     from mcap.stream_reader import StreamReader
 
+    schemas: Dict[int, Any] = {}
+    channels: Dict[int, Any] = {}
+    try:
+        with open(path, 'rb') as fh:
+            for rec in StreamReader(fh, skip_magic=False, emit_chunks=False).records:
+                if isinstance(rec, Schema):
+                    schemas[rec.id] = rec
+                elif isinstance(rec, Channel):
+                    channels[rec.id] = rec
+                elif isinstance(rec, Message):
+                    ch = channels[rec.channel_id]
+                    sc = schemas[ch.schema_id]
+                    yield ch.topic, sc.name, sc.data.decode(), rec.log_time, rec.data
+    except (McapError, EOFError, ValueError, KeyError, AssertionError) as exc:
+        status['error'] = f'{type(exc).__name__}: {exc}'
+
+
+def _scan(p: Path, wanted: set) -> BagContents:
     store = get_typestore(Stores.ROS2_JAZZY)
     out: Dict[str, List[Tuple[int, Any]]] = {t: [] for t in wanted}
     types: Dict[str, str] = {}
     notes: List[str] = []
     complete = True
     for f in _mcap_files(p):
-        schemas: Dict[int, Schema] = {}
-        channels: Dict[int, Channel] = {}
+        status: Dict[str, Any] = {}
         n = 0
-        try:
-            with open(f, 'rb') as fh:
-                for rec in StreamReader(fh, skip_magic=False, emit_chunks=False).records:
-                    if isinstance(rec, Schema):
-                        schemas[rec.id] = rec
-                    elif isinstance(rec, Channel):
-                        channels[rec.id] = rec
-                    elif isinstance(rec, Message):
-                        ch = channels.get(rec.channel_id)
-                        if ch is None or ch.topic not in wanted:
-                            continue
-                        sc = schemas[ch.schema_id]
-                        if sc.name not in store.fielddefs:
-                            store.register(get_types_from_msg(sc.data.decode(), sc.name))
-                        types[ch.topic] = sc.name
-                        out[ch.topic].append((rec.log_time, _decoder(store, sc.name)(rec.data)))
-                        n += 1
-        except (McapError, EOFError, ValueError, KeyError, AssertionError) as exc:
+        for topic, msgtype, msgdef, t_ns, data in mcap_messages(f, status):
+            if topic not in wanted:
+                continue
+            if msgtype not in store.fielddefs:
+                store.register(get_types_from_msg(msgdef, msgtype))
+            types[topic] = msgtype
+            out[topic].append((t_ns, _decoder(store, msgtype)(data)))
+            n += 1
+        if 'error' in status:
             complete = False
-            notes.append(f'{f.name} is cut off or damaged ({type(exc).__name__}: {exc}); '
+            notes.append(f"{f.name} is cut off or damaged ({status['error']}); "
                          f'kept the {n} complete messages before it')
     for msgs in out.values():
         msgs.sort(key=lambda m: m[0])

@@ -5,40 +5,24 @@ Usage: ``python -m tractor_trailer_ros.bag.recover BROKEN_BAG_DIR NEW_BAG_DIR``.
 message up to the last flush is copied, byte for byte, into a properly closed rosbag2 bag.
 """
 
+from pathlib import Path
 import sys
 from typing import Dict, List, Optional
 
-from .reader import _mcap_files, BagError
+from .reader import _mcap_files, BagError, mcap_messages
 from .writer import BagWriter
 
 
 def recover(src: str, dst: str) -> Dict[str, int]:
     """Copy the readable messages of ``src`` into a new bag ``dst``; return counts per topic."""
-    from pathlib import Path
-
-    from mcap.exceptions import McapError
-    from mcap.records import Channel, Message, Schema
-    from mcap.stream_reader import StreamReader
-
     files = _mcap_files(Path(src))
     if not files:
         raise BagError(f'{src}: no .mcap file to recover')
     out = BagWriter(Path(dst))
     for f in files:
-        schemas, channels = {}, {}
-        try:
-            with open(f, 'rb') as fh:
-                for rec in StreamReader(fh, emit_chunks=False).records:
-                    if isinstance(rec, Schema):
-                        schemas[rec.id] = rec
-                    elif isinstance(rec, Channel):
-                        channels[rec.id] = rec
-                    elif isinstance(rec, Message):
-                        ch = channels[rec.channel_id]
-                        out.add_topic(ch.topic, schemas[ch.schema_id].name)
-                        out.write(ch.topic, rec.log_time, rec.data)
-        except (McapError, EOFError, ValueError, KeyError, AssertionError):
-            pass  # cut off: keep what came before
+        for topic, msgtype, _, t_ns, data in mcap_messages(f, {}):
+            out.add_topic(topic, msgtype)
+            out.write(topic, t_ns, data)
     return out.close()
 
 

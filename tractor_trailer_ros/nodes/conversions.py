@@ -7,20 +7,16 @@ from builtin_interfaces.msg import Duration, Time
 from geometry_msgs.msg import (Point, Pose, PoseStamped, Quaternion, Transform, Twist,
                                TwistStamped, Vector3)
 from nav_msgs.msg import Odometry, Path
-import numpy as np
 from trajectory_msgs.msg import MultiDOFJointTrajectory, MultiDOFJointTrajectoryPoint
 
-from ..core.planner import Reference, sample_reference, SampledTrajectory
+from ..bag.messages import trajectory_from_msg as msg_to_trajectory  # noqa: F401 (re-export)
+from ..bag.messages import yaw as quaternion_to_yaw
+from ..core.planner import Reference, sample_reference
 
 
 def yaw_to_quaternion(yaw: float) -> Quaternion:
     """Quaternion of a rotation by ``yaw`` (rad) about z."""
     return Quaternion(x=0.0, y=0.0, z=math.sin(0.5 * yaw), w=math.cos(0.5 * yaw))
-
-
-def quaternion_to_yaw(q: Quaternion) -> float:
-    """Yaw (rad) of a quaternion (rotation about z; roll and pitch ignored)."""
-    return math.atan2(2.0 * (q.w * q.z + q.x * q.y), 1.0 - 2.0 * (q.y * q.y + q.z * q.z))
 
 
 def time_to_ns(t: Time) -> int:
@@ -115,34 +111,6 @@ def trajectory_to_msg(reference: Reference, start: Time, frame_id: str, joint: s
         pt.time_from_start = seconds_to_duration(float(t))
         msg.points.append(pt)
     return msg
-
-
-def msg_to_trajectory(msg: MultiDOFJointTrajectory) -> Tuple[SampledTrajectory, int]:
-    """Return (reference, start ns) of a MultiDOFJointTrajectory; ValueError if malformed."""
-    if len(msg.points) < 2:
-        raise ValueError('trajectory has fewer than two points')
-    n = len(msg.points)
-    t = np.empty(n)
-    z, dz, ddz = np.zeros((n, 2)), np.zeros((n, 2)), np.zeros((n, 2))
-    headings = np.empty(n)
-    for i, pt in enumerate(msg.points):
-        if not pt.transforms:
-            raise ValueError(f'trajectory point {i} has no transform')
-        t[i] = duration_to_seconds(pt.time_from_start)
-        tr = pt.transforms[0].translation
-        z[i] = tr.x, tr.y
-        headings[i] = quaternion_to_yaw(pt.transforms[0].rotation)
-        if pt.velocities:
-            dz[i] = pt.velocities[0].linear.x, pt.velocities[0].linear.y
-        if pt.accelerations:
-            ddz[i] = pt.accelerations[0].linear.x, pt.accelerations[0].linear.y
-    t = t - t[0]
-    moving = np.hypot(dz[:, 0], dz[:, 1]) > 1e-6
-    reverse = False
-    if moving.any():
-        along = (np.cos(headings) * dz[:, 0] + np.sin(headings) * dz[:, 1])[moving]
-        reverse = bool(np.mean(along) < 0.0)
-    return SampledTrajectory(t, z, dz, ddz, reverse), time_to_ns(msg.header.stamp)
 
 
 def trajectory_to_path(msg: MultiDOFJointTrajectory) -> Path:

@@ -31,7 +31,7 @@ from trajectory_msgs.msg import MultiDOFJointTrajectory
 
 from .common import LATCHED_QOS, run_node
 from .conversions import make_twist, msg_to_trajectory, ns_to_time, odometry_is_finite
-from .conversions import odometry_values, quaternion_to_yaw
+from .conversions import odometry_values, quaternion_to_yaw, time_to_ns
 from .params import controller_config, CONTROLLER_KEYS, declare, Spec, validated_update
 from ..core.controllers import Command, make_controller
 from ..core.model import hitch_angle, rk4_step
@@ -146,13 +146,13 @@ class FlatnessControllerNode(Node):
         if not odometry_is_finite(msg):
             return self._reject('trailer/odom')
         x, y, theta, _ = odometry_values(msg)
-        stamp = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+        stamp = time_to_ns(msg.header.stamp)
         self._store('trailer/odom', (x, y, theta, stamp))
 
     def _on_tractor(self, msg: Odometry) -> None:
         if not odometry_is_finite(msg):
             return self._reject('tractor/odom')
-        stamp = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+        stamp = time_to_ns(msg.header.stamp)
         p = msg.pose.pose.position
         self._store('tractor/odom', (p.x, p.y, quaternion_to_yaw(msg.pose.pose.orientation),
                                      stamp))
@@ -163,7 +163,7 @@ class FlatnessControllerNode(Node):
         i = list(msg.name).index(self.p['hitch_joint'])
         if i >= len(msg.position) or not math.isfinite(msg.position[i]):
             return self._reject('joint_states hitch angle')
-        stamp = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+        stamp = time_to_ns(msg.header.stamp)
         self._store('joint_states', (msg.position[i], stamp))
 
     def _on_trajectory(self, msg: MultiDOFJointTrajectory) -> None:
