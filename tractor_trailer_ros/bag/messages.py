@@ -19,7 +19,7 @@ def stamp_ns(msg: Any) -> int:
 
 
 def yaw(q: Any) -> float:
-    """Return the yaw (rad) of a quaternion (rotation about z; roll and pitch ignored)."""
+    """Return the rotation about z of a quaternion, in rad (roll and pitch ignored)."""
     return math.atan2(2.0 * (q.w * q.z + q.x * q.y), 1.0 - 2.0 * (q.y * q.y + q.z * q.z))
 
 
