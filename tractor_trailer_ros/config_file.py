@@ -10,17 +10,23 @@ class ConfigError(ValueError):
     """A params file that cannot be read or does not have the ROS 2 params layout."""
 
 
-def load_params(path: str, node: Optional[str] = None) -> Dict[str, Any]:
-    """Return the ``ros__parameters`` of the ``/**`` section merged with ``node``'s."""
-    p = Path(path)
+def read_params_file(path: str) -> Dict[str, Any]:
+    """Return a params file's mapping of node names; ConfigError if unreadable or not one."""
     try:
-        data = yaml.safe_load(p.read_text())
+        data = yaml.safe_load(Path(path).read_text())
     except OSError as exc:
         raise ConfigError(f'cannot read params file {path}: {exc.strerror}') from None
     except yaml.YAMLError as exc:
-        raise ConfigError(f'params file {path} is not valid YAML: {exc}') from None
+        msg = f'params file {path} is not valid YAML: {exc}'.replace('\n', ' ')
+        raise ConfigError(msg) from None
     if not isinstance(data, dict):
         raise ConfigError(f'params file {path}: expected a mapping of node names')
+    return data
+
+
+def load_params(path: str, node: Optional[str] = None) -> Dict[str, Any]:
+    """Return the ``ros__parameters`` of the ``/**`` section merged with ``node``'s."""
+    data = read_params_file(path)
     merged: Dict[str, Any] = {}
     for key in ('/**', node):
         if key is None or key not in data:

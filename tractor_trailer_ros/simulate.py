@@ -16,17 +16,6 @@ from .core.metrics import tracking_errors
 from .core.scenarios import make_scenario, SCENARIOS
 from .core.simulation import simulate
 
-#: Fields of ControllerConfig that a params file may set.
-CONFIG_KEYS = ('controller', 'hitch_length', 'control_rate', 'omega_max', 'v_max',
-               'paper_poles', 'flat_poles', 'hitch_limit', 'v_eps')
-
-
-def config_from_params(params: Dict[str, Any], **overrides: Any) -> ControllerConfig:
-    """Build a ControllerConfig from params (unknown keys ignored) and non-None overrides."""
-    kw = {k: params[k] for k in CONFIG_KEYS if k in params}
-    kw.update({k: v for k, v in overrides.items() if v is not None})
-    return ControllerConfig(**kw)
-
 
 def build_parser() -> argparse.ArgumentParser:
     """Build the command-line parser."""
@@ -51,10 +40,11 @@ def build_parser() -> argparse.ArgumentParser:
 def run(args: argparse.Namespace) -> Dict[str, Any]:
     """Run the simulation described by parsed ``args``; return the JSON report."""
     params = load_params(args.params_file or str(default_params_file()))
-    cfg = config_from_params(params, controller=args.controller,
-                             hitch_length=args.hitch_length, control_rate=args.control_rate,
-                             omega_max=args.omega_max, v_max=args.v_max,
-                             initial_speed=args.initial_speed)
+    cfg = ControllerConfig.from_params(params, controller=args.controller,
+                                       hitch_length=args.hitch_length,
+                                       control_rate=args.control_rate,
+                                       omega_max=args.omega_max, v_max=args.v_max,
+                                       initial_speed=args.initial_speed)
     scenario = make_scenario(args.scenario, cfg.hitch_length)
     result = simulate(make_controller(cfg, scenario.reference), scenario.q0, args.t_end,
                       args.plant_dt)

@@ -7,6 +7,7 @@ dynamic-extension state (the paper integrates v' = lambda_1 xi; the flat tracker
 v_K and a), advanced by ``dt`` inside ``step``.
 """
 
+import dataclasses
 from dataclasses import dataclass
 import math
 from typing import Optional, Sequence, Tuple
@@ -18,6 +19,9 @@ from .model import check_positive, hitch_angle, paper_printed_rows, r_inverse, w
 from .planner import FlatSample, Reference
 
 CONTROLLERS = ('paper', 'flat', 'optimal')
+#: ControllerConfig fields that are also ROS parameters (same names in config/*.yaml).
+PARAMETERS = ('controller', 'hitch_length', 'control_rate', 'omega_max', 'v_max', 'paper_poles',
+              'flat_poles', 'hitch_limit', 'v_eps')
 
 
 @dataclass(frozen=True)
@@ -69,8 +73,18 @@ class ControllerConfig:
         """Control period (s)."""
         return 1.0 / self.control_rate
 
-    def _replace_controller(self, controller: str) -> 'ControllerConfig':
-        import dataclasses
+    @classmethod
+    def from_params(cls, values: dict, **overrides: object) -> 'ControllerConfig':
+        """Build from parameter values (unknown keys ignored) and the non-None overrides."""
+        kw = {k: values[k] for k in PARAMETERS if k in values}
+        kw.update({k: v for k, v in overrides.items() if v is not None})
+        for k in ('paper_poles', 'flat_poles'):
+            if k in kw:
+                kw[k] = tuple(float(p) for p in kw[k])
+        return cls(**kw)
+
+    def with_controller(self, controller: str) -> 'ControllerConfig':
+        """Return the same settings for another tracking law."""
         return dataclasses.replace(self, controller=controller)
 
 

@@ -185,7 +185,7 @@ class OptimalPlanController(Controller):
         self.max_plan_time = max_plan_time
         self.max_deviation = max_deviation
         self.plant_dt = plant_dt
-        self.fallback = FlatTracker(config._replace_controller('flat'), reference)
+        self.fallback = FlatTracker(config.with_controller('flat'), reference)
         self.plan: Optional[OcpResult] = None
         self.gains: Optional[np.ndarray] = None
         self.use_fallback = False
@@ -193,7 +193,7 @@ class OptimalPlanController(Controller):
         self.reason = ''
 
     def _gains(self) -> None:
-        self.fallback.reconfigure(self.config._replace_controller('flat'))
+        self.fallback.reconfigure(self.config.with_controller('flat'))
 
     def reset(self, t: float, q: np.ndarray) -> None:
         """Solve the OCP from q at t and the TV-LQR around it; fall back on failure."""

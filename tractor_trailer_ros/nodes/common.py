@@ -10,6 +10,8 @@ from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.signals import SignalHandlerOptions
 
+from ..config_file import ConfigError, read_params_file
+
 #: Latched topics (the plan, the path): late joiners get the last message.
 LATCHED_QOS = QoSProfile(depth=1, history=HistoryPolicy.KEEP_LAST,
                          reliability=ReliabilityPolicy.RELIABLE,
@@ -18,19 +20,12 @@ LATCHED_QOS = QoSProfile(depth=1, history=HistoryPolicy.KEEP_LAST,
 
 def check_params_files(argv: List[str]) -> Optional[str]:
     """Say what is wrong with a ``--params-file`` argument (unreadable, not YAML), or None."""
-    import yaml
     for i, arg in enumerate(argv[:-1]):
         if arg == '--params-file':
-            path = argv[i + 1]
             try:
-                with open(path) as f:
-                    data = yaml.safe_load(f)
-            except OSError as exc:
-                return f'cannot read params file {path}: {exc.strerror}'
-            except yaml.YAMLError as exc:
-                return f'params file {path} is not valid YAML: {exc}'.replace('\n', ' ')
-            if not isinstance(data, dict):
-                return f'params file {path}: expected a mapping of node names'
+                read_params_file(argv[i + 1])
+            except ConfigError as exc:
+                return str(exc)
     return None
 
 

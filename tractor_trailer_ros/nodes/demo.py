@@ -23,13 +23,12 @@ from .recorder import RecorderNode
 from .trajectory_publisher import TrajectoryPublisherNode
 from ..analysis.report import markdown_table, to_json
 from ..config_file import ConfigError, default_params_file, load_params
+from ..core.controllers import PARAMETERS
 from ..core.planner import CubicSCurve
 from ..core.scenarios import make_scenario
 
 SCENARIOS = ('paper', 'paper-consistent', 'offset', 'reverse')
-SHARED = ('hitch_length', 'control_rate', 'omega_max', 'v_max', 'controller', 'paper_poles',
-          'flat_poles', 'hitch_limit', 'v_eps', 'input_timeout', 'jackknife_limit',
-          'cmd_timeout')
+SHARED = PARAMETERS + ('input_timeout', 'jackknife_limit', 'cmd_timeout')
 
 
 def _params(values: Dict[str, Any]) -> List[Parameter]:

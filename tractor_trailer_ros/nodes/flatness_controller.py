@@ -226,7 +226,7 @@ class FlatnessControllerNode(Node):
             self.get_logger().warning('the optimal plan was ready only after the start: '
                                       'tracking with the flat tracker instead (raise '
                                       'start_delay above the planning time)')
-            self.controller = make_controller(self.config._replace_controller('flat'),
+            self.controller = make_controller(self.config.with_controller('flat'),
                                               self.reference)
             self.started = False
         return False
@@ -318,7 +318,7 @@ class FlatnessControllerNode(Node):
             self.controller.reset(t, q)
             self.started = True
         cmd = self.controller.step(t, q, self.reference.sample(t))
-        if cmd.invalid or not (math.isfinite(cmd.v) and math.isfinite(cmd.omega)):
+        if cmd.invalid:  # the core never returns a non-finite command; it flags it
             self.counts['non_finite_commands'] += 1
             self._set_status(ERROR, 'controller produced a non-finite command')
             return None

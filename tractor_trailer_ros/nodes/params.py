@@ -9,7 +9,7 @@ from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
-from ..core.controllers import ControllerConfig
+from ..core.controllers import ControllerConfig, PARAMETERS
 
 
 @dataclass(frozen=True)
@@ -44,8 +44,7 @@ SPECS: Dict[str, Spec] = {
     'frame_id': Spec('odom', 'fixed frame of odometry and reference (REP-105)'),
 }
 
-CONTROLLER_KEYS = ('controller', 'hitch_length', 'control_rate', 'omega_max', 'v_max',
-                   'paper_poles', 'flat_poles', 'hitch_limit', 'v_eps')
+CONTROLLER_KEYS = PARAMETERS
 
 
 def descriptor(name: str, spec: Spec) -> ParameterDescriptor:
@@ -81,11 +80,7 @@ def declare(node: Node, names: Iterable[str], extra: Optional[Dict[str, Spec]] =
 
 def controller_config(values: Dict[str, Any]) -> ControllerConfig:
     """Build a ControllerConfig from parameter values (raises ValueError naming a bad one)."""
-    kw = {k: values[k] for k in CONTROLLER_KEYS if k in values}
-    for k in ('paper_poles', 'flat_poles'):
-        if k in kw:
-            kw[k] = tuple(float(p) for p in kw[k])
-    return ControllerConfig(**kw)
+    return ControllerConfig.from_params(values)
 
 
 def validated_update(current: Dict[str, Any], params: Iterable[Parameter], check
