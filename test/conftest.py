@@ -1,5 +1,6 @@
 """Shared pytest configuration and in-process ROS helpers (one Context per test, no sleeps)."""
 
+import os
 import time
 from typing import Callable
 
@@ -7,6 +8,12 @@ import pytest
 import rclpy
 from rclpy.context import Context
 from rclpy.executors import SingleThreadedExecutor
+
+# Every Context and subprocess of this test session talks on its own DDS domain, on loopback
+# only: concurrent test runs (or a live robot) on the same machine cannot leak messages in.
+TEST_DOMAIN_ID = str(1 + os.getpid() % 100)
+os.environ['ROS_DOMAIN_ID'] = TEST_DOMAIN_ID
+os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
 
 
 @pytest.fixture

@@ -53,8 +53,8 @@ def test_records_discovered_types_with_their_qos(ctx, executor, spin, tmp_path):
         'transient_local'
 
 
-def _start_recorder(tmp_path, domain):
-    env = dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST', ROS_DOMAIN_ID=domain)
+def _start_recorder(tmp_path):
+    env = dict(os.environ)  # conftest set this session's ROS_DOMAIN_ID, loopback discovery
     return subprocess.Popen(
         [sys.executable, '-m', 'tractor_trailer_ros.nodes.recorder', '--ros-args',
          '-p', f'output_dir:={tmp_path}', '-p', 'topics:=[trailer/odom]',
@@ -62,11 +62,10 @@ def _start_recorder(tmp_path, domain):
         env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
 
 
-def _publish_and_wait(tmp_path, n, domain, proc):
-    os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
+def _publish_and_wait(tmp_path, n, proc):
     from rclpy.context import Context
     ctx = Context()
-    rclpy.init(context=ctx, domain_id=int(domain))
+    rclpy.init(context=ctx)
     from rclpy.executors import SingleThreadedExecutor
     node = rclpy.create_node('pub', context=ctx)
     ex = SingleThreadedExecutor(context=ctx)
@@ -93,10 +92,9 @@ def _publish_and_wait(tmp_path, n, domain, proc):
 
 @pytest.mark.parametrize('sig', [signal.SIGINT, signal.SIGTERM])
 def test_process_stopped_by_signal_holds_every_message(tmp_path, sig):
-    domain = str(60 + os.getpid() % 30)
-    proc = _start_recorder(tmp_path, domain)
+    proc = _start_recorder(tmp_path)
     try:
-        bag_dir = _publish_and_wait(tmp_path, 200, domain, proc)
+        bag_dir = _publish_and_wait(tmp_path, 200, proc)
         proc.send_signal(sig)
         out, _ = proc.communicate(timeout=20)
     finally:
@@ -110,10 +108,9 @@ def test_process_stopped_by_signal_holds_every_message(tmp_path, sig):
 
 
 def test_process_killed_keeps_messages_up_to_last_flush(tmp_path):
-    domain = str(60 + (os.getpid() + 7) % 30)
-    proc = _start_recorder(tmp_path, domain)
+    proc = _start_recorder(tmp_path)
     try:
-        bag_dir = _publish_and_wait(tmp_path, 150, domain, proc)
+        bag_dir = _publish_and_wait(tmp_path, 150, proc)
         proc.kill()
         proc.communicate(timeout=20)
     finally:
