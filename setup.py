@@ -24,13 +24,13 @@ setup(
     tests_require=['pytest'],
     entry_points={
         'console_scripts': [
-            'simulate = tractor_trailer_ros.simulate:main',
+            'simulate = tractor_trailer_ros.apps.simulate:main',
             'trajectory_publisher = tractor_trailer_ros.nodes.trajectory_publisher:main',
             'flatness_controller = tractor_trailer_ros.nodes.flatness_controller:main',
             'plant_simulator = tractor_trailer_ros.nodes.plant_simulator:main',
             'recorder = tractor_trailer_ros.nodes.recorder:main',
-            'demo = tractor_trailer_ros.nodes.demo:main',
-            'analyze = tractor_trailer_ros.analysis.cli:main',
+            'demo = tractor_trailer_ros.apps.demo:main',
+            'analyze = tractor_trailer_ros.apps.analyze:main',
         ],
     },
 )

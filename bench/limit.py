@@ -19,8 +19,9 @@ from typing import Dict, List
 import numpy as np
 
 from tractor_trailer_ros.core.controllers import CommandReplay, ControllerConfig, make_controller
-from tractor_trailer_ros.core.metrics import PAPER_TABLE3, tracking_errors
-from tractor_trailer_ros.core.optimal import solve_tracking_ocp
+from tractor_trailer_ros.core.metrics import tracking_errors
+from tractor_trailer_ros.core.ocp import solve_tracking_ocp
+from tractor_trailer_ros.core.paper import PAPER_TABLE3
 from tractor_trailer_ros.core.scenarios import make_scenario
 from tractor_trailer_ros.core.simulation import simulate
 

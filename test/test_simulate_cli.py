@@ -4,7 +4,7 @@ import json
 
 import pytest
 
-from tractor_trailer_ros.simulate import main
+from tractor_trailer_ros.apps.simulate import main
 
 
 def _json(capsys, *argv):

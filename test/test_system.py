@@ -5,11 +5,11 @@ import pytest
 from rclpy.executors import SingleThreadedExecutor
 
 from tractor_trailer_ros.analysis.analyze import analyze
+from tractor_trailer_ros.apps.demo import build_system, spin_until_finished
 from tractor_trailer_ros.core.controllers import ControllerConfig, make_controller
 from tractor_trailer_ros.core.metrics import tracking_errors, TrackingSeries
 from tractor_trailer_ros.core.scenarios import make_scenario
 from tractor_trailer_ros.core.simulation import simulate
-from tractor_trailer_ros.nodes.demo import build_system, spin_until_finished
 
 ROS_VS_CORE_TOL = 1e-3  # m, position RMS
 

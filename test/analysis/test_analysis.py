@@ -9,12 +9,13 @@ import pytest
 import rclpy
 from rclpy.executors import SingleThreadedExecutor
 from tractor_trailer_ros.analysis.analyze import analyze
-from tractor_trailer_ros.analysis.cli import main
+from tractor_trailer_ros.apps.analyze import main
+from tractor_trailer_ros.apps.demo import build_system, spin_until_finished
 from tractor_trailer_ros.bag.writer import BagWriter
 from tractor_trailer_ros.core.metrics import tracking_errors, TrackingSeries
+from tractor_trailer_ros.decoding import trajectory_from_msg as msg_to_trajectory
 from tractor_trailer_ros.nodes.common import LATCHED_QOS
-from tractor_trailer_ros.nodes.conversions import msg_to_trajectory, time_to_ns
-from tractor_trailer_ros.nodes.demo import build_system, spin_until_finished
+from tractor_trailer_ros.nodes.conversions import time_to_ns
 from trajectory_msgs.msg import MultiDOFJointTrajectory
 
 AGREE_TOL = 1e-9

@@ -8,6 +8,7 @@ import pytest
 from tractor_trailer_ros.core.controllers import (
     ControllerConfig, make_controller, reference_heading_rates)
 from tractor_trailer_ros.core.metrics import tracking_errors
+from tractor_trailer_ros.core.paper import PrintedRowsPaperController
 from tractor_trailer_ros.core.planner import CubicSCurve, FigureEight
 from tractor_trailer_ros.core.scenarios import make_scenario
 from tractor_trailer_ros.core.simulation import simulate
@@ -73,7 +74,9 @@ def test_omega_limit_is_a_parameter():
 
 def test_erratum4_printed_rows_do_not_track():
     """With lambda_1, lambda_2 as printed the loop diverges by metres even from a good start."""
-    _, _, printed = _run('paper', 'paper-consistent', paper_rows='printed')
+    s = make_scenario('paper-consistent', 0.5)
+    ctl = PrintedRowsPaperController(ControllerConfig(controller='paper'), s.reference)
+    printed = tracking_errors(simulate(ctl, s.q0).series())
     _, _, corrected = _run('paper', 'paper-consistent')
     assert printed['position']['max'] > 1.0
     assert corrected['position']['max'] < EXACT_TOL

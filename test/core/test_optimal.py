@@ -6,12 +6,14 @@ import math
 import numpy as np
 import pytest
 
-from tractor_trailer_ros.core import optimal
+from tractor_trailer_ros.apps.simulate import main as simulate_main
+from tractor_trailer_ros.core import ocp
 from tractor_trailer_ros.core.controllers import CommandReplay, ControllerConfig, make_controller
-from tractor_trailer_ros.core.metrics import PAPER_TABLE3, tracking_errors
+from tractor_trailer_ros.core.controllers import optimal
+from tractor_trailer_ros.core.metrics import tracking_errors
+from tractor_trailer_ros.core.paper import PAPER_TABLE3
 from tractor_trailer_ros.core.scenarios import make_scenario
 from tractor_trailer_ros.core.simulation import simulate
-from tractor_trailer_ros.simulate import main as simulate_main
 
 RESTART_TOL = 0.01   # the bound must be stable under restarts to 1 %
 REPLAY_TOL = 0.01
@@ -29,7 +31,7 @@ def _guess(name, sc, d):
 def bound_05():
     sc = make_scenario('paper', 0.5)
     cfg = ControllerConfig()
-    runs = {n: optimal.solve_tracking_ocp(sc.reference, sc.q0, cfg, guess_u=gu, guess_x=gx)
+    runs = {n: ocp.solve_tracking_ocp(sc.reference, sc.q0, cfg, guess_u=gu, guess_x=gx)
             for n in ('flat', 'paper', 'rest') for gu, gx in [_guess(n, sc, 0.5)]}
     return sc, cfg, runs
 
@@ -84,7 +86,7 @@ def test_optimal_within_1_5_of_the_bound_at_one_metre():
     sc = make_scenario('paper', 1.0)
     cfg = ControllerConfig(hitch_length=1.0)
     gu, gx = _guess('flat', sc, 1.0)
-    j_star = optimal.solve_tracking_ocp(sc.reference, sc.q0, cfg, guess_u=gu, guess_x=gx).J
+    j_star = ocp.solve_tracking_ocp(sc.reference, sc.q0, cfg, guess_u=gu, guess_x=gx).J
     r = simulate(make_controller(ControllerConfig(controller='optimal', hitch_length=1.0),
                                  sc.reference), sc.q0)
     assert tracking_errors(r.series())['position']['integral_sq'] <= 1.5 * j_star

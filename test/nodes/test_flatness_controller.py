@@ -42,6 +42,7 @@ class Feeder:
         n.create_subscription(DiagnosticArray, 'diagnostics', self.diags.append, 100)
         self.t_ns = 0
         self.feeding = True
+        self.clock_stalled = False
         self.nan = False
         self.extra_beta = 0.0
         self.last_feed_wall = None
@@ -58,6 +59,8 @@ class Feeder:
                                                 100.0, D))
 
     def tick(self):
+        if self.clock_stalled:
+            return
         self.t_ns += 10_000_000
         stamp = ns_to_time(self.t_ns)
         self.clock_pub.publish(ClockMsg(clock=stamp))
@@ -106,18 +109,15 @@ def test_zero_until_plan_and_start_then_feedforward(ctx, executor, spin, control
     assert node.status == (DiagnosticStatus.OK, 'tracking')
 
 
-def test_stale_odometry_gives_zero_within_timeout_and_resumes(ctx, executor, spin):
+def test_stale_odometry_gives_zero_and_resumes(ctx, executor, spin):
     node = _controller(ctx, executor, input_timeout=0.1)
     feed = Feeder(ctx, executor)
     feed.send_plan()
     assert spin(lambda: feed.t_ns > START_NS + 2_000_000_000 and feed.cmds[-1][1] > 0.3)
     feed.feeding = False
-    stop_wall = feed.last_feed_wall
     n0 = len(feed.cmds)
     assert spin(lambda: len(feed.cmds) > n0 and feed.cmds[-1][1] == 0.0)
-    first_zero = next(w for (c, w) in zip(feed.cmds[n0:], feed.cmd_wall[n0:]) if c[1] == 0.0)
-    # timeout plus one control period, with slack for the executor's own latency
-    assert first_zero - stop_wall <= 0.1 + 0.01 + 0.08
+    # (the timing itself, timeout plus one period, is tested on the supervisor)
     assert node.status[0] == DiagnosticStatus.WARN and 'stale' in node.status[1]
     assert spin(lambda: any(s.level == DiagnosticStatus.WARN and 'stale' in s.message
                             for a in feed.diags for s in a.status))
@@ -204,7 +204,7 @@ def test_optimal_plans_in_background_and_falls_back_when_late(ctx, executor, spi
     """Zero Twist while the plan is solved; ready after the start, it yields to the flat law."""
     node = _controller(ctx, executor, controller='optimal')
     feed = Feeder(ctx, executor)
-    assert spin(lambda: all(v is not None for v in node.inputs.values()))
+    assert spin(lambda: node.estimator.complete)
     feed.send_plan()
     assert spin(lambda: node._planner is not None)
     assert spin(lambda: node.status[1].startswith('planning'))
@@ -215,3 +215,30 @@ def test_optimal_plans_in_background_and_falls_back_when_late(ctx, executor, spi
     assert spin(lambda: node._planner is None and node.status == tracking, timeout=60.0)
     assert node.controller.name == 'flat'  # the plan was late for the 1 s start
     assert spin(lambda: feed.cmds[-1][1] > 0.3)
+
+
+def test_stalled_clock_still_gives_zero_and_a_warning(ctx, executor, spin):
+    """With use_sim_time and /clock stopped, the steady-clock watchdog stops the tractor."""
+    node = _controller(ctx, executor)
+    feed = Feeder(ctx, executor)
+    feed.send_plan()
+    assert spin(lambda: feed.t_ns > START_NS + 2_000_000_000 and feed.cmds[-1][1] > 0.3)
+    feed.clock_stalled = True
+    n0 = len(feed.cmds)
+    assert spin(lambda: len(feed.cmds) > n0 and feed.cmds[-1][1:] == (0.0, 0.0))
+    assert node.status[0] == DiagnosticStatus.WARN and 'clock' in node.status[1]
+    assert spin(lambda: any(s.level == DiagnosticStatus.WARN and 'clock' in s.message
+                            for a in feed.diags for s in a.status))
+    assert node.counts['watchdog'] > 0
+
+
+def test_plan_in_another_frame_is_rejected_and_the_previous_kept(ctx, executor, spin):
+    node = _controller(ctx, executor)
+    feed = Feeder(ctx, executor)
+    feed.send_plan()
+    assert spin(lambda: node.supervisor.reference is not None)
+    kept = node.supervisor.reference
+    bad = trajectory_to_msg(REF, ns_to_time(START_NS), 'map', 'trailer', 100.0, D)
+    feed.traj_pub.publish(bad)
+    assert spin(lambda: node.counts['rejected_inputs'] >= 1)
+    assert node.supervisor.reference is kept

@@ -12,7 +12,8 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 
 from tractor_trailer_ros.core.model import integrate
-from tractor_trailer_ros.nodes.conversions import quaternion_to_yaw, time_to_ns
+from tractor_trailer_ros.decoding import yaw as quaternion_to_yaw
+from tractor_trailer_ros.nodes.conversions import time_to_ns
 from tractor_trailer_ros.nodes.plant_simulator import PlantSimulatorNode
 
 Q0 = [1.0, 2.0, 0.3, 0.1]

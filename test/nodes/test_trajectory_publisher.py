@@ -6,8 +6,9 @@ import pytest
 from rclpy.parameter import Parameter
 from std_srvs.srv import Trigger
 from tractor_trailer_ros.core.planner import paper_reference
+from tractor_trailer_ros.decoding import trajectory_from_msg as msg_to_trajectory
 from tractor_trailer_ros.nodes.common import LATCHED_QOS
-from tractor_trailer_ros.nodes.conversions import msg_to_trajectory, time_to_ns
+from tractor_trailer_ros.nodes.conversions import time_to_ns
 from tractor_trailer_ros.nodes.trajectory_publisher import TrajectoryPublisherNode
 from trajectory_msgs.msg import MultiDOFJointTrajectory
 

@@ -5,9 +5,9 @@ from typing import Any, Dict, List, Optional
 
 import numpy as np
 
-from ..bag.messages import stamp_ns, trajectory_from_msg
 from ..bag.reader import BagContents, BagError, Odom, read_bag
 from ..core.metrics import tracking_errors, TrackingSeries
+from ..decoding import stamp_ns, trajectory_from_msg
 
 DEFAULT_TOPICS = {'trailer': 'trailer/odom', 'tractor': 'tractor/odom',
                   'trajectory': 'reference/trajectory', 'reference': 'reference/odom',

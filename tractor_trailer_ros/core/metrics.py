@@ -70,11 +70,3 @@ def tracking_errors(series: TrackingSeries) -> Dict[str, Dict[str, float]]:
         'position': {'rms': float(np.sqrt(np.mean(pos2))), 'max': float(np.sqrt(pos2.max())),
                      'integral_sq': integral},
     }
-
-
-#: The paper's Table 3, converted to SI units (m, m/s).
-PAPER_TABLE3 = {
-    'x': {'rms': 23.56e-3, 'min': 1.2e-7, 'max': 103.8e-3},
-    'y': {'rms': 13.1e-3, 'min': 1e-6, 'max': 52.74e-3},
-    'v': {'rms': 32.09e-3, 'min': 0.019e-3, 'max': 233.16e-3},
-}

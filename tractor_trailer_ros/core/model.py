@@ -97,16 +97,3 @@ def r_inverse(phi: float, theta: float, d: float) -> np.ndarray:
         [-st / cb, ct / cb, 0.0],
         [-st / cb - sb * ct, ct / cb - sb * st, d * cb],
     ])
-
-
-def paper_printed_rows(phi: float, theta: float, d: float) -> np.ndarray:
-    """Rows lambda_1, lambda_2 exactly as printed below eq. (8) of the paper (wrong, erratum 2)."""
-    b = phi - theta
-    cb = math.cos(b)
-    lam1 = [(math.cos(2 * phi - theta) + math.cos(2 * phi - 3 * theta) + 2 * math.cos(theta)) / cb,
-            (math.sin(2 * phi - theta) - math.sin(2 * phi - 3 * theta) + 2 * math.sin(theta)) / cb,
-            d * math.sin(b) / cb]
-    lam2 = [(math.sin(2 * phi - theta) + math.sin(2 * phi - 3 * theta) + 4 * math.sin(theta)) / cb,
-            (math.cos(2 * phi - theta) - math.cos(2 * phi - 3 * theta) + 4 * math.cos(theta)) / cb,
-            d * math.sin(b) / cb]
-    return np.array([lam1, lam2])

@@ -145,6 +145,10 @@ def paper_reference() -> CubicSCurve:
     return CubicSCurve((0.0, 0.0), (5.0, 15.0), 10.0)
 
 
+#: Largest knot position (m), velocity (m/s) and acceleration (m/s^2) a plan may hold.
+MAX_KNOT = (1e7, 1e3, 1e4)
+
+
 class SampledTrajectory(Reference):
     """
     A reference given as knots (t_i, z_i, z'_i, z''_i), e.g. received over a topic.
@@ -167,6 +171,11 @@ class SampledTrajectory(Reference):
             raise ValueError('trajectory knots must be finite')
         if np.any(np.diff(t) <= 0.0):
             raise ValueError('knot times must be strictly increasing')
+        for arr, what, limit in zip(arrays, ('position', 'velocity', 'acceleration'),
+                                    MAX_KNOT):
+            if np.abs(arr).max() > limit:
+                raise ValueError(f'a knot {what} of {np.abs(arr).max():.3g} is beyond what a '
+                                 f'vehicle can have ({limit:g} in SI units)')
         self.times = t
         self.z, self.dz, self.ddz = arrays
         self.reverse = bool(reverse)
@@ -176,10 +185,13 @@ class SampledTrajectory(Reference):
         big_a = self.z[1:] - (p0 + v0 * h + 0.5 * a0 * h * h)
         big_b = self.dz[1:] - (v0 + a0 * h)
         big_c = self.ddz[1:] - a0
-        c3 = (10 * big_a - 4 * big_b * h + 0.5 * big_c * h * h) / h ** 3
-        c4 = (-15 * big_a + 7 * big_b * h - big_c * h * h) / h ** 4
-        c5 = (6 * big_a - 3 * big_b * h + 0.5 * big_c * h * h) / h ** 5
+        with np.errstate(all='ignore'):
+            c3 = (10 * big_a - 4 * big_b * h + 0.5 * big_c * h * h) / h ** 3
+            c4 = (-15 * big_a + 7 * big_b * h - big_c * h * h) / h ** 4
+            c5 = (6 * big_a - 3 * big_b * h + 0.5 * big_c * h * h) / h ** 5
         self._coef = np.stack([p0, v0, 0.5 * a0, c3, c4, c5], axis=1)  # (n-1, 6, 2)
+        if not np.all(np.isfinite(self._coef)):
+            raise ValueError('trajectory knots are too close in time for their values')
 
     def sample(self, t: float) -> FlatSample:
         """Flat output and derivatives at time t (s from the trajectory start)."""

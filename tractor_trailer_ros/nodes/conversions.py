@@ -1,7 +1,11 @@
-"""Conversions between ROS messages and the core's numbers (REP-103: m, rad, m/s, rad/s)."""
+"""
+Builders of ROS messages from the core's numbers (REP-103: m, rad, m/s, rad/s).
+
+Reading messages is ``tractor_trailer_ros.decoding``'s job (shared with the bag analysis).
+"""
 
 import math
-from typing import Optional, Tuple
+from typing import Optional
 
 from builtin_interfaces.msg import Duration, Time
 from geometry_msgs.msg import (Point, Pose, PoseStamped, Quaternion, Transform, Twist,
@@ -9,8 +13,6 @@ from geometry_msgs.msg import (Point, Pose, PoseStamped, Quaternion, Transform, 
 from nav_msgs.msg import Odometry, Path
 from trajectory_msgs.msg import MultiDOFJointTrajectory, MultiDOFJointTrajectoryPoint
 
-from ..bag.messages import trajectory_from_msg as msg_to_trajectory  # noqa: F401 (re-export)
-from ..bag.messages import yaw as quaternion_to_yaw
 from ..core.planner import Reference, sample_reference
 
 
@@ -53,20 +55,6 @@ def make_odometry(stamp: Time, frame_id: str, child_frame_id: str, x: float, y: 
     return msg
 
 
-def odometry_values(msg: Odometry) -> Tuple[float, float, float, float]:
-    """Return (x, y, yaw, forward speed) of an Odometry message (m, m, rad, m/s)."""
-    p = msg.pose.pose.position
-    return p.x, p.y, quaternion_to_yaw(msg.pose.pose.orientation), msg.twist.twist.linear.x
-
-
-def odometry_is_finite(msg: Odometry) -> bool:
-    """Tell whether every pose and twist number used by the controller is finite."""
-    p, o = msg.pose.pose.position, msg.pose.pose.orientation
-    t = msg.twist.twist
-    return all(math.isfinite(v) for v in (p.x, p.y, o.x, o.y, o.z, o.w, t.linear.x,
-                                          t.angular.z))
-
-
 def make_twist(v: float, omega: float, stamp: Optional[Time] = None,
                frame_id: str = '') -> object:
     """Twist (or TwistStamped when ``stamp`` is given) with linear.x = v, angular.z = omega."""
@@ -78,12 +66,6 @@ def make_twist(v: float, omega: float, stamp: Optional[Time] = None,
     msg.header.frame_id = frame_id
     msg.twist = tw
     return msg
-
-
-def twist_values(msg: object) -> Tuple[float, float]:
-    """Return (v, omega) of a Twist or TwistStamped."""
-    tw = msg.twist if isinstance(msg, TwistStamped) else msg
-    return tw.linear.x, tw.angular.z
 
 
 def trajectory_to_msg(reference: Reference, start: Time, frame_id: str, joint: str,

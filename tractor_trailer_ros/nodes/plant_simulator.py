@@ -24,25 +24,14 @@ from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import JointState
 
 from .common import run_node
-from .conversions import make_odometry, ns_to_time, twist_values
-from .params import declare, Spec
+from .conversions import make_odometry, ns_to_time
+from .params import declare_parameters
 from ..core.model import check_positive, dynamics, hitch_angle, rk4_step, tractor_position
+from ..core.parameters import PLANT
+from ..decoding import twist_command
 
-EXTRA = {
-    'initial_state': Spec([0.0, 0.0, 0.0, 0.0],
-                          'initial [x, y, phi, theta] of K and the headings (m, m, rad, rad)'),
-    'integration_step': Spec(0.001, 'RK4 step (s)', (1e-6, 1.0)),
-    'publish_rate': Spec(100.0, 'odometry rate and sim-time step rate (Hz)', (0.1, 10000.0)),
-    'publish_clock': Spec(False, 'publish /clock and own simulated time'),
-    'real_time_factor': Spec(1.0, 'sim seconds per wall second with publish_clock; 0 = '
-                             'lock-step with cmd_vel, as fast as possible', (0.0, 10000.0)),
-    'lockstep_timeout': Spec(0.05, 'lock-step: advance anyway after this wall time (s)',
-                             (1e-4, 10.0)),
-    'cmd_stamped': Spec(False, 'subscribe geometry_msgs/TwistStamped instead of Twist'),
-    'trailer_frame_id': Spec('trailer_link', 'child frame of trailer/odom'),
-    'tractor_frame_id': Spec('base_link', 'child frame of tractor/odom'),
-    'hitch_joint': Spec('hitch_joint', 'joint name of the hitch angle in joint_states'),
-}
+#: The simulated drive saturates |v| (m/s) and |omega| (rad/s) here, as a real one would.
+INPUT_LIMIT = 100.0
 
 
 class PlantSimulatorNode(Node):
@@ -50,7 +39,7 @@ class PlantSimulatorNode(Node):
 
     def __init__(self, **kwargs: Any) -> None:
         super().__init__('plant_simulator', **kwargs)
-        self.p = declare(self, ['hitch_length', 'frame_id', 'cmd_timeout'] + list(EXTRA), EXTRA)
+        self.p = declare_parameters(self, PLANT)
         q0 = np.asarray(self.p['initial_state'], dtype=float)
         if q0.shape != (4,) or not np.all(np.isfinite(q0)):
             raise ValueError('initial_state must be 4 finite numbers [x, y, phi, theta]')
@@ -61,6 +50,7 @@ class PlantSimulatorNode(Node):
         self.cmd_count = 0
         self.lockstep_timeouts = 0
         self.rejected = 0
+        self.saturated = 0
         self._cmd_since_step = False
         self._stopped_for_timeout = False
         msg_type = TwistStamped if self.p['cmd_stamped'] else Twist
@@ -91,11 +81,17 @@ class PlantSimulatorNode(Node):
 
     # -- inputs -------------------------------------------------------------------------
     def _on_cmd(self, msg: object) -> None:
-        v, w = twist_values(msg)
+        v, w = twist_command(msg)
         if not (math.isfinite(v) and math.isfinite(w)):
             self.rejected += 1
             self.get_logger().error('non-finite cmd_vel ignored', throttle_duration_sec=1.0)
             return
+        if abs(v) > INPUT_LIMIT or abs(w) > INPUT_LIMIT:
+            self.saturated += 1
+            self.get_logger().warning(f'cmd_vel ({v:.3g} m/s, {w:.3g} rad/s) saturated at '
+                                      f'{INPUT_LIMIT:g}', throttle_duration_sec=1.0)
+            v = max(-INPUT_LIMIT, min(INPUT_LIMIT, v))
+            w = max(-INPUT_LIMIT, min(INPUT_LIMIT, w))
         self.u = np.array([v, w])
         self.last_cmd_ns = self.sim_ns
         self.cmd_count += 1

@@ -15,26 +15,9 @@ from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 
 from .common import run_node
-from .params import declare, Spec
+from .params import declare_parameters
 from ..bag.writer import BagWriter, new_bag_path, QosSpec
-
-DEFAULT_TOPICS = ['trailer/odom', 'tractor/odom', 'joint_states', 'cmd_vel',
-                  'reference/trajectory', 'reference/odom', 'reference/path', 'diagnostics']
-
-EXTRA = {
-    'topics': Spec(DEFAULT_TOPICS, 'topics to record (relative names resolve in the namespace)'),
-    'topic_types': Spec([''], "optional 'topic:pkg/msg/Type' entries; others from the graph"),
-    'output_dir': Spec('bags', 'directory under which each run gets a new bag directory'),
-    'bag_name': Spec('', 'bag directory name (default: <prefix>_<date>_<time>)'),
-    'prefix': Spec('run', 'prefix of generated bag names'),
-    'split_size': Spec(0, 'start a new bag after this many bytes (0: never)', (0, 2 ** 62)),
-    'split_duration': Spec(0.0, 'start a new bag after this many seconds (0: never)',
-                           (0.0, 1e9)),
-    'flush_period': Spec(1.0, 'flush to disk every this many seconds (wall clock)',
-                         (0.01, 3600.0)),
-    'queue_size': Spec(1000, 'subscription queue depth per topic (messages)', (1, 1_000_000)),
-    'discovery_period': Spec(0.2, 'look for not yet typed topics this often (s)', (0.01, 60.0)),
-}
+from ..core.parameters import RECORDER
 
 
 def message_class(msgtype: str) -> type:
@@ -48,7 +31,7 @@ class RecorderNode(Node):
 
     def __init__(self, **kwargs: Any) -> None:
         super().__init__('recorder', **kwargs)
-        self.p = declare(self, list(EXTRA), EXTRA)
+        self.p = declare_parameters(self, RECORDER)
         self.topics = [self.resolve_topic_name(t) for t in self.p['topics'] if t]
         self.given: Dict[str, str] = {}
         for entry in self.p['topic_types']:

@@ -16,23 +16,11 @@ from std_srvs.srv import Trigger
 from trajectory_msgs.msg import MultiDOFJointTrajectory
 
 from .common import LATCHED_QOS, run_node
-from .conversions import make_odometry, msg_to_trajectory, ns_to_time, trajectory_to_msg
-from .conversions import trajectory_to_path
-from .params import declare, Spec
+from .conversions import make_odometry, ns_to_time, trajectory_to_msg, trajectory_to_path
+from .params import declare_parameters
+from ..core.parameters import TRAJECTORY
 from ..core.planner import CubicSCurve
-
-EXTRA = {
-    'start': Spec([0.0, 0.0], 'trailer start position [x, y] in frame_id (m)'),
-    'goal': Spec([5.0, 15.0], 'trailer goal position [x, y] in frame_id (m)'),
-    'duration': Spec(10.0, 'duration t_f of the S-curve (s)', (1e-3, 1e6)),
-    'reverse': Spec(False, 'back the trailer along the segment'),
-    'start_delay': Spec(0.0, 'delay before the trajectory starts (s)', (0.0, 1e6)),
-    'start_on_odom': Spec(True, 'start on the first message on start_topic (else at node start)'),
-    'start_topic': Spec('trailer/odom', 'nav_msgs/Odometry topic whose first message starts it'),
-    'sample_rate': Spec(100.0, 'knots per second in reference/trajectory (Hz)', (0.1, 10000.0)),
-    'publish_rate': Spec(100.0, 'rate of reference/odom (Hz)', (0.1, 10000.0)),
-    'child_frame_id': Spec('trailer_reference', 'child frame of reference/odom'),
-}
+from ..decoding import trajectory_from_msg
 
 
 class TrajectoryPublisherNode(Node):
@@ -40,7 +28,7 @@ class TrajectoryPublisherNode(Node):
 
     def __init__(self, **kwargs: Any) -> None:
         super().__init__('trajectory_publisher', **kwargs)
-        self.p = declare(self, ['hitch_length', 'frame_id'] + list(EXTRA), EXTRA)
+        self.p = declare_parameters(self, TRAJECTORY)
         self.reference = CubicSCurve(self.p['start'], self.p['goal'], self.p['duration'],
                                      self.p['reverse'])
         self.traj_pub = self.create_publisher(MultiDOFJointTrajectory, 'reference/trajectory',
@@ -56,7 +44,7 @@ class TrajectoryPublisherNode(Node):
         else:
             self._start(self.get_clock().now().nanoseconds)
         self.srv = self.create_service(Trigger, '~/restart', self._on_restart)
-        self.timer = self.create_timer(1.0 / self.p['publish_rate'], self._tick)
+        self.timer = self.create_timer(1.0 / self.p['reference_rate'], self._tick)
         self.get_logger().info(
             f"S-curve {list(self.p['start'])} -> {list(self.p['goal'])} m in "
             f"{self.p['duration']} s; "
@@ -66,7 +54,7 @@ class TrajectoryPublisherNode(Node):
         self.start_ns = now_ns + int(round(self.p['start_delay'] * 1e9))
         msg = trajectory_to_msg(self.reference, ns_to_time(self.start_ns), self.p['frame_id'],
                                 'trailer', self.p['sample_rate'], self.p['hitch_length'])
-        self.sampled, _ = msg_to_trajectory(msg)
+        self.sampled, _ = trajectory_from_msg(msg)
         self.traj_pub.publish(msg)
         self.path_pub.publish(trajectory_to_path(msg))
         self.get_logger().info(f'trajectory starts at t = {self.start_ns * 1e-9:.3f} s')

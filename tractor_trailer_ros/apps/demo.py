@@ -17,15 +17,18 @@ from rclpy.context import Context
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.parameter import Parameter
 
-from .flatness_controller import FlatnessControllerNode
-from .plant_simulator import PlantSimulatorNode
-from .recorder import RecorderNode
-from .trajectory_publisher import TrajectoryPublisherNode
+from .analyze import report_of
+from ..analysis.analyze import analyze
 from ..analysis.report import markdown_table, to_json
 from ..config_file import ConfigError, default_params_file, load_params
-from ..core.controllers import PARAMETERS
+from ..core.controllers import CONTROLLERS, PARAMETERS
+from ..core.parameters import default, PLANT
 from ..core.planner import CubicSCurve
 from ..core.scenarios import make_scenario
+from ..nodes.flatness_controller import FlatnessControllerNode
+from ..nodes.plant_simulator import PlantSimulatorNode
+from ..nodes.recorder import RecorderNode
+from ..nodes.trajectory_publisher import TrajectoryPublisherNode
 
 SCENARIOS = ('paper', 'paper-consistent', 'offset', 'reverse')
 SHARED = PARAMETERS + ('input_timeout', 'jackknife_limit', 'cmd_timeout')
@@ -71,7 +74,7 @@ def build_system(context: Context, scenario: str = 'paper', params: Optional[dic
     if scenario not in SCENARIOS:
         raise ValueError(f'scenario must be one of {SCENARIOS}, got {scenario!r}')
     shared = {k: v for k, v in (params or {}).items() if k in SHARED}
-    d = float(shared.get('hitch_length', 0.5))
+    d = float(shared.get('hitch_length', default('hitch_length', PLANT)))
     sc = make_scenario(scenario, d)
     ref = sc.reference
     assert isinstance(ref, CubicSCurve)
@@ -117,8 +120,6 @@ def spin_until_finished(executor: SingleThreadedExecutor, systems: List[System],
 def run(scenario: str = 'paper', params: Optional[dict] = None, output_dir: str = 'bags',
         wall_timeout: float = 300.0) -> Dict[str, Any]:
     """Run the scenario in a fresh context; return the analysis report of the bag."""
-    from ..analysis.analyze import analyze
-    from ..analysis.cli import report_of
     context = Context()
     rclpy.init(context=context)
     executor = SingleThreadedExecutor(context=context)
@@ -152,7 +153,7 @@ def build_parser() -> argparse.ArgumentParser:
     """Build the command-line parser."""
     p = argparse.ArgumentParser(prog='demo', description=__doc__.splitlines()[0])
     p.add_argument('--scenario', default='paper', choices=SCENARIOS)
-    p.add_argument('--controller', choices=('paper', 'flat', 'optimal'), default=None)
+    p.add_argument('--controller', choices=CONTROLLERS, default=None)
     p.add_argument('--params-file', default=None, help='default: config/tractor_trailer.yaml')
     p.add_argument('--output', default='bags', help='directory for the bag (default ./bags)')
     p.add_argument('--json', action='store_true', help='print one JSON object (SI units)')
@@ -172,8 +173,7 @@ def main(argv: Optional[List[str]] = None) -> int:
         print(f'demo: error: {exc}', file=sys.stderr)
         return 1
     if args.plots:
-        from ..analysis.analyze import analyze
-        from ..analysis.plots import write_plots
+        from ..analysis.plots import write_plots  # matplotlib only when asked for
         write_plots(analyze(report['bag'], hitch_length=report['hitch_length']), args.plots,
                     params.get('omega_max'), params.get('v_max'))
     print(to_json(report) if args.json else

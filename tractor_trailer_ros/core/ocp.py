@@ -1,23 +1,34 @@
 """
-Optimal-control lower bound on the tracking error, and the controller built on it.
+The tracking optimal-control problem: the lower bound on the tracking error, and its plans.
 
 The bound: minimise J = integral |p_K(t) - p_r(t)|^2 dt over [t0, t_f] subject to model (1),
 |omega| <= omega_max, |v| <= v_max, |phi - theta| <= pi/2, from a given initial state, over
 every command held constant for one control period (the same zero-order hold the controllers
 use). Direct multiple shooting, each interval integrated with the package's RK4 at the plant
 step, J by the trapezoid rule on the plant-step grid (exactly as ``tracking_errors`` measures
-it); solved with CasADi + IPOPT (imported lazily: only this module needs it).
+it); solved with CasADi + IPOPT (imported lazily: only this module needs it). Used by
+``bench/limit.py`` for the bound and by ``controllers.optimal`` for its plan; it knows no
+controller class (``cfg`` is anything with ``dt``, ``hitch_length``, ``v_max``, ``omega_max``).
 """
 
 from dataclasses import dataclass
 import math
 import time
-from typing import Optional
+from typing import Optional, Protocol
 
 import numpy as np
 
-from .controllers import Command, Controller, ControllerConfig, FlatTracker
-from .planner import FlatSample, Reference
+from .model import rk4_step
+from .planner import Reference
+
+
+class OcpSettings(Protocol):
+    """What the OCP needs of a configuration (``ControllerConfig`` has it)."""
+
+    dt: float
+    hitch_length: float
+    v_max: float
+    omega_max: float
 
 
 @dataclass(frozen=True)
@@ -34,7 +45,7 @@ class OcpResult:
     iterations: int
 
 
-def solve_tracking_ocp(reference: Reference, q0: np.ndarray, cfg: ControllerConfig,
+def solve_tracking_ocp(reference: Reference, q0: np.ndarray, cfg: OcpSettings,
                        t0: float = 0.0, t_end: Optional[float] = None,
                        plant_dt: float = 1e-3, guess_u: Optional[np.ndarray] = None,
                        guess_x: Optional[np.ndarray] = None, max_iter: int = 500,
@@ -122,9 +133,8 @@ def solve_tracking_ocp(reference: Reference, q0: np.ndarray, cfg: ControllerConf
                      int(stats.get('iter_count', -1)))
 
 
-def _linearisations(res: OcpResult, cfg: ControllerConfig, plant_dt: float) -> tuple:
+def linearise_plan(res: OcpResult, cfg: OcpSettings, plant_dt: float) -> tuple:
     """Jacobians A_k (N, 4, 4), B_k (N, 4, 2) of the one-period map along the plan."""
-    from .model import rk4_step
     m = int(round(cfg.dt / plant_dt))
     h = cfg.dt / m
     d = cfg.hitch_length
@@ -162,83 +172,3 @@ def tv_lqr(a: np.ndarray, b: np.ndarray, q: np.ndarray, r: np.ndarray) -> np.nda
         p = q + a[k].T @ p @ (a[k] - b[k] @ k_gain[k])
         p = 0.5 * (p + p.T)
     return k_gain
-
-
-class OptimalPlanController(Controller):
-    """
-    Plan the best rejoin from the measured state, then track the plan (``controller: optimal``).
-
-    At ``reset`` it solves the tracking OCP (the same problem as the lower bound) from the
-    measured state over the rest of the reference, and a time-varying LQR around that plan.
-    Each step applies u_k* - K_k (q - x_k*), saturated: microseconds per step; the plan itself
-    takes seconds, once (``plan_time``). If the solver fails or exceeds ``max_plan_time``, or
-    the state leaves the plan by more than ``max_deviation`` m, it falls back to the exact flat
-    tracker, which is also what a consistent start reduces to (the plan is then the feedforward).
-    """
-
-    name = 'optimal'
-
-    def __init__(self, config: ControllerConfig, reference: Reference,
-                 max_plan_time: float = 60.0, max_deviation: float = 0.25,
-                 plant_dt: float = 1e-3) -> None:
-        super().__init__(config, reference)
-        self.max_plan_time = max_plan_time
-        self.max_deviation = max_deviation
-        self.plant_dt = plant_dt
-        self.fallback = FlatTracker(config.with_controller('flat'), reference)
-        self.plan: Optional[OcpResult] = None
-        self.gains: Optional[np.ndarray] = None
-        self.use_fallback = False
-        self.plan_time = 0.0
-        self.reason = ''
-
-    def _gains(self) -> None:
-        self.fallback.reconfigure(self.config.with_controller('flat'))
-
-    def reset(self, t: float, q: np.ndarray) -> None:
-        """Solve the OCP from q at t and the TV-LQR around it; fall back on failure."""
-        self.fallback.reset(t, q)
-        self.use_fallback = False
-        t_end = self.reference.duration
-        if t_end - t < 2 * self.config.dt:
-            self.use_fallback, self.reason = True, 'too little of the plan left'
-            return
-        t0 = time.perf_counter()
-        try:
-            # the plan respects the package's hitch_limit (the bound allows pi/2)
-            res = solve_tracking_ocp(self.reference, q, self.config, t, t_end, self.plant_dt,
-                                     max_cpu_time=self.max_plan_time,
-                                     beta_max=self.config.hitch_limit)
-        except Exception as exc:  # noqa: B902 - any solver trouble means: use the fallback
-            self.use_fallback, self.reason = True, f'solver error: {exc}'
-            self.plan_time = time.perf_counter() - t0
-            return
-        if not res.success or not np.all(np.isfinite(res.U)):
-            self.use_fallback, self.reason = True, f'solver: {res.status}'
-            self.plan_time = time.perf_counter() - t0
-            return
-        a, b = _linearisations(res, self.config, self.plant_dt)
-        dt = self.config.dt
-        self.gains = tv_lqr(a, b, np.diag([1.0, 1.0, 0.1, 0.1]) * dt,
-                            np.diag([0.05, 0.05]) * dt)
-        self.plan = res
-        self.plan_time = time.perf_counter() - t0
-
-    def _step(self, q: np.ndarray, sample: FlatSample) -> Command:
-        if not self.use_fallback and self.plan is not None:
-            k = int(round((sample.t - self.plan.t[0]) / self.config.dt))
-            if 0 <= k < len(self.plan.U):
-                dx = np.asarray(q, dtype=float) - self.plan.X[k]
-                if math.hypot(dx[0], dx[1]) > self.max_deviation:
-                    self.use_fallback, self.reason = True, 'left the plan'
-                    self.fallback.reset(sample.t, q)
-                else:
-                    dx[2] = math.remainder(dx[2], 2 * math.pi)
-                    dx[3] = math.remainder(dx[3], 2 * math.pi)
-                    u = self.plan.U[k] - self.gains[k] @ dx
-                    v = max(-self.config.v_max, min(self.config.v_max, float(u[0])))
-                    w = max(-self.config.omega_max, min(self.config.omega_max, float(u[1])))
-                    # keep the fallback's extension state warm for a later switch
-                    self.fallback.v_k = v * math.cos(q[2] - q[3])
-                    return Command(v, w, v != u[0], w != u[1])
-        return self.fallback._step(q, sample)

@@ -5,9 +5,10 @@ import csv
 import sys
 from typing import Any, Dict, List, Optional
 
-from .analyze import Analysis, analyze, DEFAULT_TOPICS
-from .report import markdown_table, report_dict, to_json
+from ..analysis.analyze import Analysis, analyze, DEFAULT_TOPICS
+from ..analysis.report import markdown_table, report_dict, to_json
 from ..bag.reader import BagError
+from ..core.parameters import default as schema_default
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -23,8 +24,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument('--scenario', default='recorded', help='label for the report')
     p.add_argument('--controller', default='unknown', help='label for the report')
     p.add_argument('--control-rate', type=float, default=None, help='label (Hz)')
-    p.add_argument('--omega-max', type=float, default=1.0, help='limit drawn in the plots')
-    p.add_argument('--v-max', type=float, default=3.0, help='limit drawn in the plots')
+    p.add_argument('--omega-max', type=float, default=schema_default('omega_max'),
+                   help='limit drawn in the plots (rad/s)')
+    p.add_argument('--v-max', type=float, default=schema_default('v_max'),
+                   help='limit drawn in the plots (m/s)')
     for key, default in DEFAULT_TOPICS.items():
         p.add_argument(f'--{key}-topic', default=default, help=f'(default {default})')
     return p
@@ -58,7 +61,7 @@ def main(argv: Optional[List[str]] = None) -> int:
         if args.csv:
             write_csv(a, args.csv)
         if args.plots:
-            from .plots import write_plots
+            from ..analysis.plots import write_plots
             write_plots(a, args.plots, args.omega_max, args.v_max)
     except (BagError, ValueError, OSError) as exc:
         print(f'analyze: error: {exc}', file=sys.stderr)
@@ -67,3 +70,7 @@ def main(argv: Optional[List[str]] = None) -> int:
         print(f'analyze: note: {note}', file=sys.stderr)
     print(to_json(report) if args.json else markdown_table(report))
     return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())

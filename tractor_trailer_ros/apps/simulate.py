@@ -2,19 +2,19 @@
 ``simulate``: run a scenario closed loop in the pure core and print the Table-3 report.
 
 Usage: ``ros2 run tractor_trailer_ros simulate --scenario paper --controller paper [--json]``
-or ``python -m tractor_trailer_ros.simulate ...`` without a ROS install.
+or ``python -m tractor_trailer_ros.apps.simulate ...`` without a ROS install.
 """
 
 import argparse
 import sys
 from typing import Any, Dict, List, Optional
 
-from .analysis.report import markdown_table, report_dict, to_json
-from .config_file import ConfigError, default_params_file, load_params
-from .core.controllers import ControllerConfig, CONTROLLERS, make_controller
-from .core.metrics import tracking_errors
-from .core.scenarios import make_scenario, SCENARIOS
-from .core.simulation import simulate
+from ..analysis.report import markdown_table, report_dict, to_json
+from ..config_file import ConfigError, default_params_file, load_params
+from ..core.controllers import ControllerConfig, CONTROLLERS, make_controller
+from ..core.metrics import tracking_errors
+from ..core.scenarios import make_scenario, SCENARIOS
+from ..core.simulation import simulate
 
 
 def build_parser() -> argparse.ArgumentParser:

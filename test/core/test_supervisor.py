@@ -1,0 +1,211 @@
+"""The safety state machine, without ROS and without a wall clock: every time is injected."""
+
+import math
+
+import numpy as np
+import pytest
+
+from tractor_trailer_ros.core.controllers import (Command, Controller, ControllerConfig,
+                                                  make_controller)
+from tractor_trailer_ros.core.planner import paper_reference
+from tractor_trailer_ros.core.supervisor import Level, SafetyLimits, Supervisor
+
+D = 0.5
+REF = paper_reference()
+INPUTS = ('trailer/odom', 'tractor/odom')
+TIMEOUT = 0.2
+PERIOD = 0.01
+
+
+def _state(t):
+    return REF.state(max(t, 0.0), D).q
+
+
+def _sup(controller='flat', **kw):
+    cfg = ControllerConfig(controller=controller, hitch_length=D)
+    return Supervisor(cfg, SafetyLimits(TIMEOUT, math.radians(88.0)), INPUTS, **kw)
+
+
+def _feed(sup, now):
+    for name in INPUTS:
+        sup.received_input(name, now)
+
+
+def test_zero_until_a_plan_then_waits_for_inputs_then_for_the_start():
+    sup = _sup()
+    d = sup.decide(0.0, -1.0, None)
+    assert (d.v, d.omega, d.active) == (0.0, 0.0, False)
+    assert d.status.level == Level.OK and d.status.message == 'waiting for reference/trajectory'
+    sup.set_plan(REF)
+    d = sup.decide(0.01, -1.0, None)
+    assert not d.active and d.status.message == 'waiting for trailer/odom, tractor/odom'
+    _feed(sup, 0.02)
+    d = sup.decide(0.02, -0.5, _state(0.0))
+    assert not d.active and d.status.message == 'waiting for the trajectory start'
+    d = sup.decide(0.03, 2.0, _state(2.0))
+    assert d.active and d.status.message == 'tracking'
+    assert d.v == pytest.approx(REF.state(2.0, D).v, abs=0.02)
+
+
+def test_the_waiting_message_does_not_change_every_tick():
+    """One status while waiting (a message with a countdown would flood the log)."""
+    sup = _sup()
+    sup.set_plan(REF)
+    _feed(sup, 0.0)
+    messages = {sup.decide(0.0, -t, _state(0.0)).status for t in np.linspace(5.0, 0.01, 50)}
+    assert len(messages) == 1
+
+
+def test_finished_after_the_end():
+    sup = _sup()
+    sup.set_plan(REF)
+    _feed(sup, 0.0)
+    d = sup.decide(0.0, REF.duration + 0.01, _state(REF.duration))
+    assert not d.active and d.status == sup.status and d.status.message == 'finished'
+
+
+@pytest.mark.parametrize('silent', [TIMEOUT - PERIOD, TIMEOUT + PERIOD])
+def test_stale_input_gives_zero_exactly_after_the_timeout(silent):
+    sup = _sup()
+    sup.set_plan(REF)
+    _feed(sup, 0.0)
+    assert sup.decide(0.0, 1.0, _state(1.0)).active
+    sup.received_input('trailer/odom', silent)  # tractor/odom stays silent since 0
+    d = sup.decide(silent, 1.0 + silent, _state(1.0 + silent))
+    if silent <= TIMEOUT:
+        assert d.active
+    else:
+        assert not d.active and d.status.level == Level.WARN
+        assert d.status.message == f'stale input: tractor/odom older than {TIMEOUT} s'
+        assert sup.counts['stale'] == 1
+    _feed(sup, silent + PERIOD)
+    assert sup.decide(silent + PERIOD, 1.5, _state(1.5)).active  # resumes when fresh
+
+
+def test_non_finite_state_is_an_error_and_zero():
+    sup = _sup()
+    sup.set_plan(REF)
+    _feed(sup, 0.0)
+    q = _state(1.0)
+    q[0] = math.nan
+    d = sup.decide(0.0, 1.0, q)
+    assert not d.active and d.status.level == Level.ERROR and 'non-finite' in d.status.message
+
+
+def test_jackknife_is_an_error_and_zero_and_counted():
+    sup = _sup()
+    sup.set_plan(REF)
+    _feed(sup, 0.0)
+    q = _state(1.0)
+    q[2] = q[3] + math.radians(89.0)
+    d = sup.decide(0.0, 1.0, q)
+    assert not d.active and d.status.level == Level.ERROR
+    assert d.status.message.startswith('jackknife: |phi - theta| = 1.553 rad')
+    assert sup.counts['jackknifes'] == 1
+
+
+class _Broken(Controller):
+    name = 'flat'
+
+    def reset(self, t, q):
+        pass
+
+    def command(self, q, sample):
+        return Command(math.inf, 0.0)
+
+
+def test_a_non_finite_command_never_leaves_the_supervisor():
+    sup = _sup(factory=lambda cfg, ref: _Broken(cfg, ref))
+    sup.set_plan(REF)
+    _feed(sup, 0.0)
+    d = sup.decide(0.0, 1.0, _state(1.0))
+    assert (d.v, d.omega, d.active) == (0.0, 0.0, False)
+    assert d.status.level == Level.ERROR and sup.counts['non_finite_commands'] == 1
+
+
+def test_saturation_is_counted_and_a_warning():
+    sup = _sup()
+    sup.set_plan(REF)
+    _feed(sup, 0.0)
+    d = sup.decide(0.0, 0.5, np.zeros(4))  # q(0) = 0 against a path at 71.6 deg: omega saturates
+    assert d.active and d.command.omega_saturated
+    assert d.status.level == Level.WARN and d.status.message == 'saturated'
+    assert sup.counts == {**sup.counts, 'commands': 1, 'saturated': 1}
+
+
+def test_watchdog_covers_a_loop_that_stopped_being_called():
+    sup = _sup()
+    sup.set_plan(REF)
+    _feed(sup, 0.0)
+    assert sup.decide(0.0, 1.0, _state(1.0)).active
+    assert sup.watchdog(TIMEOUT) is None
+    d = sup.watchdog(TIMEOUT + PERIOD)
+    fresh = _sup()
+    assert fresh.watchdog(5.0) is None and fresh.watchdog(5.0 + TIMEOUT + PERIOD) is not None
+    assert not d.active and d.status.level == Level.WARN
+    assert 'ROS clock stalled' in d.status.message
+
+
+class _Slow(Controller):
+    """A law that must be prepared, and whose preparation we time by hand."""
+
+    name = 'optimal'
+    needs_preparation = True
+
+    def reset(self, t, q):
+        self.was_reset = True
+
+    def command(self, q, sample):
+        return Command(0.1, 0.0)
+
+
+def _factory(cfg, ref):
+    return _Slow(cfg, ref) if cfg.controller == 'optimal' else make_controller(cfg, ref)
+
+
+def test_preparation_before_the_start_then_the_law_runs():
+    sup = _sup('optimal', factory=_factory)
+    sup.set_plan(REF)
+    _feed(sup, 0.0)
+    assert sup.preparation_due(-1.0)
+    sup.preparation_started()
+    d = sup.decide(0.0, -0.5, _state(0.0))
+    assert not d.active and d.status.message == 'planning' and d.status.level == Level.OK
+    d = sup.decide(0.0, 0.1, _state(0.1))
+    assert d.status.level == Level.WARN and 'late' in d.status.message
+    sup.controller.prepared = True
+    sup.preparation_finished(-0.2)
+    d = sup.decide(0.0, 0.2, _state(0.2))
+    assert d.active and d.v == 0.1 and sup.controller.name == 'optimal'
+
+
+def test_a_preparation_ready_after_the_start_yields_to_the_flat_law():
+    sup = _sup('optimal', factory=_factory)
+    sup.set_plan(REF)
+    _feed(sup, 0.0)
+    sup.preparation_started()
+    sup.controller.prepared = True
+    sup.preparation_finished(0.3)
+    assert sup.controller.name == 'flat'
+    (level, line), = sup.take_events()
+    assert level == Level.WARN and 'start_delay' in line and sup.take_events() == []
+
+
+def test_a_plan_arriving_after_its_start_never_blocks_on_preparation():
+    sup = _sup('optimal', factory=_factory)
+    sup.set_plan(REF)
+    _feed(sup, 0.0)
+    assert not sup.preparation_due(2.0)
+    assert sup.controller.name == 'flat'
+    assert sup.decide(0.0, 2.0, _state(2.0)).active
+
+
+def test_reconfigure_is_all_or_nothing():
+    sup = _sup()
+    sup.set_plan(REF)
+    before = (sup.config, sup.limits)
+    with pytest.raises(ValueError, match='jackknife_limit'):
+        sup.reconfigure(ControllerConfig(omega_max=0.5), SafetyLimits(TIMEOUT, 0.5))
+    assert (sup.config, sup.limits) == before
+    sup.reconfigure(ControllerConfig(omega_max=0.5), SafetyLimits(TIMEOUT, math.radians(88)))
+    assert sup.controller.config.omega_max == 0.5

@@ -1,0 +1,88 @@
+"""The exact flat tracker on z = (x, y): dynamic feedback linearisation (``controller: flat``)."""
+
+import math
+
+import numpy as np
+
+from .base import char_poly, clamp, Command, Controller, ControllerConfig, limit_omega
+from ..model import hitch_angle
+from ..planner import FlatSample, Reference
+
+
+class FlatTracker(Controller):
+    """
+    Exact flatness-based tracker on z = (x, y): dynamic feedback linearisation (erratum 4).
+
+    Controller states (v_K, a); virtual input w = z_r''' - k2 (z'' - z_r'') - k1 (z' - z_r')
+    - k0 (z - z_r), with z', z'' from the measured (phi, theta) and the controller states; then
+    j = T.w + v_K^3 tan^2(b) / d^2, omega = v_K tan(b)/d + d cos^2(b) (N.w - 3 v_K a tan(b)/d)
+    / v_K^2 (v_K^2 floored at v_eps^2), v = v_K / cos(b). Exact wherever v_K != 0, |b| < pi/2,
+    forward and in reverse. (v_K, a) start from the reference's flat inverse at t0 (or from
+    ``initial_speed``); |v| <= v_max clamps v_K (anti-windup).
+    """
+
+    name = 'flat'
+
+    def __init__(self, config: ControllerConfig, reference: Reference) -> None:
+        super().__init__(config, reference)
+        self._gains()
+        self.v_k = 0.0
+        self.a = 0.0
+
+    def _gains(self) -> None:
+        self.k2, self.k1, self.k0 = char_poly(self.config.flat_poles)
+
+    def reset(self, t: float, q: np.ndarray) -> None:
+        """Initialise (v_K, a) from the reference at t, or v_K from initial_speed."""
+        ref = self.reference_state(self.reference.sample(t))
+        self.v_k, self.a = ref.v_trailer, ref.accel
+        if self.config.initial_speed is not None:
+            beta = float(q[2] - q[3])
+            self.v_k = float(self.config.initial_speed) * math.cos(beta)
+            self.a = 0.0
+
+    def follow(self, v: float, beta: float) -> None:
+        """
+        Track a command that another law applied (v in m/s, hitch angle beta in rad).
+
+        Keeps the extension state warm, so that a later switch to this law is bumpless.
+        """
+        self.v_k = v * math.cos(beta)
+
+    def command(self, q: np.ndarray, sample: FlatSample) -> Command:
+        """One control period of the exact tracker."""
+        cfg = self.config
+        d, dt = cfg.hitch_length, cfg.dt
+        x, y, phi, theta = (float(c) for c in q)
+        beta = hitch_angle(phi, theta)
+        # Keep the linearisation away from the jackknife singularity.
+        b_lin = max(-cfg.hitch_limit, min(cfg.hitch_limit, beta))
+        tan_b, cb = math.tan(b_lin), math.cos(b_lin)
+        ct, st = math.cos(theta), math.sin(theta)
+        v_k, a = self.v_k, self.a
+        lat = v_k * v_k * tan_b / d
+        dz = (v_k * ct, v_k * st)
+        ddz = (a * ct - lat * st, a * st + lat * ct)
+        w = [sample.dddz[i] - self.k2 * (ddz[i] - sample.ddz[i])
+             - self.k1 * (dz[i] - sample.dz[i]) - self.k0 * ((x, y)[i] - sample.z[i])
+             for i in range(2)]
+        w_t = ct * w[0] + st * w[1]
+        w_n = -st * w[0] + ct * w[1]
+        jerk = w_t + v_k ** 3 * tan_b ** 2 / (d * d)
+        theta_dot = v_k * tan_b / d
+        v_k2 = max(v_k * v_k, cfg.v_eps ** 2)
+        omega = theta_dot + d * cb * cb * (w_n - 3.0 * v_k * a * tan_b / d) / v_k2
+        omega, w_sat, limited = limit_omega(omega, beta, theta_dot, cfg)
+        # Command the mean of v_K over the hold interval, so the zero-order hold moves K as far
+        # as the continuous law would (removes an O(dt) along-track lag).
+        v_hold = v_k + 0.5 * a * dt + jerk * dt * dt / 6.0
+        v_cmd, v_sat = clamp(v_hold / math.cos(beta), cfg.v_max)
+        if v_sat:
+            v_k = v_cmd * math.cos(beta)
+            if a * v_k > 0.0:
+                a = 0.0
+            if jerk * v_k > 0.0:
+                jerk = 0.0
+        self.v_k = v_k + a * dt + 0.5 * jerk * dt * dt
+        self.a = a + jerk * dt
+        return Command(v_cmd, omega, v_sat, w_sat, limited)

@@ -1,0 +1,245 @@
+"""
+The one parameter schema of the package: every ROS parameter of every node, declared once.
+
+Each entry gives the name, the type (from its default), the default, the unit, a description,
+a closed range or the allowed choices, the nodes that declare it and whether it may change at run
+time. Everything else derives from it: the nodes' ``ParameterDescriptor``s and fixed-at-start
+lists (``nodes/params.py``), the ``ControllerConfig`` defaults and validation, the CLIs'
+defaults, and the check of ``config/tractor_trailer.yaml`` (``test/test_parameters.py``).
+Pure data: no ROS import.
+"""
+
+from dataclasses import dataclass
+import math
+from typing import Any, Dict, Iterable, Optional, Sequence, Tuple
+
+CONTROLLER = 'flatness_controller'
+PLANT = 'plant_simulator'
+TRAJECTORY = 'trajectory_publisher'
+RECORDER = 'recorder'
+NODES = (CONTROLLER, PLANT, TRAJECTORY, RECORDER)
+
+#: The tracking laws (``core.controllers`` registers one class per name).
+LAWS = ('paper', 'flat', 'optimal')
+
+
+@dataclass(frozen=True)
+class Param:
+    """One parameter of one or more nodes (SI units; ``unit`` '' for none)."""
+
+    name: str
+    default: Any
+    unit: str
+    description: str
+    nodes: Tuple[str, ...]
+    bounds: Optional[Tuple[float, float]] = None
+    choices: Optional[Tuple[str, ...]] = None
+    runtime: bool = False
+    length: Optional[int] = None
+
+    def runtime_in(self, node: str) -> bool:
+        """Tell whether ``node`` lets it change at run time (only the controller does)."""
+        return self.runtime and node == CONTROLLER
+
+    @property
+    def kind(self) -> type:
+        """Python type of the value: bool, int, float, str or list."""
+        return type(self.default)
+
+    @property
+    def text(self) -> str:
+        """Return the description with unit and choices, as a descriptor shows it."""
+        parts = [self.description]
+        if self.unit:
+            parts.append(f'[{self.unit}]')
+        if self.choices:
+            parts.append('one of: ' + ', '.join(self.choices))
+        return ' '.join(parts)
+
+    def check(self, value: Any) -> Any:
+        """Return ``value`` normalised (ints to float, lists to tuples); ValueError naming it."""
+        name = self.name
+        kind = self.kind
+        if kind is bool:
+            if not isinstance(value, bool):
+                raise ValueError(f'{name} must be true or false, got {value!r}')
+            return value
+        if kind is str:
+            if not isinstance(value, str):
+                raise ValueError(f'{name} must be a string, got {value!r}')
+            if self.choices is not None and value not in self.choices:
+                raise ValueError(f'{name} must be one of {self.choices}, got {value!r}')
+            return value
+        if kind in (int, float):
+            if isinstance(value, bool) or not isinstance(value, (int, float)):
+                raise ValueError(f'{name} must be a number, got {value!r}')
+            if kind is int and not float(value).is_integer():
+                raise ValueError(f'{name} must be an integer, got {value!r}')
+            value = int(value) if kind is int else float(value)
+            self._check_range(value)
+            return value
+        # lists: of numbers, or of strings
+        if not isinstance(value, (list, tuple)):
+            raise ValueError(f'{name} must be a list, got {value!r}')
+        if self.length is not None and len(value) != self.length:
+            raise ValueError(f'{name} must have {self.length} entries, got {len(value)}')
+        if self.default and isinstance(self.default[0], str):
+            if not all(isinstance(v, str) for v in value):
+                raise ValueError(f'{name} must be a list of strings, got {value!r}')
+            return tuple(value)
+        if not all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in value):
+            raise ValueError(f'{name} must be a list of numbers, got {value!r}')
+        out = tuple(float(v) for v in value)
+        for v in out:
+            self._check_range(v)
+        return out
+
+    def _check_range(self, value: float) -> None:
+        if not math.isfinite(value):
+            raise ValueError(f'{self.name} must be finite, got {value!r}')
+        if self.bounds is not None:
+            lo, hi = self.bounds
+            if not lo <= value <= hi:
+                raise ValueError(f'{self.name} must be in [{lo}, {hi}]'
+                                 + (f' {self.unit}' if self.unit else '') + f', got {value!r}')
+
+
+_C, _P, _T, _R = (CONTROLLER,), (PLANT,), (TRAJECTORY,), (RECORDER,)
+_CPT = (CONTROLLER, PLANT, TRAJECTORY)
+_RECORDED = ['trailer/odom', 'tractor/odom', 'joint_states', 'cmd_vel', 'reference/trajectory',
+             'reference/odom', 'reference/path', 'diagnostics']
+
+SCHEMA: Tuple[Param, ...] = (
+    # -- the vehicle and the tracking law (ControllerConfig) ---------------------------------
+    Param('hitch_length', 0.5, 'm', 'd = |PK|, tractor axle centre P to trailer axle midpoint K',
+          _CPT, (1e-3, 100.0), runtime=True),
+    Param('controller', 'flat', '', "tracking law: 'paper' (eqs 3-8, corrected), 'flat' (exact "
+          "flat tracker) or 'optimal' (OCP plan from the measured state, then TV-LQR)", _C,
+          choices=LAWS),
+    Param('control_rate', 100.0, 'Hz', 'controller rate', _C, (0.1, 2000.0)),
+    Param('omega_max', 1.0, 'rad/s', 'limit on |omega| of the tractor', _C, (1e-3, 100.0),
+          runtime=True),
+    Param('v_max', 3.0, 'm/s', 'limit on |v| of the tractor', _C, (1e-3, 100.0), runtime=True),
+    Param('paper_poles', [-40.0, -40.0], '1/s', "two error poles of the paper's law, eq. (4), "
+          'each < 0', _C, (-1e4, -1e-6), runtime=True, length=2),
+    Param('flat_poles', [-6.0, -6.0, -6.0], '1/s', 'three error poles of the flat tracker, '
+          'each < 0', _C, (-1e4, -1e-6), runtime=True, length=3),
+    Param('hitch_limit', math.radians(85.0), 'rad', 'the laws never command |phi - theta| '
+          'beyond this', _C, (0.01, 1.5607), runtime=True),
+    Param('v_eps', 0.05, 'm/s', 'speed below which the 1/v of the omega channel is '
+          'regularised', _C, (1e-4, 10.0), runtime=True),
+    # -- the controller node -----------------------------------------------------------------
+    Param('input_timeout', 0.2, 's', 'an input older than this on the steady clock gives a zero '
+          'Twist', _C, (1e-3, 60.0), runtime=True),
+    Param('jackknife_limit', math.radians(88.0), 'rad', '|phi - theta| beyond this is a '
+          'jackknife: zero Twist, ERROR (must exceed hitch_limit)', _C, (0.01, math.pi),
+          runtime=True),
+    Param('heading_source', 'tractor_odom', '', "tractor heading phi from 'tractor_odom', or "
+          "from the hitch angle in 'joint_states'", _C, choices=('tractor_odom', 'joint_states')),
+    Param('trailer_pose_source', 'trailer_odom', '', "trailer pose from 'trailer_odom', or "
+          "computed from 'tractor_and_hitch' (tractor/odom and joint_states)", _C,
+          choices=('trailer_odom', 'tractor_and_hitch')),
+    Param('predict_latency', True, '', 'predict the state from its stamp to now with model (1) '
+          'and the last command', _C, runtime=True),
+    Param('diagnostics_rate', 2.0, 'Hz', 'rate of diagnostics', _C, (0.01, 100.0)),
+    Param('plan_in_background', True, '', "controller 'optimal': solve its plan in a thread, zero "
+          'Twist meanwhile (false: in the executor, for lock-step sim time)', _C),
+    Param('base_frame_id', 'base_link', '', 'frame of the TwistStamped commands (the tractor)',
+          _C),
+    # -- shared by several nodes -------------------------------------------------------------
+    Param('frame_id', 'odom', '', 'fixed frame of odometry and plan (REP-105); the controller '
+          'rejects a plan in another frame', _CPT),
+    Param('cmd_stamped', False, '', "cmd_vel is geometry_msgs/TwistStamped (as ros2_control's "
+          'diff_drive_controller takes in Jazzy) instead of Twist', (CONTROLLER, PLANT)),
+    Param('hitch_joint', 'hitch_joint', '', 'joint name of the hitch angle phi - theta in '
+          'joint_states', (CONTROLLER, PLANT)),
+    # -- the plant simulator -----------------------------------------------------------------
+    Param('cmd_timeout', 0.5, 's', 'cmd_vel older than this stops the simulated tractor', _P,
+          (1e-3, 60.0)),
+    Param('initial_state', [0.0, 0.0, 0.0, 0.0], 'm, m, rad, rad', 'initial [x, y, phi, theta] '
+          'of K and the two headings', _P, (-1e6, 1e6), length=4),
+    Param('integration_step', 0.001, 's', 'RK4 step', _P, (1e-6, 1.0)),
+    Param('publish_rate', 100.0, 'Hz', 'odometry rate, and the sim-time step in lock-step', _P,
+          (0.1, 10000.0)),
+    Param('publish_clock', False, '', 'publish /clock and own simulated time', _P),
+    Param('real_time_factor', 1.0, '', 'with publish_clock: sim seconds per wall second; 0 = '
+          'lock-step with cmd_vel, as fast as possible', _P, (0.0, 10000.0)),
+    Param('lockstep_timeout', 0.05, 's', 'lock-step: advance anyway after this wall time', _P,
+          (1e-4, 10.0)),
+    Param('trailer_frame_id', 'trailer_link', '', 'child frame of trailer/odom', _P),
+    Param('tractor_frame_id', 'base_link', '', 'child frame of tractor/odom', _P),
+    # -- the trajectory publisher ------------------------------------------------------------
+    Param('start', [0.0, 0.0], 'm', 'trailer start [x, y] in frame_id', _T, (-1e6, 1e6),
+          length=2),
+    Param('goal', [5.0, 15.0], 'm', "trailer goal [x, y] in frame_id (the paper's 0 -> 5 m, "
+          'y = 3 x)', _T, (-1e6, 1e6), length=2),
+    Param('duration', 10.0, 's', "duration t_f of the S-curve (the paper's coefficients imply "
+          '10 s, erratum 1)', _T, (1e-3, 1e6)),
+    Param('reverse', False, '', 'back the trailer along the segment', _T),
+    Param('start_delay', 0.0, 's', 'delay between the start trigger and the trajectory start',
+          _T, (0.0, 1e6)),
+    Param('start_on_odom', True, '', 'start on the first message on start_topic (else at node '
+          'start)', _T),
+    Param('start_topic', 'trailer/odom', '', 'nav_msgs/Odometry topic whose first message '
+          'starts the plan', _T),
+    Param('sample_rate', 100.0, 'Hz', 'knots per second in reference/trajectory', _T,
+          (0.1, 10000.0)),
+    Param('reference_rate', 100.0, 'Hz', 'rate of reference/odom', _T, (0.1, 10000.0)),
+    Param('child_frame_id', 'trailer_reference', '', 'child frame of reference/odom', _T),
+    # -- the recorder ------------------------------------------------------------------------
+    Param('topics', _RECORDED, '', 'topics to record (relative names resolve in the namespace)',
+          _R),
+    Param('topic_types', [''], '', "optional 'topic:pkg/msg/Type' entries; other types come "
+          'from the graph', _R),
+    Param('output_dir', 'bags', '', 'directory under which each run gets a new bag directory',
+          _R),
+    Param('bag_name', '', '', 'bag directory name (empty: <prefix>_<date>_<time>)', _R),
+    Param('prefix', 'run', '', 'prefix of generated bag names', _R),
+    Param('split_size', 0, 'bytes', 'start a new bag file after this many bytes (0: never)', _R,
+          (0, 2 ** 62)),
+    Param('split_duration', 0.0, 's', 'start a new bag file after this long (0: never)', _R,
+          (0.0, 1e9)),
+    Param('flush_period', 1.0, 's', 'flush to disk this often (wall clock)', _R, (0.01, 3600.0)),
+    Param('queue_size', 1000, 'messages', 'subscription queue depth per topic', _R,
+          (1, 1_000_000)),
+    Param('discovery_period', 0.2, 's', 'look for topics not yet typed this often', _R,
+          (0.01, 60.0)),
+)
+
+
+def node_params(node: str) -> Dict[str, Param]:
+    """Return the parameters that ``node`` declares, by name, in schema order."""
+    if node not in NODES:
+        raise ValueError(f'unknown node {node!r}; nodes are {NODES}')
+    return {p.name: p for p in SCHEMA if node in p.nodes}
+
+
+def param(name: str, node: str = CONTROLLER) -> Param:
+    """Return the schema entry of ``name`` as ``node`` declares it."""
+    table = node_params(node)
+    if name not in table:
+        raise KeyError(f'{node} has no parameter {name!r}')
+    return table[name]
+
+
+def default(name: str, node: str = CONTROLLER) -> Any:
+    """Return the default of ``name`` (lists as tuples, so it can be a dataclass default)."""
+    value = param(name, node).default
+    return tuple(value) if isinstance(value, list) else value
+
+
+def check_values(values: Dict[str, Any], node: str,
+                 names: Optional[Iterable[str]] = None) -> Dict[str, Any]:
+    """Check ``values`` of ``node`` (only ``names`` if given); return them normalised."""
+    table = node_params(node)
+    out = dict(values)
+    for name in (values if names is None else names):
+        if name in table and name in values:
+            out[name] = table[name].check(values[name])
+    return out
+
+
+def unknown_keys(values: Dict[str, Any], node: str) -> Sequence[str]:
+    """Keys of ``values`` that ``node`` does not declare (for params-file checks)."""
+    table = node_params(node)
+    return [k for k in values if k not in table and k != 'use_sim_time']

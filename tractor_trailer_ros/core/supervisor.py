@@ -1,0 +1,262 @@
+"""
+The safety state machine of the controller: when to command, when to command zero, and why.
+
+A pure object fed with explicit times (no ROS, no clock of its own), so every rule is tested
+deterministically. Two clocks: ``now`` is the steady (monotonic) clock, in s, on which inputs go
+stale; ``t`` is plan time, in s from the plan's start, on the clock the plan is timed in (ROS
+time, simulated or not). The rules, in order (README, "Safety behaviour"):
+
+1. no plan                                  -> zero, OK    "waiting for reference/trajectory"
+2. an input older than ``input_timeout``    -> zero, WARN  "stale input: ..." (OK "waiting for"
+   before the first message of each)
+3. the law's plan still being prepared      -> zero, OK    "planning" (WARN once the start passed)
+4. before the plan's start / after its end  -> zero, OK    "waiting for the trajectory start" /
+                                                           "finished"
+5. a non-finite state                       -> zero, ERROR "non-finite state"
+6. |phi - theta| > ``jackknife_limit``      -> zero, ERROR "jackknife: ..."
+7. the law's command not finite             -> zero, ERROR "non-finite command"
+8. a limited command                        -> the command, WARN "saturated"; else OK "tracking"
+
+``watchdog(now)`` covers a control loop that stopped being called (a stalled ROS clock: the
+timer that calls ``decide`` never fires): zero, WARN, once ``input_timeout`` has passed.
+"""
+
+from dataclasses import dataclass
+import enum
+import math
+from typing import Callable, Dict, List, Optional, Sequence, Tuple
+
+import numpy as np
+
+from .controllers import Command, Controller, ControllerConfig, make_controller
+from .model import hitch_angle
+from .planner import Reference
+
+
+class Level(enum.IntEnum):
+    """Status level; the values are diagnostic_msgs/DiagnosticStatus's."""
+
+    OK = 0
+    WARN = 1
+    ERROR = 2
+
+
+@dataclass(frozen=True)
+class Status:
+    """A level and a message that stays the same while the situation does (no log floods)."""
+
+    level: Level
+    message: str
+
+
+@dataclass(frozen=True)
+class Decision:
+    """What to publish now: (v, omega) in m/s, rad/s, why, and the law's command if it ran."""
+
+    v: float
+    omega: float
+    status: Status
+    command: Optional[Command] = None
+
+    @property
+    def active(self) -> bool:
+        """Tell whether the law's command is published (else a zero Twist)."""
+        return self.command is not None
+
+
+@dataclass(frozen=True)
+class SafetyLimits:
+    """Limits of the supervisor itself (s, rad); ``jackknife_limit`` must exceed hitch_limit."""
+
+    input_timeout: float = 0.2
+    jackknife_limit: float = math.radians(88.0)
+
+    def check(self, config: ControllerConfig) -> 'SafetyLimits':
+        """Return self if consistent with ``config``; ValueError naming the parameter if not."""
+        if not (math.isfinite(self.input_timeout) and self.input_timeout > 0.0):
+            raise ValueError(f'input_timeout must be > 0 s, got {self.input_timeout!r}')
+        if not self.jackknife_limit > config.hitch_limit:
+            raise ValueError(f'jackknife_limit ({self.jackknife_limit} rad) must exceed '
+                             f'hitch_limit ({config.hitch_limit} rad)')
+        return self
+
+
+WAITING_PLAN = Status(Level.OK, 'waiting for reference/trajectory')
+WAITING_START = Status(Level.OK, 'waiting for the trajectory start')
+PLANNING = Status(Level.OK, 'planning')
+PLANNING_LATE = Status(Level.WARN, 'planning: the plan is late for the start')
+FINISHED = Status(Level.OK, 'finished')
+TRACKING = Status(Level.OK, 'tracking')
+SATURATED = Status(Level.WARN, 'saturated')
+NON_FINITE_STATE = Status(Level.ERROR, 'non-finite state')
+NON_FINITE_COMMAND = Status(Level.ERROR, 'controller produced a non-finite command')
+
+
+class Supervisor:
+    """
+    Plan, law and safety rules of one controller (module docstring).
+
+    ``inputs``: the names of the required inputs. ``factory`` builds a law (default
+    ``make_controller``); the fallback for a law whose preparation came too late is
+    ``fallback_law``.
+    """
+
+    def __init__(self, config: ControllerConfig, limits: SafetyLimits, inputs: Sequence[str],
+                 factory: Callable[[ControllerConfig, Reference], Controller] = make_controller,
+                 fallback_law: str = 'flat') -> None:
+        self.config = config
+        self.limits = limits.check(config)
+        self.factory = factory
+        self.fallback_law = fallback_law
+        self.received: Dict[str, float] = dict.fromkeys(inputs, -math.inf)
+        self.reference: Optional[Reference] = None
+        self.controller: Optional[Controller] = None
+        self.started = False
+        self.preparing = False
+        self.status = WAITING_PLAN
+        self.last_decision = -math.inf
+        self.events: List[Tuple[Level, str]] = []
+        self.counts = {'commands': 0, 'saturated': 0, 'rejected_inputs': 0, 'stale': 0,
+                       'non_finite_commands': 0, 'jackknifes': 0, 'watchdog': 0}
+
+    # -- intake ----------------------------------------------------------------------------
+    def received_input(self, name: str, now: float) -> None:
+        """Note that input ``name`` arrived, valid, at steady time ``now`` (s)."""
+        if name in self.received:
+            self.received[name] = now
+
+    def rejected_input(self, name: str, reason: str) -> str:
+        """Count a rejected input ``name``; return the line to log."""
+        self.counts['rejected_inputs'] += 1
+        return f'{name} rejected: {reason}'
+
+    # -- plan and configuration ------------------------------------------------------------
+    def set_plan(self, reference: Reference) -> Controller:
+        """Take a new plan (its times from its own start): a fresh law, not started."""
+        self.controller = self.factory(self.config, reference)
+        self.reference = reference
+        self.started = False
+        self.preparing = False
+        return self.controller
+
+    def reconfigure(self, config: ControllerConfig, limits: SafetyLimits) -> None:
+        """Take new gains and limits (validated first; nothing changes on ValueError)."""
+        limits.check(config)
+        if config.controller != self.config.controller:
+            raise ValueError('controller can only be set at start')
+        if self.controller is not None:
+            self.controller.reconfigure(config.with_controller(self.controller.name))
+        self.config, self.limits = config, limits
+
+    # -- preparation (the slow, once-per-plan work of some laws) ------------------------------
+    def preparation_due(self, t: float) -> bool:
+        """Tell whether the law's preparation should start now (plan time t, s)."""
+        c = self.controller
+        if c is None or not c.needs_preparation or c.prepared or self.preparing:
+            return False
+        if t >= 0.0 and not self.started:
+            # too late to prepare before the start: never block the loop, use the fallback
+            self._fall_back('the plan arrived after its start: no time to prepare the '
+                            f'{c.name} law')
+            return False
+        return not self.started
+
+    def preparation_started(self) -> None:
+        """Note that the node started ``controller.prepare`` (in a thread or inline)."""
+        self.preparing = True
+
+    def preparation_finished(self, t: float) -> None:
+        """Note the end of the preparation at plan time t (s); after the start, discard it."""
+        self.preparing = False
+        c = self.controller
+        reason = getattr(c, 'reason', '')
+        if t > 0.0:
+            self._fall_back(f'the {c.name} plan was ready only {t:.2f} s after the start '
+                            '(raise start_delay above the planning time)')
+        elif reason:
+            self.events.append((Level.WARN, f'{c.name} law: {reason}; the flat tracker takes '
+                                'over'))
+
+    def _fall_back(self, why: str) -> None:
+        self.controller = self.factory(self.config.with_controller(self.fallback_law),
+                                       self.reference)
+        self.started = False
+        self.events.append((Level.WARN, f'{why}: tracking with the {self.fallback_law} law'))
+
+    def take_events(self) -> List[Tuple[Level, str]]:
+        """Return and clear the one-off events to log (level, line)."""
+        out, self.events = self.events, []
+        return out
+
+    # -- decisions ---------------------------------------------------------------------------
+    def _zero(self, status: Status) -> Decision:
+        self.status = status
+        return Decision(0.0, 0.0, status)
+
+    def decide(self, now: float, t: float, q: Optional[np.ndarray]) -> Decision:
+        """
+        Return the command at steady time ``now`` and plan time ``t`` (s) for the measured state q.
+
+        ``q`` is None while an input has never arrived.
+        """
+        self.last_decision = now
+        if self.reference is None or self.controller is None:
+            return self._zero(WAITING_PLAN)
+        timeout = self.limits.input_timeout
+        stale = [n for n, rx in self.received.items() if now - rx > timeout]
+        if stale:
+            self.counts['stale'] += 1
+            never = [n for n in stale if self.received[n] == -math.inf]
+            if never and not self.started:
+                return self._zero(Status(Level.OK, 'waiting for ' + ', '.join(never)))
+            return self._zero(Status(Level.WARN, f"stale input: {', '.join(stale)} older than "
+                                     f'{timeout} s'))
+        if self.preparing:
+            return self._zero(PLANNING if t < 0.0 else PLANNING_LATE)
+        if t < 0.0:
+            return self._zero(WAITING_START)
+        if t > self.reference.duration:
+            return self._zero(FINISHED)
+        if q is None:
+            return self._zero(Status(Level.OK, 'waiting for the state'))
+        if not np.all(np.isfinite(q)):
+            return self._zero(NON_FINITE_STATE)
+        beta = hitch_angle(float(q[2]), float(q[3]))
+        if abs(beta) > self.limits.jackknife_limit:
+            self.counts['jackknifes'] += 1
+            return self._zero(Status(Level.ERROR, f'jackknife: |phi - theta| = {abs(beta):.3f} '
+                                     f'rad > jackknife_limit {self.limits.jackknife_limit:.3f} '
+                                     'rad'))
+        if self.controller.needs_preparation and not self.controller.prepared:
+            self._fall_back(f'the {self.controller.name} law was never prepared')
+        if not self.started:
+            self.controller.reset(t, q)
+            self.started = True
+        cmd = self.controller.step(t, q, self.reference.sample(t))
+        if cmd.invalid:
+            self.counts['non_finite_commands'] += 1
+            return self._zero(NON_FINITE_COMMAND)
+        if cmd.finished:
+            return self._zero(FINISHED)
+        self.counts['commands'] += 1
+        if cmd.limited:
+            self.counts['saturated'] += 1
+            self.status = SATURATED
+        else:
+            self.status = TRACKING
+        return Decision(cmd.v, cmd.omega, self.status, cmd)
+
+    def watchdog(self, now: float) -> Optional[Decision]:
+        """
+        Return a zero Decision if ``decide`` has not run for ``input_timeout`` s of steady time.
+
+        None while the control loop runs; the first call starts the count. (A stalled ROS clock
+        stops the loop's timer.)
+        """
+        if self.last_decision == -math.inf:
+            self.last_decision = now  # count from the first look
+        if now - self.last_decision <= self.limits.input_timeout:
+            return None
+        self.counts['watchdog'] += 1
+        return self._zero(Status(Level.WARN, 'no control step for more than '
+                                 f'{self.limits.input_timeout} s (ROS clock stalled?)'))

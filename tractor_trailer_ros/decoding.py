@@ -1,0 +1,126 @@
+"""
+Readers of decoded messages, the same for rclpy and rosbags objects (duck-typed).
+
+One place where the package reads what arrives: the nodes (live) and the analysis (from a bag)
+understand a plan, a pose and a joint angle the same way, and reject the same bad input with
+the same :class:`InputError`. Imports no message package.
+"""
+
+import math
+from typing import Any, Sequence, Tuple
+
+import numpy as np
+
+from .core.planner import SampledTrajectory
+
+#: Positions beyond this (m) are no vehicle's (and overflow the flat maps' powers).
+MAX_POSITION = 1e7
+#: A quaternion whose norm differs from 1 by more than this is rejected.
+QUATERNION_TOLERANCE = 1e-2
+
+
+class InputError(ValueError):
+    """A message that cannot be trusted: non-finite, absurd, malformed. Says which and why."""
+
+
+def stamp_ns(msg: Any) -> int:
+    """Return header.stamp of a message in integer nanoseconds."""
+    return int(msg.header.stamp.sec) * 1_000_000_000 + int(msg.header.stamp.nanosec)
+
+
+def yaw(q: Any) -> float:
+    """
+    Rotation about z of a quaternion (rad); roll and pitch ignored. Normalises first.
+
+    InputError if a component is not finite or the norm is not within QUATERNION_TOLERANCE of 1.
+    """
+    w, x, y, z = float(q.w), float(q.x), float(q.y), float(q.z)
+    norm = math.sqrt(w * w + x * x + y * y + z * z) if all(
+        math.isfinite(c) for c in (w, x, y, z)) else math.nan
+    if not math.isfinite(norm) or abs(norm - 1.0) > QUATERNION_TOLERANCE:
+        raise InputError(f'quaternion norm {norm:.6g} is not 1 (tolerance '
+                         f'{QUATERNION_TOLERANCE})')
+    w, x, y, z = w / norm, x / norm, y / norm, z / norm
+    return math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
+
+
+def _finite(name: str, values: Sequence[float], limit: float) -> None:
+    for v in values:
+        if not math.isfinite(v):
+            raise InputError(f'{name} is not finite')
+        if abs(v) > limit:
+            raise InputError(f'{name} of {v:.6g} is beyond {limit:g}')
+
+
+def planar_pose(msg: Any) -> Tuple[float, float, float]:
+    """Return (x, y, yaw) of an Odometry's pose (m, m, rad); InputError if untrustworthy."""
+    p = msg.pose.pose.position
+    _finite('position', (p.x, p.y), MAX_POSITION)
+    return float(p.x), float(p.y), yaw(msg.pose.pose.orientation)
+
+
+def twist_command(msg: Any) -> Tuple[float, float]:
+    """Return (v, omega) = (linear.x, angular.z) of a Twist or TwistStamped (m/s, rad/s)."""
+    tw = msg.twist if hasattr(msg, 'header') else msg
+    return float(tw.linear.x), float(tw.angular.z)
+
+
+def joint_position(msg: Any, joint: str) -> float:
+    """
+    Position of ``joint`` in a JointState (rad); KeyError if absent, InputError if bad.
+
+    A hitch angle beyond pi (rad) is no hitch's.
+    """
+    names = list(msg.name)
+    if joint not in names:
+        raise KeyError(joint)
+    i = names.index(joint)
+    if i >= len(msg.position):
+        raise InputError(f'{joint} has no position')
+    value = float(msg.position[i])
+    _finite(f'{joint} position', (value,), math.pi)
+    return value
+
+
+def trajectory_from_msg(msg: Any) -> Tuple[SampledTrajectory, int]:
+    """
+    Return (reference, start ns) of a MultiDOFJointTrajectory; InputError if malformed.
+
+    Knots from the first transform, velocity and acceleration of each point; the plan is a
+    reversing one when the headings point against the velocities. Times must increase; positions,
+    speeds and accelerations must be finite and of magnitudes a vehicle can have.
+    """
+    pts = msg.points
+    if len(pts) < 2:
+        raise InputError('trajectory has fewer than two points')
+    n = len(pts)
+    t = np.empty(n)
+    z, dz, ddz = np.zeros((n, 2)), np.zeros((n, 2)), np.zeros((n, 2))
+    headings = np.empty(n)
+    for i, pt in enumerate(pts):
+        if not pt.transforms:
+            raise InputError(f'trajectory point {i} has no transform')
+        t[i] = pt.time_from_start.sec + pt.time_from_start.nanosec * 1e-9
+        tr = pt.transforms[0].translation
+        z[i] = tr.x, tr.y
+        try:
+            headings[i] = yaw(pt.transforms[0].rotation)
+        except InputError as exc:
+            raise InputError(f'trajectory point {i}: {exc}') from None
+        if len(pt.velocities):
+            dz[i] = pt.velocities[0].linear.x, pt.velocities[0].linear.y
+        if len(pt.accelerations):
+            ddz[i] = pt.accelerations[0].linear.x, pt.accelerations[0].linear.y
+    try:
+        ref = SampledTrajectory(t - t[0], z, dz, ddz, _reverse(headings, dz))
+    except ValueError as exc:
+        raise InputError(str(exc)) from None
+    return ref, stamp_ns(msg)
+
+
+def _reverse(headings: np.ndarray, dz: np.ndarray) -> bool:
+    moving = np.hypot(dz[:, 0], dz[:, 1]) > 1e-6
+    if not moving.any():
+        return False
+    along = (np.cos(headings) * dz[:, 0] + np.sin(headings) * dz[:, 1])[moving]
+    return bool(np.mean(along) < 0.0)
