@@ -1,31 +1,72 @@
-# Parameters of the tractor_trailer_ros nodes (ROS 2 params file; SI units, REP-103).
-# Load with:  ros2 run tractor_trailer_ros <node> --ros-args --params-file config/tractor_trailer.yaml
-# `simulate --params-file` reads the same file. The paper gives no hitch length, control rate or
-# speed limit: the values below are this package's choices (see README, "What the paper leaves open").
+# Parameters of the tractor_trailer_ros nodes: every parameter of every node, at its default.
+# A ROS 2 params file, SI units (REP-103). The schema in tractor_trailer_ros/core/parameters.py is
+# the single source of names, defaults, units, ranges and which node takes what;
+# test/test_parameters.py fails when this file and the schema disagree. Load with
+#   ros2 run tractor_trailer_ros <node> --ros-args --params-file config/tractor_trailer.yaml
+# `simulate` and `demo` read the same file. '*' marks what may change at run time
+# (`ros2 param set`); everything else is read-only once the node runs. The paper gives no hitch
+# length, control rate or speed limit: the values below are this package's choices (README).
 /**:
   ros__parameters:
-    hitch_length: 0.5          # d = |PK| (m), on-axle hitch
-    control_rate: 100.0        # controller rate (Hz)
-    omega_max: 1.0             # |omega| limit (rad/s), the paper's
-    v_max: 3.0                 # |v| limit (m/s); the paper's S-curve peaks at 2.37 m/s
-    controller: flat           # paper | flat
-    paper_poles: [-40.0, -40.0]        # error poles of the paper's law, eq. (4) (1/s)
-    flat_poles: [-6.0, -6.0, -6.0]     # error poles of the exact flat tracker (1/s)
-    hitch_limit: 1.4835        # never command |phi - theta| beyond this (rad, 85 deg)
-    v_eps: 0.05                # speed below which 1/v is regularised (m/s)
-    input_timeout: 0.2         # controller: inputs older than this give a zero Twist (s)
-    cmd_timeout: 0.5           # plant simulator: cmd_vel older than this stops the tractor (s)
+    hitch_length: 0.5             # * d = |PK| (m), on-axle hitch; controller, plant, trajectory
+    frame_id: odom                # fixed frame of odometry and plan (REP-105)
+    cmd_stamped: false            # cmd_vel as TwistStamped (diff_drive_controller in Jazzy)
+    hitch_joint: hitch_joint      # joint_states name of the hitch angle phi - theta (rad)
 
-trajectory_publisher:
+flatness_controller:
   ros__parameters:
-    start: [0.0, 0.0]          # trailer start (m, frame odom)
-    goal: [5.0, 15.0]          # trailer goal (m, frame odom): the paper's 0 -> 5 m, y = 3 x
-    duration: 10.0             # t_f (s): the paper's coefficients imply 10 s (erratum 1)
-    start_delay: 0.0           # wait this long after start, or ...
-    start_on_odom: true        # ... start on the first trailer odometry
+    controller: flat              # paper | flat | optimal
+    control_rate: 100.0           # (Hz)
+    omega_max: 1.0                # * |omega| limit (rad/s), the paper's
+    v_max: 3.0                    # * |v| limit (m/s); the paper's S-curve peaks at 2.37 m/s
+    paper_poles: [-40.0, -40.0]   # * error poles of the paper's law, eq. (4) (1/s)
+    flat_poles: [-6.0, -6.0, -6.0]  # * error poles of the exact flat tracker (1/s)
+    hitch_limit: 1.4835298641951802  # * never command |phi - theta| beyond (rad) = 85 deg
+    v_eps: 0.05                   # * speed below which 1/v is regularised (m/s)
+    input_timeout: 0.2            # * inputs older than this (steady clock) give zero (s)
+    jackknife_limit: 1.53588974175501  # * |phi - theta| beyond: zero, ERROR (rad) = 88 deg
+    heading_source: tractor_odom  # tractor_odom | joint_states
+    trailer_pose_source: trailer_odom  # trailer_odom | tractor_and_hitch
+    predict_latency: true         # * predict the state from its stamp to now (model (1))
+    diagnostics_rate: 2.0         # (Hz)
+    plan_in_background: true      # 'optimal': solve its plan in a thread (zero Twist meanwhile)
+    base_frame_id: base_link      # frame_id of TwistStamped commands
 
 plant_simulator:
   ros__parameters:
-    initial_state: [0.0, 0.0, 0.0, 0.0]   # [x, y, phi, theta] (m, m, rad, rad): the paper's q(0) = 0
-    integration_step: 0.001    # RK4 step (s)
-    publish_rate: 100.0        # odometry rate (Hz)
+    cmd_timeout: 0.5              # cmd_vel older than this stops the simulated tractor (s)
+    initial_state: [0.0, 0.0, 0.0, 0.0]  # [x, y, phi, theta] (m, m, rad, rad): the paper's q(0)
+    integration_step: 0.001       # RK4 step (s)
+    publish_rate: 100.0           # odometry rate (Hz)
+    publish_clock: false          # own simulated time: publish /clock
+    real_time_factor: 1.0         # with publish_clock: sim s per wall s; 0 = lock-step
+    lockstep_timeout: 0.05        # lock-step: advance anyway after this wall time (s)
+    trailer_frame_id: trailer_link  # child frame of trailer/odom
+    tractor_frame_id: base_link   # child frame of tractor/odom
+
+trajectory_publisher:
+  ros__parameters:
+    start: [0.0, 0.0]             # trailer start (m, in frame_id)
+    goal: [5.0, 15.0]             # trailer goal (m): the paper's 0 -> 5 m, y = 3 x
+    duration: 10.0                # t_f (s): the paper's coefficients imply 10 s (erratum 1)
+    reverse: false                # back the trailer along the segment
+    start_delay: 0.0              # delay after the start trigger (s)
+    start_on_odom: true           # trigger: the first message on start_topic (else node start)
+    start_topic: trailer/odom     # nav_msgs/Odometry
+    sample_rate: 100.0            # knots per second in reference/trajectory (Hz)
+    reference_rate: 100.0         # rate of reference/odom (Hz)
+    child_frame_id: trailer_reference  # child frame of reference/odom
+
+recorder:
+  ros__parameters:
+    topics: [trailer/odom, tractor/odom, joint_states, cmd_vel, reference/trajectory,
+             reference/odom, reference/path, diagnostics]  # relative: resolve in the namespace
+    topic_types: ['']             # optional 'topic:pkg/msg/Type'; others from the graph
+    output_dir: bags              # each run gets a new bag directory under it
+    bag_name: ''                  # '' = <prefix>_<date>_<time>
+    prefix: run
+    split_size: 0                 # new bag file after this many bytes (0: never)
+    split_duration: 0.0           # new bag file after this long (s; 0: never)
+    flush_period: 1.0             # flush to disk this often (s, wall clock)
+    queue_size: 1000              # subscription depth per topic (messages)
+    discovery_period: 0.2         # look for untyped topics this often (s)

@@ -1,4 +1,4 @@
-"""Property-based: for any state and reference, the command is finite and within its limits."""
+"""Property-based: for any state and reference, the command is valid and within its limits."""
 
 import math
 
@@ -22,8 +22,8 @@ small = finite
        omega_max=st.floats(min_value=0.01, max_value=5.0),
        v_max=st.floats(min_value=0.01, max_value=10.0),
        initial=st.one_of(st.none(), st.floats(min_value=-20, max_value=20)))
-def test_command_always_finite_and_limited(controller, x, y, phi, theta, z, dz, ddz, dddz, t,
-                                           steps, omega_max, v_max, initial):
+def test_command_always_valid_and_limited(controller, x, y, phi, theta, z, dz, ddz, dddz, t,
+                                          steps, omega_max, v_max, initial):
     cfg = ControllerConfig(controller=controller, omega_max=omega_max, v_max=v_max,
                            initial_speed=initial)
     ref = CubicSCurve((0.0, 0.0), (5.0, 15.0), 10.0)
@@ -33,6 +33,8 @@ def test_command_always_finite_and_limited(controller, x, y, phi, theta, z, dz, 
     sample = FlatSample(t, np.array(z), np.array(dz), np.array(ddz), np.array(dddz))
     for _ in range(steps):
         cmd = ctl.step(t, q, sample)
+        # the law itself must produce a finite command: step() would zero an invalid one
+        assert not cmd.invalid, f'law {controller} produced a non-finite command'
         assert math.isfinite(cmd.v) and math.isfinite(cmd.omega)
         assert abs(cmd.v) <= v_max * (1 + 1e-12)
         assert abs(cmd.omega) <= omega_max * (1 + 1e-12)

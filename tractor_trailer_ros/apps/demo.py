@@ -8,9 +8,10 @@ Table-3 report printed (``--json``: the same JSON as ``simulate --json``).
 
 import argparse
 from dataclasses import dataclass
+from pathlib import Path
 import sys
 import time
-from typing import Any, Dict, List, Optional
+from typing import Any, Dict, List, Optional, Tuple
 
 import rclpy
 from rclpy.context import Context
@@ -18,11 +19,12 @@ from rclpy.executors import SingleThreadedExecutor
 from rclpy.parameter import Parameter
 
 from .analyze import report_of
-from ..analysis.analyze import analyze
+from ..analysis.analyze import Analysis, analyze
 from ..analysis.report import markdown_table, to_json
 from ..config_file import ConfigError, default_params_file, load_params
-from ..core.controllers import CONTROLLERS, PARAMETERS
-from ..core.parameters import default, PLANT
+from ..core.controllers import CONTROLLERS
+from ..core.parameters import CONTROLLER, default, node_params, NODES, PLANT, RECORDER
+from ..core.parameters import TRAJECTORY
 from ..core.planner import CubicSCurve
 from ..core.scenarios import make_scenario
 from ..nodes.flatness_controller import FlatnessControllerNode
@@ -31,7 +33,16 @@ from ..nodes.recorder import RecorderNode
 from ..nodes.trajectory_publisher import TrajectoryPublisherNode
 
 SCENARIOS = ('paper', 'paper-consistent', 'offset', 'reverse')
-SHARED = PARAMETERS + ('input_timeout', 'jackknife_limit', 'cmd_timeout')
+#: What the demo decides for each node itself (the scenario, sim time, lock-step).
+OWN = frozenset({'start', 'goal', 'duration', 'reverse', 'start_on_odom', 'start_delay',
+                 'initial_state', 'publish_clock', 'real_time_factor', 'cmd_stamped',
+                 'plan_in_background', 'output_dir', 'prefix'})
+
+
+def _for(node: str, params: Dict[str, Any]) -> Dict[str, Any]:
+    """Return the values of ``params`` that ``node`` declares and the demo does not set."""
+    table = node_params(node)
+    return {k: v for k, v in params.items() if k in table and k not in OWN}
 
 
 def _params(values: Dict[str, Any]) -> List[Parameter]:
@@ -65,7 +76,7 @@ def build_system(context: Context, scenario: str = 'paper', params: Optional[dic
                  publish_clock: bool = True, real_time_factor: float = 0.0,
                  start_delay: float = 0.5) -> System:
     """
-    Create the nodes for ``scenario`` with shared ``params`` (ROS parameter values).
+    Create the nodes for ``scenario``; each takes the ``params`` (ROS values) it declares.
 
     The plant owns the clock when ``publish_clock``; every other node uses sim time.
     ``output_dir`` None records nothing. The plan starts ``start_delay`` s (sim time) after the
@@ -73,30 +84,30 @@ def build_system(context: Context, scenario: str = 'paper', params: Optional[dic
     """
     if scenario not in SCENARIOS:
         raise ValueError(f'scenario must be one of {SCENARIOS}, got {scenario!r}')
-    shared = {k: v for k, v in (params or {}).items() if k in SHARED}
-    d = float(shared.get('hitch_length', default('hitch_length', PLANT)))
+    params = dict(params or {})
+    d = float(params.get('hitch_length', default('hitch_length', PLANT)))
     sc = make_scenario(scenario, d)
     ref = sc.reference
     assert isinstance(ref, CubicSCurve)
     kw = {'context': context, 'namespace': namespace}
     sim = {'use_sim_time': True}
     traj = TrajectoryPublisherNode(**kw, parameter_overrides=_params({
-        **shared, **sim, 'start': ref.start.tolist(), 'goal': ref.goal.tolist(),
+        **_for(TRAJECTORY, params), **sim, 'start': ref.start.tolist(), 'goal': ref.goal.tolist(),
         'duration': ref.duration, 'reverse': ref.reverse, 'start_on_odom': True,
         'start_delay': start_delay}))
     stamped = {'cmd_stamped': True}  # exact lock-step (plant_simulator docstring)
     # lock-step sim time stands still while the optimal plan is solved in the foreground
     ctl = FlatnessControllerNode(**kw, parameter_overrides=_params({
-        **shared, **sim, **stamped, 'plan_in_background': False}))
+        **_for(CONTROLLER, params), **sim, **stamped, 'plan_in_background': False}))
     plant = PlantSimulatorNode(**kw, parameter_overrides=_params({
-        **shared, **stamped, 'initial_state': [float(v) for v in sc.q0],
+        **_for(PLANT, params), **stamped, 'initial_state': [float(v) for v in sc.q0],
         'publish_clock': publish_clock,
         'real_time_factor': real_time_factor, 'use_sim_time': not publish_clock}))
     rec = None
     if output_dir is not None:
         rec = RecorderNode(**kw, parameter_overrides=_params({
-            **sim, 'output_dir': output_dir,
-            'prefix': f"{scenario}_{shared.get('controller', 'flat')}"}))
+            **_for(RECORDER, params), **sim, 'output_dir': output_dir,
+            'prefix': f"{scenario}_{params.get('controller', default('controller'))}"}))
     return System(traj, ctl, plant, rec)
 
 
@@ -118,8 +129,8 @@ def spin_until_finished(executor: SingleThreadedExecutor, systems: List[System],
 
 
 def run(scenario: str = 'paper', params: Optional[dict] = None, output_dir: str = 'bags',
-        wall_timeout: float = 300.0) -> Dict[str, Any]:
-    """Run the scenario in a fresh context; return the analysis report of the bag."""
+        wall_timeout: float = 300.0) -> Tuple[Dict[str, Any], Analysis]:
+    """Run the scenario in a fresh context; return the report and the analysis of its bag."""
     context = Context()
     rclpy.init(context=context)
     executor = SingleThreadedExecutor(context=context)
@@ -141,7 +152,7 @@ def run(scenario: str = 'paper', params: Optional[dict] = None, output_dir: str 
         a = analyze(bag, hitch_length=cfg.hitch_length)
         report = report_of(a, scenario, cfg.controller, cfg.control_rate)
         report.update({'bag': bag, 'wall_time': wall})
-        return report
+        return report, a
     finally:
         if system is not None:
             system.destroy()
@@ -158,6 +169,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument('--output', default='bags', help='directory for the bag (default ./bags)')
     p.add_argument('--json', action='store_true', help='print one JSON object (SI units)')
     p.add_argument('--plots', metavar='DIR', help='also write the figures into DIR')
+    p.add_argument('--plots-in-bag', action='store_true',
+                   help='also write the figures into <bag>/plots')
     return p
 
 
@@ -165,20 +178,26 @@ def main(argv: Optional[List[str]] = None) -> int:
     """Entry point of ``ros2 run tractor_trailer_ros demo``."""
     args = build_parser().parse_args(sys.argv[1:] if argv is None else argv)
     try:
-        params = load_params(args.params_file or str(default_params_file()))
+        path = args.params_file or str(default_params_file())
+        params: Dict[str, Any] = {}
+        for node in NODES:
+            params.update(load_params(path, node))
         if args.controller:
             params['controller'] = args.controller
-        report = run(args.scenario, params, args.output)
+        report, analysis = run(args.scenario, params, args.output)
     except (ConfigError, ValueError, RuntimeError) as exc:
         print(f'demo: error: {exc}', file=sys.stderr)
         return 1
-    if args.plots:
+    plots = args.plots or (str(Path(report['bag']) / 'plots') if args.plots_in_bag else None)
+    if plots:
         from ..analysis.plots import write_plots  # matplotlib only when asked for
-        write_plots(analyze(report['bag'], hitch_length=report['hitch_length']), args.plots,
-                    params.get('omega_max'), params.get('v_max'))
+        write_plots(analysis, plots, params.get('omega_max', default('omega_max')),
+                    params.get('v_max', default('v_max')))
+        report['plots'] = plots
     print(to_json(report) if args.json else
           markdown_table(report)
-          + f"\n\nBag: {report['bag']} (wall time {report['wall_time']:.1f} s)")
+          + f"\n\nBag: {report['bag']} (wall time {report['wall_time']:.1f} s)"
+          + (f', figures: {plots}' if plots else ''))
     return 0
 
 

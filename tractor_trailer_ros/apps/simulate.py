@@ -13,6 +13,7 @@ from ..analysis.report import markdown_table, report_dict, to_json
 from ..config_file import ConfigError, default_params_file, load_params
 from ..core.controllers import ControllerConfig, CONTROLLERS, make_controller
 from ..core.metrics import tracking_errors
+from ..core.parameters import CONTROLLER
 from ..core.scenarios import make_scenario, SCENARIOS
 from ..core.simulation import simulate
 
@@ -39,7 +40,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 def run(args: argparse.Namespace) -> Dict[str, Any]:
     """Run the simulation described by parsed ``args``; return the JSON report."""
-    params = load_params(args.params_file or str(default_params_file()))
+    params = load_params(args.params_file or str(default_params_file()), CONTROLLER)
     cfg = ControllerConfig.from_params(params, controller=args.controller,
                                        hitch_length=args.hitch_length,
                                        control_rate=args.control_rate,
