@@ -23,6 +23,14 @@ flatness_controller:
     flat_poles: [-6.0, -6.0, -6.0]  # * error poles of the exact flat tracker (1/s)
     hitch_limit: 1.4835298641951802  # * never command |phi - theta| beyond (rad) = 85 deg
     v_eps: 0.05                   # * speed below which 1/v is regularised (m/s)
+    low_speed_fade: false         # * below v_eps fade the steering out (no turning on the spot)
+    accel_limit: 0.0              # * the drive's |dv/dt| limit (m/s^2); 0 = none
+    angular_accel_limit: 0.0      # * the drive's |domega/dt| limit (rad/s^2); 0 = none
+    drive_lag: 0.0                # * the drive's first-order lag (s); 0 = none
+    filter_time_constant: 0.0     # * odometry observer (s); 0 = each measurement as it is
+    fit_plan: false               # slow a plan beyond the limits until it fits
+    goal_tolerance: 0.05          # * after the plan, drive on until this close to the goal (m)
+    finish_timeout: 30.0          # * ... or stop with an ERROR this long after the plan (s)
     input_timeout: 0.2            # * inputs older than this (steady clock) give zero (s)
     jackknife_limit: 1.53588974175501  # * |phi - theta| beyond: zero, ERROR (rad) = 88 deg
     heading_source: tractor_odom  # tractor_odom | joint_states

@@ -1,7 +1,7 @@
 """Read this package's ROS 2 params files (``config/*.yaml``) without ROS, for ``simulate``."""
 
 from pathlib import Path
-from typing import Any, Dict, Optional
+from typing import Any, Dict, List, Optional, Sequence
 
 import yaml
 
@@ -16,6 +16,8 @@ def read_params_file(path: str) -> Dict[str, Any]:
         data = yaml.safe_load(Path(path).read_text())
     except OSError as exc:
         raise ConfigError(f'cannot read params file {path}: {exc.strerror}') from None
+    except UnicodeDecodeError:
+        raise ConfigError(f'params file {path} is not UTF-8 text') from None
     except yaml.YAMLError as exc:
         msg = f'params file {path} is not valid YAML: {exc}'.replace('\n', ' ')
         raise ConfigError(msg) from None
@@ -38,17 +40,44 @@ def load_params(path: str, node: Optional[str] = None) -> Dict[str, Any]:
     return merged
 
 
-def default_params_file() -> Path:
-    """Locate ``config/tractor_trailer.yaml`` of the package (installed or source)."""
+def config_file(name: str) -> Path:
+    """Locate ``config/<name>`` of the package (source checkout, then the ament index)."""
     here = Path(__file__).resolve().parent
-    candidates = [here.parent / 'config' / 'tractor_trailer.yaml']
+    candidates = [here.parent / 'config' / name]
     try:
         from ament_index_python.packages import get_package_share_directory
         candidates.append(Path(get_package_share_directory('tractor_trailer_ros'))
-                          / 'config' / 'tractor_trailer.yaml')
+                          / 'config' / name)
     except Exception:  # noqa: B902 - no ament index (plain source checkout): skip
         pass
     for c in candidates:
         if c.is_file():
             return c
-    raise ConfigError('config/tractor_trailer.yaml not found; pass --params-file')
+    raise ConfigError(f'config/{name} not found; pass --params-file')
+
+
+def default_params_file() -> Path:
+    """Locate ``config/tractor_trailer.yaml`` of the package (installed or source)."""
+    return config_file('tractor_trailer.yaml')
+
+
+#: Plant presets: overlays (``config/<name>.yaml``) on the default params file.
+PRESETS = ('ideal', 'realistic', 'stress')
+
+
+def preset_files(preset: str) -> List[str]:
+    """Return the params files of a plant preset in order (the default file, then its overlay)."""
+    if preset not in PRESETS:
+        raise ConfigError(f'plant preset must be one of {PRESETS}, got {preset!r}')
+    files = [str(default_params_file())]
+    if preset != 'ideal':
+        files.append(str(config_file(f'{preset}.yaml')))
+    return files
+
+
+def load_layers(paths: Sequence[str], node: Optional[str] = None) -> Dict[str, Any]:
+    """Merge ``load_params`` of several files in order (later files win, as in ROS)."""
+    merged: Dict[str, Any] = {}
+    for path in paths:
+        merged.update(load_params(path, node))
+    return merged

@@ -5,16 +5,19 @@ Three ways to get it (the controller node's ``trailer_pose_source`` / ``heading_
 trailer odometry (K, theta) with the tractor heading phi from tractor odometry, or with the hitch
 angle beta = phi - theta from joint_states; or, without trailer odometry, the tractor pose (P,
 phi) and the hitch angle: theta = phi - beta, K = P - d (cos theta, sin theta). The state is
-predicted from the measurement's stamp to the control instant with model (1) and the command
-last applied (``predict_latency``), at most ``max_prediction`` s ahead.
+predicted from the measurement's stamp to the control instant with model (1), driven by the
+commands sent meanwhile through the drive's known limits and lag (``predict_latency``), at most
+``max_prediction`` s ahead; optionally filtered (``filter_time_constant``).
 """
 
+from collections import deque
 import math
-from typing import Dict, Optional, Tuple
+from typing import Deque, Dict, Optional, Tuple
 
 import numpy as np
 
 from .model import check_positive, hitch_angle, rk4_step
+from .plant import Drive
 
 TRAILER, TRACTOR, HITCH = 'trailer/odom', 'tractor/odom', 'joint_states'
 POSE_SOURCES = ('trailer_odom', 'tractor_and_hitch')
@@ -39,20 +42,32 @@ class StateEstimator:
     Latest inputs -> q at a given time (module docstring). Times in s on the plan's clock.
 
     ``update(name, values, stamp)``: ``trailer/odom`` and ``tractor/odom`` values are
-    (x, y, yaw), ``joint_states`` is (beta,).
+    (x, y, yaw), ``joint_states`` is (beta,). ``applied(v, omega, t)`` records each command sent.
+    The prediction integrates model (1) driven by the commands through ``drive`` (the drive's
+    rate limits and lag as the controller knows them; default ideal). With
+    ``filter_time_constant`` tau > 0, each new pose measurement corrects a model-based estimate
+    by the fraction 1 - exp(-dt / tau) (a fixed-gain observer: noise is averaged over about tau,
+    while the model carries the motion); at 0 every measurement is taken as it is.
     """
 
     def __init__(self, hitch_length: float, pose_source: str = 'trailer_odom',
                  heading_source: str = 'tractor_odom', predict_latency: bool = True,
-                 max_prediction: float = 0.2, step: float = 1e-3) -> None:
+                 max_prediction: float = 0.2, step: float = 2e-3,
+                 drive: Optional[Drive] = None, filter_time_constant: float = 0.0) -> None:
         self.d = check_positive('hitch_length', hitch_length)
         self.required = required_inputs(pose_source, heading_source)
+        self.primary = TRAILER if TRAILER in self.required else TRACTOR
         self.predict_latency = predict_latency
         self.max_prediction = max_prediction
         self.step = step
+        self.drive = drive if drive is not None else Drive()
+        self.filter_time_constant = filter_time_constant
         self.latest: Dict[str, Optional[Tuple[Tuple[float, ...], float]]] = dict.fromkeys(
             self.required)
+        self.commands: Deque[Tuple[float, np.ndarray]] = deque()
         self.last_u = np.zeros(2)
+        self.estimate: Optional[np.ndarray] = None
+        self.estimate_time = -math.inf
 
     @property
     def complete(self) -> bool:
@@ -65,12 +80,22 @@ class StateEstimator:
 
     def update(self, name: str, values: Tuple[float, ...], stamp: float) -> None:
         """Store the latest values of input ``name``, measured at ``stamp`` (s)."""
-        if name in self.latest:
-            self.latest[name] = (tuple(float(v) for v in values), float(stamp))
+        if name not in self.latest:
+            return
+        self.latest[name] = (tuple(float(v) for v in values), float(stamp))
+        if name == self.primary or self.estimate is None:
+            self._correct()
 
-    def applied(self, v: float, omega: float) -> None:
-        """Remember the command in force, v (m/s) and omega (rad/s), for the prediction."""
+    def applied(self, v: float, omega: float, t: Optional[float] = None) -> None:
+        """Record the command sent at time t (s), v (m/s) and omega (rad/s)."""
         self.last_u = np.array([v, omega], dtype=float)
+        if t is not None:
+            if self.commands and t < self.commands[-1][0]:
+                self.commands.clear()  # time went back (a new run, a bag loop)
+            self.commands.append((float(t), self.last_u))
+            horizon = min(self.estimate_time, t) - 1.0
+            while len(self.commands) > 2 and self.commands[1][0] < horizon:
+                self.commands.popleft()
 
     def measured(self) -> Optional[Tuple[np.ndarray, float]]:
         """Return (q, stamp) from the latest inputs, or None if one is missing."""
@@ -86,15 +111,60 @@ class StateEstimator:
             x, y = px - self.d * math.cos(theta), py - self.d * math.sin(theta)
         return np.array([x, y, theta + hitch_angle(phi, theta), theta]), stamp
 
-    def state(self, now: float) -> Optional[np.ndarray]:
-        """Return q at ``now`` (s), predicted from its stamp if enabled; None if incomplete."""
+    def _u_at(self, t: float) -> np.ndarray:
+        """Return the command in force at t (s): the last one sent at or before t."""
+        u = self.last_u if not self.commands else None
+        for tc, uc in reversed(self.commands):
+            if tc <= t + 1e-9:
+                return uc
+            u = uc
+        return u if u is not None else self.last_u
+
+    def _predict(self, q: np.ndarray, drive: Drive, t0: float, t1: float) -> np.ndarray:
+        """Integrate q from t0 to t1 (s) with the commands through ``drive`` (advanced too)."""
+        span = t1 - t0
+        if span <= 0.0:
+            return q
+        n = max(1, int(math.ceil(span / self.step - 1e-9)))
+        h = span / n
+        if not self.commands:  # no history: the last command, as an ideal drive would
+            for _ in range(n):
+                q = rk4_step(q, drive.step(self.last_u, h), self.d, h)
+            return q
+        for k in range(n):
+            u = drive.step(self._u_at(t0 + k * h), h)
+            q = rk4_step(q, u, self.d, h)
+        return q
+
+    def _correct(self) -> None:
         m = self.measured()
         if m is None:
+            return
+        y, stamp = m
+        if self.estimate is None or stamp - self.estimate_time > self.max_prediction + 1.0:
+            self.estimate, self.estimate_time = y, stamp
+            self.drive.reset(self._u_at(stamp) if self.commands else None)
+            return
+        if stamp < self.estimate_time:
+            return  # out of order: older than what is known
+        x = self._predict(self.estimate, self.drive, self.estimate_time, stamp)
+        tau = self.filter_time_constant
+        gain = 1.0 if tau <= 0.0 else 1.0 - math.exp(-(stamp - self.estimate_time) / tau)
+        innovation = y - x
+        innovation[2:] = [math.remainder(a, 2.0 * math.pi) for a in innovation[2:]]
+        self.estimate, self.estimate_time = x + gain * innovation, stamp
+
+    def state(self, now: float) -> Optional[np.ndarray]:
+        """Return q at ``now`` (s), predicted from its stamp if enabled; None if incomplete."""
+        if self.measured() is None:
             return None
-        q, stamp = m
+        if self.filter_time_constant > 0.0 and self.estimate is not None:
+            q, stamp = self.estimate.copy(), self.estimate_time
+        else:
+            q, stamp = self.measured()
         lag = now - stamp
         if self.predict_latency and 0.0 < lag <= self.max_prediction:
-            n = max(1, int(math.ceil(lag / self.step)))
-            for _ in range(n):
-                q = rk4_step(q, self.last_u, self.d, lag / n)
+            drive = Drive(*self.drive.limits, self.drive.lag)
+            drive.limited, drive.actual = self.drive.limited.copy(), self.drive.actual.copy()
+            q = self._predict(q, drive, stamp, now)
         return q

@@ -128,7 +128,29 @@ SCHEMA: Tuple[Param, ...] = (
           'beyond this', _C, (0.01, 1.5607), runtime=True),
     Param('v_eps', 0.05, 'm/s', 'speed below which the 1/v of the omega channel is '
           'regularised', _C, (1e-4, 10.0), runtime=True),
+    Param('low_speed_fade', False, '', 'below v_eps, fade the steering feedback out with the '
+          'speed instead of keeping its gain: at rest the tractor does not turn on the spot',
+          _C, runtime=True),
+    # -- the drive as the controller knows it (0 = no limit / no lag) -------------------------
+    Param('accel_limit', 0.0, 'm/s^2', "the drive's limit on |dv/dt| (diff_drive_controller's "
+          'linear.x.max_acceleration); 0 = none', (CONTROLLER, PLANT), (0.0, 100.0),
+          runtime=True),
+    Param('angular_accel_limit', 0.0, 'rad/s^2', "the drive's limit on |domega/dt| "
+          '(angular.z.max_acceleration); 0 = none', (CONTROLLER, PLANT), (0.0, 1000.0),
+          runtime=True),
+    Param('drive_lag', 0.0, 's', "time constant of the drive's first-order lag; 0 = none",
+          (CONTROLLER, PLANT), (0.0, 10.0), runtime=True),
     # -- the controller node -----------------------------------------------------------------
+    Param('filter_time_constant', 0.0, 's', 'time constant of the odometry filter (a '
+          'model-based observer; 0 = use each measurement as it is)', _C, (0.0, 10.0),
+          runtime=True),
+    Param('fit_plan', False, '', 'slow a plan that asks more than v_max, omega_max or the '
+          "drive's limits allow, uniformly, until it fits", _C),
+    Param('goal_tolerance', 0.05, 'm', 'after the plan, keep driving along its end until the '
+          'trailer is this close to the goal (0 = stop where the plan ends)', _C, (0.0, 10.0),
+          runtime=True),
+    Param('finish_timeout', 30.0, 's', 'stop with an ERROR if the goal is not reached this long '
+          'after the end of the plan', _C, (0.0, 1e6), runtime=True),
     Param('input_timeout', 0.2, 's', 'an input older than this on the steady clock gives a zero '
           'Twist', _C, (1e-3, 60.0), runtime=True),
     Param('jackknife_limit', math.radians(88.0), 'rad', '|phi - theta| beyond this is a '
@@ -167,6 +189,17 @@ SCHEMA: Tuple[Param, ...] = (
     Param('lockstep_timeout', 0.05, 's', 'lock-step: advance anyway after this wall time', _P,
           (1e-4, 10.0)),
     Param('trailer_frame_id', 'trailer_link', '', 'child frame of trailer/odom', _P),
+    Param('odom_noise_xy', 0.0, 'm', 'standard deviation of the noise on published x, y', _P,
+          (0.0, 10.0)),
+    Param('odom_noise_yaw', 0.0, 'rad', 'standard deviation of the noise on published phi, '
+          'theta', _P, (0.0, 1.0)),
+    Param('hitch_noise', 0.0, 'rad', 'standard deviation of the noise on the hitch angle in '
+          'joint_states', _P, (0.0, 1.0)),
+    Param('odom_delay', 0.0, 's', 'odometry is published this late, stamped when measured', _P,
+          (0.0, 10.0)),
+    Param('true_hitch_length', 0.0, 'm', "the simulated trailer's real d (0 = hitch_length)", _P,
+          (0.0, 100.0)),
+    Param('noise_seed', 0, '', 'seed of the noise (reproducible runs)', _P, (0, 2 ** 31 - 1)),
     Param('tractor_frame_id', 'base_link', '', 'child frame of tractor/odom', _P),
     # -- the trajectory publisher ------------------------------------------------------------
     Param('start', [0.0, 0.0], 'm', 'trailer start [x, y] in frame_id', _T, (-1e6, 1e6),

@@ -113,31 +113,57 @@ class CubicSCurve(Reference):
 
 class FigureEight(Reference):
     """
-    Lemniscate of Gerono x = A sin(w t), y = (A/2) sin(2 w t) about ``center`` (m).
-
-    Never at rest.
+    Lemniscate of Gerono x = A sin(p), y = (A/2) sin(2 p) about ``center`` (m), p the phase.
 
     Exercises the curvature and omega channels that the straight S-curve leaves at zero.
+    With ``ramp`` = 0 the phase is p = w t: never at rest. With ``ramp`` T_r > 0 (s) the phase
+    rate p' rises from 0 to w over T_r and falls back to 0 over the last T_r (quintic
+    smoothstep, so z''' stays continuous): rest to rest, as a real vehicle must start and stop.
     """
 
     def __init__(self, amplitude: float = 2.0, frequency: float = 0.2,
-                 center: Sequence[float] = (0.0, 0.0), laps: float = 1.0) -> None:
+                 center: Sequence[float] = (0.0, 0.0), laps: float = 1.0,
+                 ramp: float = 0.0) -> None:
         self.amplitude = check_positive('amplitude', amplitude)
         self.w = check_positive('frequency', frequency)
         self.center = np.asarray(center, dtype=float).reshape(2)
-        self.duration = check_positive('laps', laps) * 2.0 * math.pi / self.w
+        self.ramp = float(ramp)
+        if not (math.isfinite(self.ramp) and self.ramp >= 0.0):
+            raise ValueError(f'ramp must be >= 0 s, got {ramp!r}')
+        self.duration = check_positive('laps', laps) * 2.0 * math.pi / self.w + self.ramp
+
+    def _phase(self, t: float) -> tuple:
+        """Return the phase p and its first three derivatives at t (s)."""
+        w, tr = self.w, self.ramp
+        if tr <= 0.0:
+            return w * t, w, 0.0, 0.0
+        t = min(max(t, 0.0), self.duration)
+        if t < tr:
+            u = t / tr
+            return (w * tr * u ** 4 * (2.5 - 3.0 * u + u * u),
+                    w * u ** 3 * (10.0 - 15.0 * u + 6.0 * u * u),
+                    w * u * u * (30.0 - 60.0 * u + 30.0 * u * u) / tr,
+                    w * u * (60.0 - 180.0 * u + 120.0 * u * u) / (tr * tr))
+        if t > self.duration - tr:
+            total = w * (self.duration - tr)
+            p, p1, p2, p3 = self._phase(self.duration - t)
+            return total - p, p1, -p2, p3
+        return w * tr / 2.0 + w * (t - tr), w, 0.0, 0.0
 
     def sample(self, t: float) -> FlatSample:
         """Flat output and derivatives at time t (s)."""
-        a, w = self.amplitude, self.w
-        s1, c1 = math.sin(w * t), math.cos(w * t)
-        s2, c2 = math.sin(2 * w * t), math.cos(2 * w * t)
+        a = self.amplitude
         h = a / 2.0
+        p, p1, p2, p3 = self._phase(t)
+        s1, c1 = math.sin(p), math.cos(p)
+        s2, c2 = math.sin(2 * p), math.cos(2 * p)
         return FlatSample(
             t, self.center + np.array([a * s1, h * s2]),
-            np.array([a * w * c1, 2 * h * w * c2]),
-            np.array([-a * w * w * s1, -4 * h * w * w * s2]),
-            np.array([-a * w ** 3 * c1, -8 * h * w ** 3 * c2]))
+            np.array([a * c1 * p1, 2 * h * c2 * p1]),
+            np.array([-a * s1 * p1 * p1 + a * c1 * p2,
+                      -4 * h * s2 * p1 * p1 + 2 * h * c2 * p2]),
+            np.array([-a * c1 * p1 ** 3 - 3 * a * s1 * p1 * p2 + a * c1 * p3,
+                      -8 * h * c2 * p1 ** 3 - 12 * h * s2 * p1 * p2 + 2 * h * c2 * p3]))
 
 
 def paper_reference() -> CubicSCurve:

@@ -45,9 +45,9 @@ def _reverse(d: float) -> Scenario:
 
 
 def _figure_eight(d: float) -> Scenario:
-    ref = FigureEight(amplitude=2.0, frequency=0.2)
+    ref = FigureEight(amplitude=2.0, frequency=0.2, ramp=3.0)
     return Scenario('figure-eight', ref, _consistent(ref, d),
-                    'One lap of a 4 m x 2 m figure-eight from a consistent start')
+                    'One lap of a 4 m x 2 m figure-eight, rest to rest, from a consistent start')
 
 
 SCENARIOS: Dict[str, Callable[[float], Scenario]] = {

@@ -1,4 +1,11 @@
-"""Closed-loop simulation: sampled controller (zero-order hold) on the RK4-integrated plant."""
+"""
+Closed-loop simulation: sampled controller (zero-order hold) on the RK4-integrated plant.
+
+``simulate(controller, q0)`` is the ideal loop: the law sees the true state, its command acts
+at once. With ``plant`` (a :class:`PlantConfig`: drive limits, lag, noise, delay, hitch
+mismatch) and/or ``goal`` it runs the loop a robot runs: plant -> measurements -> the
+controller node's estimator and supervisor (safety rules, the goal approach) -> the drive.
+"""
 
 from dataclasses import dataclass
 import math
@@ -7,9 +14,32 @@ from typing import Optional, Tuple
 import numpy as np
 
 from .controllers import Controller
+from .estimation import StateEstimator, TRACTOR, TRAILER
+from .goal import GoalConfig
 from .metrics import TrackingSeries
-from .model import check_positive, dynamics, rk4_step
+from .model import check_positive, dynamics, hitch_angle, rk4_step
 from .planner import Reference
+from .plant import Drive, Plant, PlantConfig
+from .supervisor import SafetyLimits, Supervisor
+
+
+@dataclass(frozen=True)
+class Outcome:
+    """
+    How a supervised run ended: the supervisor's last status, and what the vehicle did.
+
+    ``goal_error`` (m): K to the plan's last point when the run ends; ``max_hitch_angle``
+    (rad): the largest true |phi - theta|; ``jackknifed``: it reached ``jackknife_limit``;
+    ``goal_reached``: the supervisor reported it; ``non_finite_commands``: as counted.
+    """
+
+    status: str
+    level: int
+    goal_error: float
+    goal_reached: bool
+    max_hitch_angle: float
+    jackknifed: bool
+    non_finite_commands: int
 
 
 @dataclass(frozen=True)
@@ -30,6 +60,7 @@ class SimResult:
     ref_v_trailer: np.ndarray
     ref_v: np.ndarray
     saturated: np.ndarray
+    outcome: Optional[Outcome] = None
 
     def series(self) -> TrackingSeries:
         """Return the run as a TrackingSeries for the metrics."""
@@ -39,22 +70,35 @@ class SimResult:
                               self.v, self.ref_v)
 
 
+def _substeps(control_dt: float, control_rate: float, plant_dt: float) -> int:
+    ratio = control_dt / plant_dt
+    sub = int(round(ratio))
+    if sub < 1 or abs(ratio - sub) > 1e-9 * ratio:
+        raise ValueError(f'control_rate {control_rate} Hz: the control period must be a '
+                         f'whole number of plant steps of {plant_dt} s')
+    return sub
+
+
 def simulate(controller: Controller, q0: np.ndarray, t_end: Optional[float] = None,
-             plant_dt: float = 1e-3) -> SimResult:
+             plant_dt: float = 1e-3, plant: Optional[PlantConfig] = None,
+             goal: Optional[GoalConfig] = None, filter_time_constant: float = 0.0,
+             limits: SafetyLimits = SafetyLimits(), fit_plan: bool = False) -> SimResult:
     """
     Run ``controller`` against model (1) from ``q0`` over [0, t_end] s.
 
     The controller runs every 1/control_rate s (which must be a whole number of plant steps)
     and its command is held in between; the plant is RK4-integrated at ``plant_dt`` s.
-    ``t_end`` defaults to the reference's duration.
+    ``t_end`` defaults to the reference's duration. With ``plant`` or ``goal`` the run is
+    supervised (module docstring; ``filter_time_constant``, ``limits`` and ``fit_plan`` as the
+    node's parameters), ``t_end`` defaults to the end of the goal approach, and ``outcome`` is set.
     """
     cfg = controller.config
     plant_dt = check_positive('plant_dt', plant_dt)
-    ratio = cfg.dt / plant_dt
-    sub = int(round(ratio))
-    if sub < 1 or abs(ratio - sub) > 1e-9 * ratio:
-        raise ValueError(f'control_rate {cfg.control_rate} Hz: the control period must be a '
-                         f'whole number of plant steps of {plant_dt} s')
+    sub = _substeps(cfg.dt, cfg.control_rate, plant_dt)
+    if plant is not None or goal is not None:
+        return _supervised(controller, q0, t_end, plant_dt, sub, plant or PlantConfig(),
+                           goal or GoalConfig(tolerance=0.0), filter_time_constant, limits,
+                           fit_plan)
     reference = controller.reference
     t_end = reference.duration if t_end is None else check_positive('t_end', t_end)
     n = int(math.floor(t_end / plant_dt + 1e-9)) + 1
@@ -84,6 +128,75 @@ def simulate(controller: Controller, q0: np.ndarray, t_end: Optional[float] = No
         if k + 1 < n:
             state = rk4_step(state, u, d, plant_dt)
     return SimResult(t, q, v, omega, ref_z, ref_vk, ref_v, sat)
+
+
+def _supervised(controller: Controller, q0: np.ndarray, t_end: Optional[float],
+                plant_dt: float, sub: int, plant_cfg: PlantConfig, goal: GoalConfig,
+                filter_time_constant: float, limits: SafetyLimits, fit_plan: bool
+                ) -> SimResult:
+    """Run the loop of a robot: plant, sensors, estimator, supervisor (see ``simulate``)."""
+    cfg = controller.config
+    reference = controller.reference
+    plant = Plant(q0, cfg.hitch_length, plant_cfg)
+    est = StateEstimator(cfg.hitch_length, max_prediction=limits.input_timeout,
+                         drive=Drive(cfg.accel_limit, cfg.angular_accel_limit, cfg.drive_lag),
+                         filter_time_constant=filter_time_constant)
+    sup = Supervisor(cfg, limits, est.required, goal=goal, fit_plan=fit_plan)
+    sup.set_plan(reference, controller)
+    reference = sup.reference  # (stretched to fit the limits with fit_plan)
+    settle = 1.0
+    if t_end is None:
+        t_end = reference.duration + (goal.timeout + settle if goal.tolerance > 0 else 0.0)
+    n = int(math.floor(check_positive('t_end', t_end) / plant_dt + 1e-9)) + 1
+    t = np.arange(n) * plant_dt
+    q = np.empty((n, 4))
+    cmd = np.zeros((n, 2))
+    ref_z = np.empty((n, 2))
+    ref_vk = np.empty(n)
+    ref_v = np.empty(n)
+    sat = np.zeros(n, dtype=bool)
+    u = np.zeros(2)
+    limited = False
+    stop_at = math.inf
+    k = 0
+    for k in range(n):
+        tk = float(t[k])
+        if k % sub == 0:
+            for m in plant.measure(tk):
+                est.update(TRAILER, m.trailer, m.stamp)
+                est.update(TRACTOR, m.tractor, m.stamp)
+                for name in est.required:
+                    sup.received_input(name, tk)
+            qm = est.state(tk)
+            if controller.needs_preparation and not controller.prepared and qm is not None \
+                    and sup.preparation_due(tk):
+                controller.prepare(0.0, qm)  # sim time stands still meanwhile
+            decision = sup.decide(tk, tk, qm)
+            u = np.array([decision.v, decision.omega])
+            est.applied(u[0], u[1], tk)
+            limited = decision.command is not None and decision.command.limited
+            st = decision.status.message
+            if stop_at == math.inf and tk > reference.duration and (
+                    st.startswith('goal') or st == 'finished'):
+                stop_at = tk + settle
+        sample = reference.sample(tk)
+        rs = controller.reference_state(sample)
+        q[k], cmd[k], ref_z[k] = plant.q, plant.drive.actual, sample.z
+        ref_vk[k], ref_v[k], sat[k] = rs.v_trailer, rs.v, limited
+        if tk >= stop_at:
+            break
+        if k + 1 < n:
+            plant.advance(u, plant_dt)
+    m = k + 1
+    beta = np.abs([hitch_angle(p[2], p[3]) for p in q[:m]])
+    st = sup.status
+    goal_xy = reference.sample(reference.duration).z
+    outcome = Outcome(st.message, int(st.level), float(np.hypot(*(q[m - 1, :2] - goal_xy))),
+                      st.message.startswith('goal reached'), float(beta.max()),
+                      bool(beta.max() >= limits.jackknife_limit or sup.counts['jackknifes']),
+                      sup.counts['non_finite_commands'])
+    return SimResult(t[:m], q[:m], cmd[:m, 0], cmd[:m, 1], ref_z[:m], ref_vk[:m], ref_v[:m],
+                     sat[:m], outcome)
 
 
 def replay_feedforward(reference: Reference, d: float, q0: np.ndarray, t_end: float,

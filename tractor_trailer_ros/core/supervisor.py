@@ -10,12 +10,16 @@ time, simulated or not). The rules, in order (README, "Safety behaviour"):
 2. an input older than ``input_timeout``    -> zero, WARN  "stale input: ..." (OK "waiting for"
    before the first message of each)
 3. the law's plan still being prepared      -> zero, OK    "planning" (WARN once the start passed)
-4. before the plan's start / after its end  -> zero, OK    "waiting for the trajectory start" /
-                                                           "finished"
-5. a non-finite state                       -> zero, ERROR "non-finite state"
-6. |phi - theta| > ``jackknife_limit``      -> zero, ERROR "jackknife: ..."
-7. the law's command not finite             -> zero, ERROR "non-finite command"
-8. a limited command                        -> the command, WARN "saturated"; else OK "tracking"
+4. before the plan's start                  -> zero, OK    "waiting for the trajectory start"
+5. after its end, with ``goal_tolerance`` 0 -> zero, OK    "finished"
+6. a non-finite state                       -> zero, ERROR "non-finite state"
+7. |phi - theta| > ``jackknife_limit``      -> zero, ERROR "jackknife: ..."
+8. after the plan's end, K not yet within   -> the approach's command, OK "approaching the
+   ``goal_tolerance`` of the goal              goal" (``core.goal``); within it: zero, OK "goal
+                                               reached"; not within ``finish_timeout``: zero,
+                                               ERROR "goal not reached ..."
+9. the law's command not finite             -> zero, ERROR "non-finite command"
+10. a limited command                       -> the command, WARN "saturated"; else OK "tracking"
 
 ``watchdog(now)`` covers a control loop that stopped being called (a stalled ROS clock: the
 timer that calls ``decide`` never fires): zero, WARN, once ``input_timeout`` has passed.
@@ -29,8 +33,10 @@ from typing import Callable, Dict, List, Optional, Sequence, Tuple
 import numpy as np
 
 from .controllers import Command, Controller, ControllerConfig, make_controller
+from .goal import FAILED, GoalApproach, GoalConfig, REACHED
 from .model import hitch_angle
 from .planner import Reference
+from .timescale import fit_rate, TimeScaled
 
 
 class Level(enum.IntEnum):
@@ -103,8 +109,12 @@ class Supervisor:
 
     def __init__(self, config: ControllerConfig, limits: SafetyLimits, inputs: Sequence[str],
                  factory: Callable[[ControllerConfig, Reference], Controller] = make_controller,
-                 fallback_law: str = 'flat') -> None:
+                 fallback_law: str = 'flat', goal: GoalConfig = GoalConfig(tolerance=0.0),
+                 fit_plan: bool = False) -> None:
         self.config = config
+        self.goal = goal
+        self.fit_plan = fit_plan
+        self.approach: Optional[GoalApproach] = None
         self.limits = limits.check(config)
         self.factory = factory
         self.fallback_law = fallback_law
@@ -131,15 +141,29 @@ class Supervisor:
         return f'{name} rejected: {reason}'
 
     # -- plan and configuration ------------------------------------------------------------
-    def set_plan(self, reference: Reference) -> Controller:
-        """Take a new plan (its times from its own start): a fresh law, not started."""
-        self.controller = self.factory(self.config, reference)
+    def set_plan(self, reference: Reference, law: Optional[Controller] = None) -> Controller:
+        """
+        Take a new plan (times from its start): a fresh law (or ``law``), not started.
+
+        With ``fit_plan`` a plan faster than the limits allow is slowed uniformly to fit them.
+        """
+        if self.fit_plan:
+            rate = fit_rate(reference, self.config)
+            if rate < 1.0:
+                reference = TimeScaled(reference, rate)
+                self.events.append((Level.WARN, f'the plan exceeds the limits: run {1 / rate:.2f} '
+                                    f'times slower ({reference.duration:.2f} s)'))
+                if law is not None:
+                    law.reference = reference
+        self.controller = law if law is not None else self.factory(self.config, reference)
         self.reference = reference
+        self.approach = None
         self.started = False
         self.preparing = False
         return self.controller
 
-    def reconfigure(self, config: ControllerConfig, limits: SafetyLimits) -> None:
+    def reconfigure(self, config: ControllerConfig, limits: SafetyLimits,
+                    goal: Optional[GoalConfig] = None) -> None:
         """Take new gains and limits (validated first; nothing changes on ValueError)."""
         limits.check(config)
         if config.controller != self.config.controller:
@@ -147,6 +171,10 @@ class Supervisor:
         if self.controller is not None:
             self.controller.reconfigure(config.with_controller(self.controller.name))
         self.config, self.limits = config, limits
+        if goal is not None:
+            self.goal = goal
+            if self.approach is not None:
+                self.approach.goal = goal
 
     # -- preparation (the slow, once-per-plan work of some laws) ------------------------------
     def preparation_due(self, t: float) -> bool:
@@ -195,8 +223,9 @@ class Supervisor:
 
     def decide(self, now: float, t: float, q: Optional[np.ndarray]) -> Decision:
         """
-        Return the command at steady time ``now`` and plan time ``t`` (s) for the measured state q.
+        Return the command at steady time ``now`` and time ``t`` (s) for the measured state q.
 
+        ``t`` counts from the plan's start on the plan's clock; with pacing the plan itself
         ``q`` is None while an input has never arrived.
         """
         self.last_decision = now
@@ -215,8 +244,10 @@ class Supervisor:
             return self._zero(PLANNING if t < 0.0 else PLANNING_LATE)
         if t < 0.0:
             return self._zero(WAITING_START)
-        if t > self.reference.duration:
-            return self._zero(FINISHED)
+        finished = t > self.reference.duration
+        if finished and (self.goal.tolerance <= 0.0 or (
+                self.approach is not None and self.approach.phase != 'approaching')):
+            return self._zero(self._end_status())
         if q is None:
             return self._zero(Status(Level.OK, 'waiting for the state'))
         if not np.all(np.isfinite(q)):
@@ -227,12 +258,14 @@ class Supervisor:
             return self._zero(Status(Level.ERROR, f'jackknife: |phi - theta| = {abs(beta):.3f} '
                                      f'rad > jackknife_limit {self.limits.jackknife_limit:.3f} '
                                      'rad'))
+        if finished:
+            return self._approach(t, q)
         if self.controller.needs_preparation and not self.controller.prepared:
             self._fall_back(f'the {self.controller.name} law was never prepared')
         if not self.started:
             self.controller.reset(t, q)
             self.started = True
-        cmd = self.controller.step(t, q, self.reference.sample(t))
+        cmd = self.controller.step(t, q, self.controller.reference.sample(t))
         if cmd.invalid:
             self.counts['non_finite_commands'] += 1
             return self._zero(NON_FINITE_COMMAND)
@@ -244,6 +277,32 @@ class Supervisor:
             self.status = SATURATED
         else:
             self.status = TRACKING
+        return Decision(cmd.v, cmd.omega, self.status, cmd)
+
+    def _end_status(self) -> Status:
+        a = self.approach
+        if a is None or self.goal.tolerance <= 0.0:
+            return FINISHED
+        if a.phase == REACHED:
+            return Status(Level.OK, f'goal reached: {a.error:.3f} m from the goal')
+        if a.phase == FAILED:
+            return Status(Level.ERROR, f'goal not reached within finish_timeout '
+                          f'{self.goal.timeout:g} s: {a.error:.3f} m from the goal')
+        return Status(Level.OK, 'approaching the goal')
+
+    def _approach(self, t: float, q: np.ndarray) -> Decision:
+        if self.approach is None:
+            u = tuple(self.controller.u_sent)
+            self.approach = GoalApproach(self.reference, self.config, self.goal, self.factory, u,
+                                         t)
+        cmd, _ = self.approach.step(t, q)
+        if cmd is None:
+            return self._zero(self._end_status())
+        if cmd.invalid:
+            self.counts['non_finite_commands'] += 1
+            return self._zero(NON_FINITE_COMMAND)
+        self.counts['commands'] += 1
+        self.status = self._end_status()
         return Decision(cmd.v, cmd.omega, self.status, cmd)
 
     def watchdog(self, now: float) -> Optional[Decision]:

@@ -21,7 +21,8 @@ from ..planner import FlatSample, Reference
 
 #: ControllerConfig fields that are also ROS parameters (same names in config/*.yaml).
 PARAMETERS = ('controller', 'hitch_length', 'control_rate', 'omega_max', 'v_max', 'paper_poles',
-              'flat_poles', 'hitch_limit', 'v_eps')
+              'flat_poles', 'hitch_limit', 'v_eps', 'accel_limit', 'angular_accel_limit',
+              'drive_lag', 'low_speed_fade')
 
 
 def _d(name: str) -> Any:
@@ -37,8 +38,12 @@ class ControllerConfig:
     ``paper_poles``: the two error poles of eq. (4) (1/s, < 0). ``flat_poles``: the three poles
     of the flat tracker's third-order error dynamics. ``hitch_limit``: the laws never command
     |phi - theta| beyond it (rad). ``v_eps``: |v| (paper) or |v_K| (flat) below which the 1/v of
-    the omega channel is regularised (m/s). ``initial_speed``: the law's initial v (m/s; None:
-    the reference's).
+    the omega channel is regularised (m/s). ``accel_limit`` (m/s^2), ``angular_accel_limit``
+    (rad/s^2), ``drive_lag`` (s): the drive the commands go to (0 = ideal); every law's command
+    sequence respects the limits, and its internal states follow what the drive can do.
+    ``low_speed_fade``: below v_eps the steering feedback fades out with the speed instead of
+    keeping its regularised gain (a tractor at rest does not turn on the spot).
+    ``initial_speed``: the law's initial v (m/s; None: the reference's).
     """
 
     controller: str = _d('controller')
@@ -50,6 +55,10 @@ class ControllerConfig:
     flat_poles: Tuple[float, ...] = _d('flat_poles')
     hitch_limit: float = _d('hitch_limit')
     v_eps: float = _d('v_eps')
+    accel_limit: float = _d('accel_limit')
+    angular_accel_limit: float = _d('angular_accel_limit')
+    drive_lag: float = _d('drive_lag')
+    low_speed_fade: bool = _d('low_speed_fade')
     initial_speed: Optional[float] = None
 
     def __post_init__(self) -> None:
@@ -108,13 +117,54 @@ def clamp(value: float, limit: float) -> Tuple[float, bool]:
     return value, False
 
 
-def limit_omega(omega: float, beta: float, theta_dot: float, cfg: ControllerConfig
-                ) -> Tuple[float, bool, bool]:
-    """Stop beta growing past hitch_limit, then saturate |omega| <= omega_max."""
+#: In reverse, |v| is held where the trailer's own swing v sin(beta) / d is at most this
+#: fraction of omega_max, so that the tractor can always still catch the hitch.
+REVERSE_GUARD = 0.5
+
+
+def clamp_speed(v: float, beta: float, cfg: ControllerConfig) -> Tuple[float, bool]:
+    """
+    Clamp v to [-v_max, v_max] and, in reverse, to what keeps the hitch controllable.
+
+    Backing up, the hitch angle grows by itself at |v sin(beta)| / d; once that exceeds
+    omega_max no steering can stop a jackknife. So |v| <= REVERSE_GUARD omega_max d /
+    |sin(beta)| when v < 0 (no limit at beta = 0; forward the swing is restoring).
+    """
+    v_out, sat = clamp(v, cfg.v_max)
+    if v_out < 0.0:
+        sb = abs(math.sin(beta))
+        if sb > 1e-9:
+            v_guard = REVERSE_GUARD * cfg.omega_max * cfg.hitch_length / sb
+            if -v_out > v_guard:
+                v_out, sat = -v_guard, True
+    return v_out, sat
+
+
+def limit_omega(omega: float, beta: float, theta_dot: float, cfg: ControllerConfig,
+                omega_now: float = 0.0) -> Tuple[float, bool, bool]:
+    """
+    Keep |beta| within hitch_limit, then saturate |omega| <= omega_max.
+
+    beta' = omega - theta'. With an ideal drive, beta stops at the limit (omega = theta').
+    With ``angular_accel_limit`` alpha, omega cannot fall back at once: beta would overshoot by
+    (omega - theta')^2 / (2 alpha) (and by the lag times the rate); so omega - theta' is held
+    below sqrt(2 alpha room), room being what is left to the limit (braking curve).
+    ``omega_now`` is the omega in force (rad/s).
+    """
     limited = False
-    if (beta >= cfg.hitch_limit and omega > theta_dot) or \
-            (beta <= -cfg.hitch_limit and omega < theta_dot):
-        omega, limited = theta_dot, True
+    alpha = cfg.angular_accel_limit
+    for side in (1.0, -1.0):
+        b = side * beta
+        excess = side * (omega - theta_dot)
+        if alpha > 0.0:
+            rate_now = max(side * (omega_now - theta_dot), 0.0)
+            room = cfg.hitch_limit - b - cfg.drive_lag * rate_now
+            allowed = math.sqrt(2.0 * alpha * room) if room > 0.0 else -math.sqrt(
+                2.0 * alpha * -room)
+            if excess > allowed:
+                omega, limited = theta_dot + side * allowed, True
+        elif b >= cfg.hitch_limit and excess > 0.0:
+            omega, limited = theta_dot, True
     omega, sat = clamp(omega, cfg.omega_max)
     return omega, sat, limited
 
@@ -155,6 +205,30 @@ class Controller:
         self.config = config
         self.reference = reference
         self.prepared = False
+        #: The last command sent, [v, omega]: where the drive's rate limits start from.
+        self.u_sent = np.zeros(2)
+
+    def start_from(self, u: Sequence[float]) -> None:
+        """Tell the law the command in force now (default rest), for the rate limits."""
+        self.u_sent = np.array(u, dtype=float)
+
+    def drive_limit(self, v: float, omega: float) -> Tuple[float, float, bool, bool]:
+        """
+        Rate-limit (v, omega) from the last command as the drive will; remember the result.
+
+        Returns (v, omega, v limited, omega limited); unchanged at zero limits.
+        """
+        cfg = self.config
+        dt = cfg.dt
+        v_out, w_out = v, omega
+        if cfg.accel_limit > 0.0:
+            step = cfg.accel_limit * dt
+            v_out = min(self.u_sent[0] + step, max(self.u_sent[0] - step, v))
+        if cfg.angular_accel_limit > 0.0:
+            step = cfg.angular_accel_limit * dt
+            w_out = min(self.u_sent[1] + step, max(self.u_sent[1] - step, omega))
+        self.u_sent = np.array([v_out, w_out])
+        return v_out, w_out, v_out != v, w_out != omega
 
     def reference_state(self, sample: FlatSample) -> FlatState:
         """Flat inverse of a reference sample, with the heading at rest from the reference."""

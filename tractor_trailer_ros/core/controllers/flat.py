@@ -4,7 +4,7 @@ import math
 
 import numpy as np
 
-from .base import char_poly, clamp, Command, Controller, ControllerConfig, limit_omega
+from .base import char_poly, clamp_speed, Command, Controller, ControllerConfig, limit_omega
 from ..model import hitch_angle
 from ..planner import FlatSample, Reference
 
@@ -40,6 +40,7 @@ class FlatTracker(Controller):
             beta = float(q[2] - q[3])
             self.v_k = float(self.config.initial_speed) * math.cos(beta)
             self.a = 0.0
+            self.start_from((self.config.initial_speed, 0.0))
 
     def follow(self, v: float, beta: float) -> None:
         """
@@ -71,18 +72,38 @@ class FlatTracker(Controller):
         jerk = w_t + v_k ** 3 * tan_b ** 2 / (d * d)
         theta_dot = v_k * tan_b / d
         v_k2 = max(v_k * v_k, cfg.v_eps ** 2)
-        omega = theta_dot + d * cb * cb * (w_n - 3.0 * v_k * a * tan_b / d) / v_k2
-        omega, w_sat, limited = limit_omega(omega, beta, theta_dot, cfg)
+        steer = d * cb * cb * (w_n - 3.0 * v_k * a * tan_b / d) / v_k2
+        if cfg.low_speed_fade and v_k * v_k < cfg.v_eps ** 2:
+            steer *= v_k * v_k / cfg.v_eps ** 2  # at rest the tractor does not turn on the spot
+        omega = theta_dot + steer
+        omega, w_sat, limited = limit_omega(omega, beta, theta_dot, cfg, self.u_sent[1])
+        # The drive's acceleration limit bounds the trailer's too: a state constraint on a.
+        if cfg.accel_limit > 0.0:
+            a_max = cfg.accel_limit * abs(cb)
+            if abs(a) > a_max:
+                a = math.copysign(a_max, a)
+                if jerk * a > 0.0:
+                    jerk = 0.0
         # Command the mean of v_K over the hold interval, so the zero-order hold moves K as far
-        # as the continuous law would (removes an O(dt) along-track lag).
+        # as the continuous law would (removes an O(dt) along-track lag); with a drive lag tau,
+        # lead by tau dv/dt so that the wheels realise it.
+        cos_b = math.cos(beta)
         v_hold = v_k + 0.5 * a * dt + jerk * dt * dt / 6.0
-        v_cmd, v_sat = clamp(v_hold / math.cos(beta), cfg.v_max)
-        if v_sat:
-            v_k = v_cmd * math.cos(beta)
+        lead = cfg.drive_lag * (a + v_k * math.tan(beta) * (omega - theta_dot)) / cos_b
+        v_cmd, v_sat = clamp_speed(v_hold / cos_b + lead, beta, cfg)
+        v_cmd, omega, v_lim, w_lim = self.drive_limit(v_cmd, omega)
+        w_sat = w_sat or w_lim
+        if v_sat and not v_lim:
+            # anti-windup at |v| = v_max
+            v_k = (v_cmd - lead) * cos_b
             if a * v_k > 0.0:
                 a = 0.0
             if jerk * v_k > 0.0:
                 jerk = 0.0
+        elif v_lim:
+            # anti-windup under the drive's rate limit: the extension state follows the drive
+            v_k = (v_cmd - lead) * cos_b - 0.5 * a * dt - jerk * dt * dt / 6.0
+            v_sat = True
         self.v_k = v_k + a * dt + 0.5 * jerk * dt * dt
         self.a = a + jerk * dt
         return Command(v_cmd, omega, v_sat, w_sat, limited)

@@ -5,7 +5,7 @@ from typing import Tuple
 
 import numpy as np
 
-from .base import (char_poly, clamp, Command, Controller, ControllerConfig, limit_omega,
+from .base import (char_poly, clamp_speed, Command, Controller, ControllerConfig, limit_omega,
                    reference_heading_rates, regularised)
 from ..model import hitch_angle, r_inverse, wrap_angle
 from ..planner import FlatSample, Reference
@@ -48,6 +48,7 @@ class PaperController(Controller):
         """Set the internal speed to initial_speed, or to the reference's v_r(t)."""
         if self.config.initial_speed is not None:
             self.v = float(self.config.initial_speed)
+            self.start_from((self.v, 0.0))
         else:
             self.v = self.reference_state(self.reference.sample(t)).v
 
@@ -70,9 +71,20 @@ class PaperController(Controller):
         v_dot = float(lam1 @ xi)
         direction = -1.0 if self.reference.reverse else 1.0
         omega = float(lam3 @ xi) / regularised(v, cfg.v_eps, direction)
+        if cfg.low_speed_fade and abs(v) < cfg.v_eps:
+            omega *= abs(v) / cfg.v_eps  # at rest the tractor does not turn on the spot
         omega, w_sat, limited = limit_omega(omega, hitch_angle(phi, theta),
-                                            v * math.sin(beta) / d, cfg)
-        # Mean of v over the hold interval (zero-order-hold compensation, as in FlatTracker).
-        v_cmd, v_sat = clamp(v + 0.5 * v_dot * cfg.dt, cfg.v_max)
-        self.v, _ = clamp(v + v_dot * cfg.dt, cfg.v_max)
+                                            v * math.sin(beta) / d, cfg, self.u_sent[1])
+        # The drive's acceleration limit bounds v' (a state constraint, no windup).
+        if cfg.accel_limit > 0.0:
+            v_dot = max(-cfg.accel_limit, min(cfg.accel_limit, v_dot))
+        # Mean of v over the hold interval (zero-order-hold compensation, as in FlatTracker);
+        # with a drive lag tau, lead by tau v'.
+        lead = cfg.drive_lag * v_dot
+        v_cmd, v_sat = clamp_speed(v + 0.5 * v_dot * cfg.dt + lead, beta, cfg)
+        v_cmd, omega, v_lim, w_lim = self.drive_limit(v_cmd, omega)
+        w_sat = w_sat or w_lim
+        if v_lim:
+            v, v_sat = v_cmd - lead - 0.5 * v_dot * cfg.dt, True
+        self.v, _ = clamp_speed(v + v_dot * cfg.dt, beta, cfg)
         return Command(v_cmd, omega, v_sat, w_sat, limited)

@@ -1,0 +1,145 @@
+"""
+Reaching the goal after the plan: the trailer is driven on along the end of the plan.
+
+A flat tracker cannot stabilise a point at rest (Brockett), and a real drive leaves the trailer
+short of the plan's end when the plan's time is over. So, after the end, while K is farther than
+``tolerance`` (m) from the goal G, the exact flat tracker (whichever law tracked the plan) drives
+short rest-to-rest straight S-curves on the plan's final line (through G along the trailer's
+final heading): forward or backward toward
+G from K's projection on that line, so each starts with the trailer's own heading and only the
+lateral offset to correct. Before each segment the tractor is brought to rest (the drive's lag
+and limits included). When K sits beside G (too close along the line to correct the offset on
+the way) it first backs off along the line, then comes again. Each segment is timed from the
+distance, a gentle speed and the drive's acceleration. Longer than ``timeout`` (s) after the end
+of the plan it gives up.
+"""
+
+from dataclasses import dataclass
+import math
+from typing import Any, Callable, Dict, Optional, Tuple
+
+import numpy as np
+
+from .controllers import Command, Controller, ControllerConfig
+from .parameters import CONTROLLER, default
+from .planner import CubicSCurve, Reference
+
+APPROACHING, REACHED, FAILED = 'approaching', 'reached', 'failed'
+
+
+@dataclass(frozen=True)
+class GoalConfig:
+    """``tolerance`` (m; 0 = stop where the plan ends) and ``timeout`` (s) of the approach."""
+
+    tolerance: float = default('goal_tolerance', CONTROLLER)
+    timeout: float = default('finish_timeout', CONTROLLER)
+    speed: float = 0.4
+    back_off: float = 0.6
+
+    @classmethod
+    def from_params(cls, values: Dict[str, Any]) -> 'GoalConfig':
+        """Build from parameter values ``goal_tolerance`` and ``finish_timeout``."""
+        kw = {}
+        if 'goal_tolerance' in values:
+            kw['tolerance'] = float(values['goal_tolerance'])
+        if 'finish_timeout' in values:
+            kw['timeout'] = float(values['finish_timeout'])
+        return cls(**kw)
+
+
+class GoalApproach:
+    """
+    The approach of one plan's goal (module docstring); ``step(t, q)``, t in s.
+
+    ``t_start``: when the approach starts (default: the plan's end), for ``timeout``.
+
+    ``factory(config, reference)`` builds the law for each segment.
+    """
+
+    def __init__(self, plan: Reference, config: ControllerConfig, goal: GoalConfig,
+                 factory: Callable[[ControllerConfig, Reference], Controller],
+                 u_now: Tuple[float, float] = (0.0, 0.0), t_start: Optional[float] = None
+                 ) -> None:
+        self.plan, self.config, self.goal, self.factory = plan, config, goal, factory
+        self.t_end = plan.duration if t_start is None else t_start
+        self.target = np.asarray(plan.sample(plan.duration).z, dtype=float).copy()
+        heading = plan.rest_heading(plan.duration)
+        self.axis = np.array([math.cos(heading), math.sin(heading)])
+        self.normal = np.array([-self.axis[1], self.axis[0]])
+        self.segment: Optional[Controller] = None
+        self.segment_start = 0.0
+        self.segments = 0
+        self.phase = APPROACHING
+        self.u_now = u_now
+        self.error = math.inf
+        self.settle_until: Optional[float] = None
+        self.t_last: Optional[float] = None
+
+    def distance(self, q: np.ndarray) -> float:
+        """Return |K - G| (m)."""
+        return float(math.hypot(q[0] - self.target[0], q[1] - self.target[1]))
+
+    def _plan_segment(self, t: float, q: np.ndarray) -> None:
+        rel = np.asarray(q[:2], dtype=float) - self.target
+        along = float(rel @ self.axis)  # > 0: K ahead of G in the trailer's forward sense
+        lateral = float(rel @ self.normal)
+        start = self.target + along * self.axis
+        end = self.target
+        if abs(along) < self.goal.back_off / 2.0 and abs(lateral) > 0.5 * self.goal.tolerance:
+            # beside the goal: back off along the line first, to correct on the way back
+            end = self.target + math.copysign(self.goal.back_off, along or 1.0) * self.axis
+        reverse = bool((end - start) @ self.axis < 0.0)
+        dist = float(np.linalg.norm(end - start))
+        acc = 0.5 * (self.config.accel_limit or 1.0)
+        duration = max(1.5 * dist / self.goal.speed, math.sqrt(6.0 * dist / acc), 1.0)
+        if dist < 1e-4:
+            end = start + (-1.0 if reverse else 1.0) * 1e-4 * self.axis
+        # the exact tracker drives every segment, whichever law tracked the plan: it corrects
+        # the lateral offset (the paper's law does not, erratum 4)
+        cfg = self.config.with_controller('flat')
+        self.segment = self.factory(cfg, CubicSCurve(start, end, duration, reverse))
+        self.segment.start_from(self.u_now)
+        self.segment.reset(0.0, q)
+        self.segment_start = t
+        self.segments += 1
+
+    def _settle(self, t: float) -> Optional[Command]:
+        """Bring the tractor to rest (ramped at the drive's limits) before a new segment."""
+        cfg = self.config
+        if self.settle_until is None:
+            a = cfg.accel_limit or 1.0
+            self.settle_until = t + abs(self.u_now[0]) / a + 3.0 * cfg.drive_lag + 0.1
+        if t >= self.settle_until:
+            return None
+        dt = cfg.dt if self.t_last is None else max(t - self.t_last, 0.0)
+        v, w = self.u_now
+        a, alpha = cfg.accel_limit, cfg.angular_accel_limit
+        v = 0.0 if a <= 0.0 else math.copysign(max(abs(v) - a * dt, 0.0), v)
+        w = 0.0 if alpha <= 0.0 else math.copysign(max(abs(w) - alpha * dt, 0.0), w)
+        self.u_now = (v, w)
+        return Command(v, w)
+
+    def step(self, t: float, q: np.ndarray) -> Tuple[Optional[Command], str]:
+        """Return (command or None for zero, phase) at plan time t (s) for state q."""
+        if self.phase != APPROACHING:
+            return None, self.phase
+        self.error = self.distance(q)
+        seg_t = t - self.segment_start
+        if self.segment is None or seg_t > self.segment.reference.duration:
+            settling = self._settle(t)
+            self.t_last = t
+            if settling is not None:
+                return settling, self.phase
+            self.settle_until = None
+            if self.error <= self.goal.tolerance:
+                self.phase = REACHED
+                return None, self.phase
+            if t - self.t_end > self.goal.timeout:
+                self.phase = FAILED
+                return None, self.phase
+            self._plan_segment(t, q)
+            seg_t = 0.0
+        cmd = self.segment.step(seg_t, q, self.segment.reference.sample(seg_t))
+        self.u_now = (cmd.v, cmd.omega)
+        self.t_last = t
+        return cmd, self.phase

@@ -1,0 +1,171 @@
+"""
+A tractor-trailer as a real one behaves: a drive with limits and lag, and imperfect sensors.
+
+Between the command (v, omega) and model (1):
+
+- a velocity limiter as ros2_control's diff_drive_controller applies it (``accel_limit`` m/s^2,
+  ``angular_accel_limit`` rad/s^2), at every integration step;
+- a first-order drive lag (``drive_lag``, s) from the limited command to the wheels' velocity;
+- the plant's true hitch length (``true_hitch_length``, m; 0 = the nominal one).
+
+Between the state and what the robot reports: Gaussian noise on the poses (``odom_noise_xy`` m
+on x and y, ``odom_noise_yaw`` rad on phi and theta) and on the hitch angle (``hitch_noise``,
+rad), and a transport delay (``odom_delay``, s): a measurement is delivered that much later,
+stamped with the time it was taken. ``noise_seed`` makes a run reproducible. Every effect is off
+at 0, so :class:`Plant` with the default :class:`PlantConfig` is exactly model (1) with RK4.
+"""
+
+from collections import deque
+from dataclasses import dataclass, fields, replace
+import math
+from typing import Any, Deque, Dict, List, Optional, Tuple
+
+import numpy as np
+
+from .model import check_positive, hitch_angle, rk4_step, tractor_position
+from .parameters import param, PLANT
+
+#: Plant-model fields that are ROS parameters (``plant_simulator``; the same names).
+PLANT_PARAMETERS = ('accel_limit', 'angular_accel_limit', 'drive_lag', 'odom_noise_xy',
+                    'odom_noise_yaw', 'hitch_noise', 'odom_delay', 'true_hitch_length',
+                    'noise_seed')
+
+
+@dataclass(frozen=True)
+class PlantConfig:
+    """Drive and sensor effects (SI units; 0 = off). See the module docstring."""
+
+    accel_limit: float = 0.0
+    angular_accel_limit: float = 0.0
+    drive_lag: float = 0.0
+    odom_noise_xy: float = 0.0
+    odom_noise_yaw: float = 0.0
+    hitch_noise: float = 0.0
+    odom_delay: float = 0.0
+    true_hitch_length: float = 0.0
+    noise_seed: int = 0
+
+    def __post_init__(self) -> None:
+        """Validate every field against the schema (ValueError naming a bad one)."""
+        for f in fields(self):
+            object.__setattr__(self, f.name, param(f.name, PLANT).check(getattr(self, f.name)))
+
+    @classmethod
+    def from_params(cls, values: Dict[str, Any], **overrides: Any) -> 'PlantConfig':
+        """Build from parameter values (unknown keys ignored) and the non-None overrides."""
+        kw = {k: values[k] for k in PLANT_PARAMETERS if k in values}
+        kw.update({k: v for k, v in overrides.items() if v is not None})
+        return cls(**kw)
+
+    def hitch_length(self, nominal: float) -> float:
+        """Return the plant's true d (m): ``true_hitch_length``, or ``nominal`` at 0."""
+        return self.true_hitch_length or nominal
+
+    @property
+    def ideal(self) -> bool:
+        """Tell whether every effect is off."""
+        return all(getattr(self, n) == 0 for n in PLANT_PARAMETERS if n != 'noise_seed')
+
+
+def rate_limit(target: float, current: float, limit: float, dt: float) -> float:
+    """Move ``current`` toward ``target`` by at most ``limit * dt`` (no limit at 0)."""
+    if limit <= 0.0:
+        return target
+    step = limit * dt
+    return min(current + step, max(current - step, target))
+
+
+class Drive:
+    """
+    The velocity limiter and the first-order lag of a differential drive.
+
+    ``limited`` is the command after the limiter, ``actual`` the velocity the wheels realise
+    (both [v, omega]); ``step(command, dt)`` advances both by dt (s).
+    """
+
+    def __init__(self, accel_limit: float = 0.0, angular_accel_limit: float = 0.0,
+                 lag: float = 0.0) -> None:
+        self.limits = (float(accel_limit), float(angular_accel_limit))
+        self.lag = float(lag)
+        self.limited = np.zeros(2)
+        self.actual = np.zeros(2)
+
+    def reset(self, u: Optional[np.ndarray] = None) -> None:
+        """Set both velocities to ``u`` (default rest)."""
+        self.limited = np.zeros(2) if u is None else np.array(u, dtype=float)
+        self.actual = self.limited.copy()
+
+    def step(self, command: np.ndarray, dt: float) -> np.ndarray:
+        """Advance the limiter and the lag by dt (s) toward ``command``; return the actual u."""
+        self.limited = np.array([rate_limit(command[i], self.limited[i], self.limits[i], dt)
+                                 for i in range(2)])
+        if self.lag > 0.0:
+            self.actual = self.actual + (1.0 - math.exp(-dt / self.lag)) * (
+                self.limited - self.actual)
+        else:
+            self.actual = self.limited.copy()
+        return self.actual
+
+
+@dataclass(frozen=True)
+class Measurement:
+    """What the robot reports at ``stamp`` (s): trailer pose, tractor pose, hitch angle."""
+
+    stamp: float
+    trailer: Tuple[float, float, float]
+    tractor: Tuple[float, float, float]
+    hitch: float
+    trailer_speed: float
+    tractor_twist: Tuple[float, float]
+
+
+class Plant:
+    """
+    Model (1) behind a :class:`Drive`, with sensors (module docstring).
+
+    ``q`` is the true state [x, y, phi, theta]; ``advance(command, dt)`` integrates by dt (s)
+    with RK4; ``measure(t)`` takes a measurement at t and returns those due by t (delayed).
+    """
+
+    def __init__(self, q0: np.ndarray, hitch_length: float,
+                 config: PlantConfig = PlantConfig()) -> None:
+        self.config = config
+        self.d = check_positive('hitch_length', config.hitch_length(hitch_length))
+        self.q = np.asarray(q0, dtype=float).copy()
+        self.drive = Drive(config.accel_limit, config.angular_accel_limit, config.drive_lag)
+        self.rng = np.random.default_rng(config.noise_seed)
+        self.pending: Deque[Measurement] = deque()
+
+    def advance(self, command: np.ndarray, dt: float) -> None:
+        """Integrate by dt (s) with ``command`` = [v, omega] held at the drive's input."""
+        u = self.drive.step(np.asarray(command, dtype=float), dt)
+        self.q = rk4_step(self.q, u, self.d, dt)
+
+    def _noisy(self, sigma: float, n: int) -> np.ndarray:
+        return self.rng.normal(0.0, sigma, n) if sigma > 0.0 else np.zeros(n)
+
+    def true_measurement(self, t: float) -> Measurement:
+        """Return the exact measurement of the state now (no noise), stamped t (s)."""
+        x, y, phi, theta = self.q
+        px, py = tractor_position(self.q, self.d)
+        v, w = self.drive.actual
+        return Measurement(t, (x, y, theta), (px, py, phi), hitch_angle(phi, theta),
+                           v * math.cos(phi - theta), (v, w))
+
+    def measure(self, t: float) -> List[Measurement]:
+        """Take a measurement stamped t (s); return every one whose delivery time has come."""
+        c = self.config
+        m = self.true_measurement(t)
+        nxy = self._noisy(c.odom_noise_xy, 4)
+        nyaw = self._noisy(c.odom_noise_yaw, 2)
+        nh = self._noisy(c.hitch_noise, 1)
+        noisy = replace(m, trailer=(m.trailer[0] + nxy[0], m.trailer[1] + nxy[1],
+                                    m.trailer[2] + nyaw[0]),
+                        tractor=(m.tractor[0] + nxy[2], m.tractor[1] + nxy[3],
+                                 m.tractor[2] + nyaw[1]),
+                        hitch=m.hitch + nh[0])
+        self.pending.append(noisy)
+        out = []
+        while self.pending and self.pending[0].stamp + c.odom_delay <= t + 1e-12:
+            out.append(self.pending.popleft())
+        return out
