@@ -12,6 +12,10 @@
     frame_id: odom                # fixed frame of odometry and plan (REP-105)
     cmd_stamped: false            # cmd_vel as TwistStamped (diff_drive_controller in Jazzy)
     hitch_joint: hitch_joint      # joint_states name of the hitch angle phi - theta (rad)
+    # the drive: the plant simulates it, the controller respects it (0 = ideal)
+    accel_limit: 0.0              # * |dv/dt| limit (m/s^2), diff_drive's linear.x.max_acceleration
+    angular_accel_limit: 0.0      # * |domega/dt| limit (rad/s^2), angular.z.max_acceleration
+    drive_lag: 0.0                # * first-order drive lag (s)
 
 flatness_controller:
   ros__parameters:
@@ -24,9 +28,6 @@ flatness_controller:
     hitch_limit: 1.4835298641951802  # * never command |phi - theta| beyond (rad) = 85 deg
     v_eps: 0.05                   # * speed below which 1/v is regularised (m/s)
     low_speed_fade: false         # * below v_eps fade the steering out (no turning on the spot)
-    accel_limit: 0.0              # * the drive's |dv/dt| limit (m/s^2); 0 = none
-    angular_accel_limit: 0.0      # * the drive's |domega/dt| limit (rad/s^2); 0 = none
-    drive_lag: 0.0                # * the drive's first-order lag (s); 0 = none
     filter_time_constant: 0.0     # * odometry observer (s); 0 = each measurement as it is
     fit_plan: false               # slow a plan beyond the limits until it fits
     goal_tolerance: 0.05          # * after the plan, drive on until this close to the goal (m)
@@ -51,6 +52,13 @@ plant_simulator:
     lockstep_timeout: 0.05        # lock-step: advance anyway after this wall time (s)
     trailer_frame_id: trailer_link  # child frame of trailer/odom
     tractor_frame_id: base_link   # child frame of tractor/odom
+    # sensors (0 = ideal; config/realistic.yaml and config/stress.yaml set them)
+    odom_noise_xy: 0.0            # noise on published x, y (m, standard deviation)
+    odom_noise_yaw: 0.0           # noise on published phi, theta (rad)
+    hitch_noise: 0.0              # noise on the hitch angle in joint_states (rad)
+    odom_delay: 0.0               # publish odometry this late, stamped when measured (s)
+    true_hitch_length: 0.0        # the simulated trailer's real d (m; 0 = hitch_length)
+    noise_seed: 0                 # reproducible noise
 
 trajectory_publisher:
   ros__parameters:

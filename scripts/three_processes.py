@@ -2,11 +2,13 @@
 """
 Run trajectory_publisher, flatness_controller and plant_simulator as three processes.
 
-Each with its defaults, on the wall clock, talking over DDS on loopback
-(ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST). A monitor node here waits for the trailer to come
-to rest at the end of the trajectory and checks it is at the goal. Exit code 0 on success.
-Executables come from the ament index (``ros2 run``'s layout) when the package is installed,
-else from ``python -m``. Usage: ``python scripts/three_processes.py [--tolerance M]``
+Each with its defaults (or ``--preset realistic|stress``: the plant preset's params files, as
+``--ros-args --params-file ...``), on the wall clock, talking over DDS on loopback
+(ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST). A monitor node here waits until the controller's
+diagnostics report the end ("goal reached", "goal not reached", "finished"), lets the trailer
+settle, and checks it is at the goal. Exit code 0 on success. Executables come from the ament
+index (``ros2 run``'s layout) when the package is installed, else from ``python -m``.
+Usage: ``python scripts/three_processes.py [--tolerance M] [--preset realistic]``
 """
 
 import argparse
@@ -43,17 +45,32 @@ def main() -> int:
     ap.add_argument('--timeout', type=float, default=60.0, help='wall seconds')
     ap.add_argument('--goal', type=float, nargs=2, default=(5.0, 15.0))
     ap.add_argument('--duration', type=float, default=10.0)
+    ap.add_argument('--preset', default=None, help='plant preset: realistic | stress')
     args = ap.parse_args()
+    ros_args: list = []
+    if args.preset:
+        from tractor_trailer_ros.config_file import preset_files
+        ros_args = ['--ros-args']
+        for f in preset_files(args.preset):
+            ros_args += ['--params-file', f]
     env = dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST',
                ROS_DOMAIN_ID=os.environ.get('ROS_DOMAIN_ID', str(40 + os.getpid() % 50)))
     os.environ.update(env)
-    procs = [subprocess.Popen(command(n), env=env, stdout=subprocess.PIPE,
+    procs = [subprocess.Popen(command(n) + ros_args, env=env, stdout=subprocess.PIPE,
                               stderr=subprocess.STDOUT, text=True) for n in NODES]
     rclpy.init()
     node = rclpy.create_node('three_process_monitor')
-    from nav_msgs.msg import Odometry
+    from diagnostic_msgs.msg import DiagnosticArray
     from geometry_msgs.msg import Twist
-    state = {'odom': None, 'first': None, 'cmds': 0, 'moving': 0}
+    from nav_msgs.msg import Odometry
+    state = {'odom': None, 'first': None, 'cmds': 0, 'moving': 0, 'end': None, 'status': ''}
+
+    def on_diag(msg: DiagnosticArray) -> None:
+        for st in msg.status:
+            state['status'] = st.message
+            ended = st.message.startswith(('goal reached', 'goal not reached', 'finished'))
+            if ended and state['end'] is None:
+                state['end'] = time.monotonic()
 
     def on_odom(msg: Odometry) -> None:
         state['odom'] = msg
@@ -66,6 +83,7 @@ def main() -> int:
 
     node.create_subscription(Odometry, 'trailer/odom', on_odom, 10)
     node.create_subscription(Twist, 'cmd_vel', on_cmd, 10)
+    node.create_subscription(DiagnosticArray, 'diagnostics', on_diag, 10)
     ex = SingleThreadedExecutor()
     ex.add_node(node)
     deadline = time.monotonic() + args.timeout
@@ -76,14 +94,14 @@ def main() -> int:
             if any(p.poll() is not None for p in procs):
                 result['error'] = 'a node exited early'
                 break
-            first = state['first']
-            if first is not None and time.monotonic() - first > args.duration + 3.0:
+            end = state['end']
+            if end is not None and time.monotonic() - end > 1.0:
                 p = state['odom'].pose.pose.position
                 err = ((p.x - args.goal[0]) ** 2 + (p.y - args.goal[1]) ** 2) ** 0.5
                 result = {'ok': err < args.tolerance and state['moving'] > 0,
                           'final_position': [p.x, p.y], 'goal': list(args.goal),
                           'final_error': err, 'cmd_vel_received': state['cmds'],
-                          'cmd_vel_nonzero': state['moving']}
+                          'cmd_vel_nonzero': state['moving'], 'status': state['status']}
                 break
         else:
             result['error'] = f'timed out after {args.timeout} s'

@@ -116,6 +116,7 @@ class Measurement:
     tractor: Tuple[float, float, float]
     hitch: float
     trailer_speed: float
+    trailer_rate: float
     tractor_twist: Tuple[float, float]
 
 
@@ -150,7 +151,7 @@ class Plant:
         px, py = tractor_position(self.q, self.d)
         v, w = self.drive.actual
         return Measurement(t, (x, y, theta), (px, py, phi), hitch_angle(phi, theta),
-                           v * math.cos(phi - theta), (v, w))
+                           v * math.cos(phi - theta), v * math.sin(phi - theta) / self.d, (v, w))
 
     def measure(self, t: float) -> List[Measurement]:
         """Take a measurement stamped t (s); return every one whose delivery time has come."""

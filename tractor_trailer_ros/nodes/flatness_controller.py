@@ -32,7 +32,9 @@ from .conversions import make_twist, ns_to_time
 from .params import declare_parameters, validated_update
 from ..core.controllers import ControllerConfig
 from ..core.estimation import HITCH, StateEstimator, TRACTOR, TRAILER
+from ..core.goal import GoalConfig
 from ..core.parameters import CONTROLLER
+from ..core.plant import Drive
 from ..core.supervisor import Decision, Level, SafetyLimits, Status, Supervisor
 from ..decoding import InputError, joint_position, planar_pose, stamp_ns, trajectory_from_msg
 
@@ -51,10 +53,13 @@ class FlatnessControllerNode(Node):
         super().__init__('flatness_controller', **kwargs)
         self.p: Dict[str, Any] = declare_parameters(self, CONTROLLER)
         self.config, limits = configs(self.p)
-        self.estimator = StateEstimator(self.config.hitch_length, self.p['trailer_pose_source'],
-                                        self.p['heading_source'], self.p['predict_latency'],
-                                        limits.input_timeout)
-        self.supervisor = Supervisor(self.config, limits, self.estimator.required)
+        self.estimator = StateEstimator(
+            self.config.hitch_length, self.p['trailer_pose_source'], self.p['heading_source'],
+            self.p['predict_latency'], limits.input_timeout, drive=self._drive(self.config),
+            filter_time_constant=self.p['filter_time_constant'])
+        self.supervisor = Supervisor(self.config, limits, self.estimator.required,
+                                     goal=GoalConfig.from_params(self.p),
+                                     fit_plan=self.p['fit_plan'])
         self.start_ns = 0
         self._planner: Optional[threading.Thread] = None
         self._planner_law: Any = None
@@ -81,6 +86,10 @@ class FlatnessControllerNode(Node):
             f'd = {self.config.hitch_length} m, |omega| <= {self.config.omega_max} rad/s, '
             f'|v| <= {self.config.v_max} m/s; inputs: {", ".join(self.estimator.required)}')
 
+    @staticmethod
+    def _drive(cfg: ControllerConfig) -> Drive:
+        return Drive(cfg.accel_limit, cfg.angular_accel_limit, cfg.drive_lag)
+
     # -- convenience views (tests, demo) -----------------------------------------------------
     @property
     def status(self) -> tuple:
@@ -104,13 +113,17 @@ class FlatnessControllerNode(Node):
         if result.successful:
             cfg, limits = configs(new)
             try:
-                self.supervisor.reconfigure(cfg, limits)
+                self.supervisor.reconfigure(cfg, limits, GoalConfig.from_params(new))
             except (ValueError, ArithmeticError) as exc:
                 return SetParametersResult(successful=False, reason=str(exc))
             self.p, self.config = new, cfg
-            self.estimator.d = cfg.hitch_length
-            self.estimator.predict_latency = new['predict_latency']
-            self.estimator.max_prediction = limits.input_timeout
+            est = self.estimator
+            est.d = cfg.hitch_length
+            est.predict_latency = new['predict_latency']
+            est.max_prediction = limits.input_timeout
+            est.filter_time_constant = new['filter_time_constant']
+            est.drive.limits = self._drive(cfg).limits
+            est.drive.lag = cfg.drive_lag
             self.get_logger().info('parameters updated: '
                                    + ', '.join(f'{p.name}={p.value}' for p in params))
         return result
@@ -229,8 +242,9 @@ class FlatnessControllerNode(Node):
 
     def publish(self, v: float, omega: float) -> None:
         """Publish a command on cmd_vel and remember it for the latency prediction."""
-        self.estimator.applied(v, omega)
-        stamp = ns_to_time(self.get_clock().now().nanoseconds) if self.p['cmd_stamped'] else None
+        now_ns = self.get_clock().now().nanoseconds
+        self.estimator.applied(v, omega, now_ns * 1e-9)
+        stamp = ns_to_time(now_ns) if self.p['cmd_stamped'] else None
         self.cmd_pub.publish(make_twist(v, omega, stamp, self.p['base_frame_id']))
 
     def stop(self) -> None:

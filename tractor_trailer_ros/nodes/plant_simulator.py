@@ -26,8 +26,9 @@ from sensor_msgs.msg import JointState
 from .common import run_node
 from .conversions import make_odometry, ns_to_time
 from .params import declare_parameters
-from ..core.model import check_positive, dynamics, hitch_angle, rk4_step, tractor_position
+from ..core.model import check_positive
 from ..core.parameters import PLANT
+from ..core.plant import Measurement, Plant, PlantConfig
 from ..decoding import twist_command
 
 #: The simulated drive saturates |v| (m/s) and |omega| (rad/s) here, as a real one would.
@@ -43,8 +44,8 @@ class PlantSimulatorNode(Node):
         q0 = np.asarray(self.p['initial_state'], dtype=float)
         if q0.shape != (4,) or not np.all(np.isfinite(q0)):
             raise ValueError('initial_state must be 4 finite numbers [x, y, phi, theta]')
-        self.q = q0
         self.d = check_positive('hitch_length', self.p['hitch_length'])
+        self.plant = Plant(q0, self.d, PlantConfig.from_params(self.p))
         self.u = np.zeros(2)
         self.period_ns = int(round(1e9 / self.p['publish_rate']))
         self.cmd_count = 0
@@ -75,8 +76,10 @@ class PlantSimulatorNode(Node):
             self.timer = self.create_timer(self.period_ns * 1e-9, self._tick_follow)
         self.last_cmd_ns = self.sim_ns
         self._publish()
+        cfg = self.plant.config
         self.get_logger().info(
-            f'plant: d = {self.d} m, q0 = {q0.tolist()}, '
+            f'plant: d = {self.d} m (true {self.plant.d} m), q0 = {q0.tolist()}, '
+            + ('ideal drive and sensors' if cfg.ideal else f'drive and sensors {cfg}') + ', '
             + ('publishing /clock' if self.owns_clock else 'following the node clock'))
 
     # -- inputs -------------------------------------------------------------------------
@@ -134,30 +137,38 @@ class PlantSimulatorNode(Node):
         n = max(1, int(math.ceil(dt / self.p['integration_step'] - 1e-9)))
         h = dt / n
         for _ in range(n):
-            self.q = rk4_step(self.q, self.u, self.d, h)
+            self.plant.advance(self.u, h)
         self.sim_ns += dt_ns
         if self.owns_clock:
             self.clock_pub.publish(ClockMsg(clock=ns_to_time(self.sim_ns)))
         self._publish()
 
     # -- outputs ------------------------------------------------------------------------
+    @property
+    def q(self) -> np.ndarray:
+        """Return the true state [x, y, phi, theta] (m, m, rad, rad)."""
+        return self.plant.q
+
     def _publish(self) -> None:
-        stamp = ns_to_time(self.sim_ns)
-        x, y, phi, theta = self.q
-        qdot = dynamics(self.q, self.u, self.d)
-        v, w = self.u
-        beta = hitch_angle(phi, theta)
+        """Measure now; publish every measurement whose delivery time has come (odom_delay)."""
+        for m in self.plant.measure(self.sim_ns * 1e-9):
+            self._send(m)
+
+    def _send(self, m: Measurement) -> None:
+        stamp = ns_to_time(int(round(m.stamp * 1e9)))
         frame = self.p['frame_id']
+        x, y, theta = m.trailer
         self.trailer_pub.publish(make_odometry(stamp, frame, self.p['trailer_frame_id'], x, y,
-                                               theta, v * math.cos(beta), qdot[3]))
-        px, py = tractor_position(self.q, self.d)
+                                               theta, m.trailer_speed, m.trailer_rate))
+        px, py, phi = m.tractor
+        v, w = m.tractor_twist
         self.tractor_pub.publish(make_odometry(stamp, frame, self.p['tractor_frame_id'], px, py,
                                                phi, v, w))
         js = JointState()
         js.header.stamp = stamp
         js.name = [self.p['hitch_joint']]
-        js.position = [beta]
-        js.velocity = [w - qdot[3]]
+        js.position = [m.hitch]
+        js.velocity = [w - m.trailer_rate]
         self.joint_pub.publish(js)
 
 

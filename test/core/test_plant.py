@@ -1,0 +1,165 @@
+"""The real-tractor plant: each effect does what its parameter says; defaults are model (1)."""
+
+import math
+
+import numpy as np
+import pytest
+
+from tractor_trailer_ros.core.controllers import ControllerConfig, make_controller
+from tractor_trailer_ros.core.estimation import StateEstimator, TRACTOR, TRAILER
+from tractor_trailer_ros.core.goal import GoalConfig
+from tractor_trailer_ros.core.model import rk4_step
+from tractor_trailer_ros.core.plant import Drive, Plant, PlantConfig
+from tractor_trailer_ros.core.scenarios import make_scenario
+from tractor_trailer_ros.core.simulation import simulate
+
+D = 0.5
+DT = 1e-3
+
+
+def _drive_step(cfg, command=(2.0, 1.0), seconds=3.0):
+    plant = Plant(np.zeros(4), D, cfg)
+    v, w = [], []
+    for _ in range(int(round(seconds / DT))):
+        plant.advance(np.array(command), DT)
+        v.append(plant.drive.actual[0])
+        w.append(plant.drive.actual[1])
+    return plant, np.array(v), np.array(w)
+
+
+def test_defaults_are_model_1_exactly():
+    plant = Plant(np.array([0.1, 0.2, 0.3, 0.2]), D)
+    q = plant.q.copy()
+    for _ in range(100):
+        plant.advance(np.array([1.0, 0.3]), DT)
+        q = rk4_step(q, np.array([1.0, 0.3]), D, DT)
+    np.testing.assert_array_equal(plant.q, q)
+    (m,) = plant.measure(0.1)
+    assert m.trailer == tuple(q[[0, 1, 3]]) and m.stamp == 0.1
+
+
+def test_a_velocity_step_is_no_faster_than_the_acceleration_limits():
+    _, v, w = _drive_step(PlantConfig(accel_limit=1.0, angular_accel_limit=2.0))
+    assert np.diff(v).max() <= 1.0 * DT + 1e-12 and np.diff(w).max() <= 2.0 * DT + 1e-12
+    assert v[-1] == pytest.approx(2.0) and w[-1] == pytest.approx(1.0)
+    assert v[999] == pytest.approx(1.0, abs=2e-3)  # 1 s at 1 m/s^2
+    assert w[249] == pytest.approx(0.5, abs=3e-3)  # 0.25 s at 2 rad/s^2
+
+
+def test_the_lag_is_first_order_with_its_time_constant():
+    _, v, _ = _drive_step(PlantConfig(drive_lag=0.05), seconds=0.5)
+    assert v[49] == pytest.approx(2.0 * (1.0 - math.exp(-1.0)), rel=1e-3)  # at t = tau
+    assert v[-1] == pytest.approx(2.0, rel=1e-4)
+
+
+def test_noise_has_the_configured_spread_and_the_seed_reproduces_it():
+    cfg = PlantConfig(odom_noise_xy=0.005, odom_noise_yaw=0.005, hitch_noise=0.002,
+                      noise_seed=7)
+    a, b = Plant(np.zeros(4), D, cfg), Plant(np.zeros(4), D, cfg)
+    ms = [a.measure(0.01 * k)[0] for k in range(4000)]
+    assert [m.trailer for m in ms[:10]] == [b.measure(0.01 * k)[0].trailer for k in range(10)]
+    x = np.array([m.trailer[0] for m in ms])
+    yaw = np.array([m.tractor[2] for m in ms])
+    hitch = np.array([m.hitch for m in ms])
+    assert x.std() == pytest.approx(0.005, rel=0.05)
+    assert yaw.std() == pytest.approx(0.005, rel=0.05)
+    assert hitch.std() == pytest.approx(0.002, rel=0.05)
+
+
+def test_a_delayed_measurement_arrives_late_with_the_stamp_of_its_measurement():
+    plant = Plant(np.zeros(4), D, PlantConfig(odom_delay=0.03))
+    delivered = []
+    for k in range(10):
+        t = 0.01 * k
+        for m in plant.measure(t):
+            delivered.append((t, m.stamp))
+        plant.advance(np.array([1.0, 0.0]), 0.01)
+    assert delivered[0] == pytest.approx((0.03, 0.0))
+    assert all(t - s == pytest.approx(0.03) for t, s in delivered)
+
+
+def test_the_true_hitch_length_drives_the_plant():
+    plant = Plant(np.array([0.0, 0.0, 0.5, 0.0]), D, PlantConfig(true_hitch_length=0.525))
+    assert plant.d == 0.525
+    plant.advance(np.array([1.0, 0.0]), DT)
+    assert plant.q[3] == pytest.approx(rk4_step(np.array([0, 0, 0.5, 0.0]),
+                                                np.array([1.0, 0.0]), 0.525, DT)[3])
+
+
+def test_drive_state_and_rate_limit_helpers():
+    d = Drive(1.0, 0.0, 0.0)
+    d.reset(np.array([0.5, 0.0]))
+    assert d.step(np.array([3.0, 1.0]), 0.1).tolist() == pytest.approx([0.6, 1.0])
+
+
+@pytest.mark.parametrize('bad', [{'accel_limit': -1.0}, {'odom_delay': math.nan},
+                                 {'noise_seed': 1.5}])
+def test_bad_plant_parameters_are_refused_by_name(bad):
+    with pytest.raises(ValueError, match=next(iter(bad))):
+        PlantConfig(**bad)
+
+
+def test_the_estimator_compensates_the_delay_with_the_commands_sent():
+    """A measurement 30 ms old, predicted with the commands of those 30 ms, is the state now."""
+    plant = Plant(np.zeros(4), D, PlantConfig(odom_delay=0.03))
+    est = StateEstimator(D)
+    u = np.array([1.0, 0.5])
+    for k in range(50):
+        t = 0.01 * k
+        for m in plant.measure(t):
+            est.update(TRAILER, m.trailer, m.stamp)
+            est.update(TRACTOR, m.tractor, m.stamp)
+        est.applied(u[0], u[1], t)
+        for _ in range(10):
+            plant.advance(u, DT)
+    t_now = 0.5
+    plant.measure(t_now)
+    np.testing.assert_allclose(est.state(t_now), plant.q, atol=1e-9)
+    assert np.abs(est.measured()[0] - plant.q).max() > 0.01  # the raw measurement is old
+
+
+LAWS = ('paper', 'flat')
+
+
+@pytest.mark.parametrize('law', LAWS)
+def test_every_command_respects_the_drive_limits(law):
+    cfg = ControllerConfig(controller=law, accel_limit=1.0, angular_accel_limit=2.0,
+                           flat_poles=(-2.0,) * 3, paper_poles=(-2.0,) * 2)
+    sc = make_scenario('paper', D)
+    ctl = make_controller(cfg, sc.reference)
+    ctl.reset(0.0, sc.q0)
+    plant = Plant(sc.q0, D, PlantConfig(accel_limit=1.0, angular_accel_limit=2.0))
+    u = []
+    for k in range(1000):
+        t = k * cfg.dt
+        cmd = ctl.step(t, plant.q, sc.reference.sample(t))
+        u.append((cmd.v, cmd.omega))
+        for _ in range(10):
+            plant.advance(np.array([cmd.v, cmd.omega]), DT)
+    du = np.abs(np.diff(np.array([(0.0, 0.0)] + u), axis=0))
+    assert du[:, 0].max() <= 1.0 * cfg.dt + 1e-12
+    assert du[:, 1].max() <= 2.0 * cfg.dt + 1e-12
+
+
+@pytest.mark.parametrize('law', LAWS)
+def test_reversing_never_takes_the_hitch_past_its_limit_from_a_bad_start(law):
+    """The reverse guard: backing up with the hitch at 60 deg, |phi - theta| stays bounded."""
+    sc = make_scenario('reverse', D)
+    q0 = sc.q0.copy()
+    q0[2] += math.radians(60.0)
+    cfg = ControllerConfig(controller=law, flat_poles=(-2.0,) * 3, paper_poles=(-2.0,) * 2)
+    r = simulate(make_controller(cfg, sc.reference), q0, goal=GoalConfig(tolerance=0.0))
+    beta = np.abs(r.q[:, 2] - r.q[:, 3])
+    assert beta.max() <= cfg.hitch_limit + math.radians(1.0)
+    assert not r.outcome.jackknifed
+
+
+@pytest.mark.parametrize('scenario', ['paper', 'offset', 'figure-eight', 'reverse'])
+def test_realistic_preset_reaches_every_goal(scenario):
+    """One seed per scenario here; bench/robustness.py runs 20 of each and both laws."""
+    from tractor_trailer_ros.apps.simulate import run_scenario
+    from tractor_trailer_ros.config_file import preset_files
+    r = run_scenario(scenario, preset_files('realistic'), True, 'flat', seed=1)
+    assert r['goal_reached'] and r['goal_error'] <= 0.05
+    assert not r['jackknifed'] and r['non_finite_commands'] == 0
+    assert r['max_hitch_angle'] < ControllerConfig().hitch_limit
