@@ -3,11 +3,16 @@ The physical limit on a scenario: the optimal-control lower bound on J, beside t
 
 J = integral |p_K - p_r|^2 dt (m^2 s) over the trajectory, minimised over every command held for
 one control period (100 Hz) subject to model (1), |omega| <= omega_max, |v| <= v_max,
-|phi - theta| <= pi/2, from the scenario's initial state (``core/optimal.py``). The bound is
+|phi - theta| <= pi/2, from the scenario's initial state (``core/ocp.py``). The bound is
 solved from three initial guesses (the flat tracker's run, the paper law's run, and rest), and
 its commands are replayed with the package's RK4 at 1 ms, measured exactly like the controllers.
 
-Run: ``python bench/limit.py [--scenario paper] [--hitch-length 0.5 1.0] [--figure PNG]``.
+With drive limits (|dv/dt| <= 1.0 m/s^2, |domega/dt| <= 2.0 rad/s^2 on the command sequence,
+|phi - theta| <= 85 deg) the same problem gives J*_acc, printed first beside each law on a plant
+with those limits.
+
+Run: ``python bench/limit.py [--scenario paper] [--hitch-length 0.5 1.0] [--figure PNG]
+[--drive-limits-only]``.
 """
 
 import argparse
@@ -53,7 +58,7 @@ def controller_run(name: str, scenario: str, d: float) -> Dict:
     sc = make_scenario(scenario, d)
     ctl = make_controller(ControllerConfig(controller=name, hitch_length=d), sc.reference)
     times: List[float] = []
-    original = ctl._step
+    original = ctl.command
 
     def timed(q, sample):
         t0 = time.perf_counter()
@@ -61,13 +66,59 @@ def controller_run(name: str, scenario: str, d: float) -> Dict:
         times.append(time.perf_counter() - t0)
         return out
 
-    ctl._step = timed
+    ctl.command = timed
     t0 = time.perf_counter()
     r = simulate(ctl, sc.q0)
     wall = time.perf_counter() - t0
     return {'errors': tracking_errors(r.series()), 'result': r, 'step_times': times,
             'plan_time': getattr(ctl, 'plan_time', 0.0), 'wall': wall,
             'fallback': getattr(ctl, 'use_fallback', None)}
+
+
+#: The drive limits of the realistic preset (config/realistic.yaml).
+ACCEL, ANGULAR_ACCEL = 1.0, 2.0
+
+
+def drive_limited_bound(d: float = 0.5) -> float:
+    """
+    Return J*_acc, the bound on the paper scenario with drive limits 1.0 m/s^2, 2.0 rad/s^2.
+
+    Command sequences at 100 Hz whose steps respect the rate limits (from rest), |phi - theta|
+    <= hitch_limit (85 deg), as the optimal law plans.
+    """
+    sc = make_scenario('paper', d)
+    cfg = ControllerConfig(hitch_length=d, accel_limit=ACCEL, angular_accel_limit=ANGULAR_ACCEL)
+    return solve_tracking_ocp(sc.reference, sc.q0, cfg, beta_max=cfg.hitch_limit).J
+
+
+def drive_limited(d: float = 0.5) -> None:
+    """Print J*_acc beside each law on the plant with the drive limits alone (ideal sensing)."""
+    from tractor_trailer_ros.core.plant import PlantConfig
+    t0 = time.perf_counter()
+    j_acc = drive_limited_bound(d)
+    solve = time.perf_counter() - t0
+    sc = make_scenario('paper', d)
+    plant = PlantConfig(accel_limit=ACCEL, angular_accel_limit=ANGULAR_ACCEL)
+    print(f'## paper, d = {d} m, drive limits {ACCEL} m/s^2, {ANGULAR_ACCEL} rad/s^2 '
+          '(plant limiter at 1 kHz), ideal sensing')
+    print(f'bound J*_acc = {j_acc:.6g} m^2 s (solved in {solve:.1f} s)')
+    print('| law (knowing the limits) | J (m^2 s) | ratio to J*_acc | position RMS (mm) |')
+    print('|---|---:|---:|---:|')
+    for name in ('paper', 'flat', 'optimal'):
+        for tuning, poles in (('poles as the ideal', None), ('realistic poles -2', -2.0)):
+            if name == 'optimal' and poles is not None:
+                continue
+            kw = {} if poles is None else {'paper_poles': (poles,) * 2,
+                                           'flat_poles': (poles,) * 3}
+            cfg = ControllerConfig(controller=name, hitch_length=d, accel_limit=ACCEL,
+                                   angular_accel_limit=ANGULAR_ACCEL, **kw)
+            r = simulate(make_controller(cfg, sc.reference), sc.q0, t_end=sc.reference.duration,
+                         plant=plant)
+            e = tracking_errors(r.series())['position']
+            label = name if name == 'optimal' else f'{name} ({tuning})'
+            print(f"| {label} | {e['integral_sq']:.4g} | {e['integral_sq'] / j_acc:.3f} | "
+                  f"{e['rms'] * 1e3:.1f} |")
+    print()
 
 
 def main() -> None:
@@ -77,7 +128,12 @@ def main() -> None:
     ap.add_argument('--hitch-length', type=float, nargs='+', default=[0.5, 1.0])
     ap.add_argument('--figure', default=None, help='PNG of the x/y error traces (first d)')
     ap.add_argument('--json', default=None, help='also write the numbers to this file')
+    ap.add_argument('--drive-limits-only', action='store_true',
+                    help='only the drive-limited bound J*_acc beside the laws')
     args = ap.parse_args()
+    drive_limited()
+    if args.drive_limits_only:
+        return
     table3_j = (PAPER_TABLE3['x']['rms'] ** 2 + PAPER_TABLE3['y']['rms'] ** 2) * 10.0
     out = []
     for i, d in enumerate(args.hitch_length):

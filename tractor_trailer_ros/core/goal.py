@@ -5,13 +5,16 @@ A flat tracker cannot stabilise a point at rest (Brockett), and a real drive lea
 short of the plan's end when the plan's time is over. So, after the end, while K is farther than
 ``tolerance`` (m) from the goal G, the exact flat tracker (whichever law tracked the plan) drives
 short rest-to-rest straight S-curves on the plan's final line (through G along the trailer's
-final heading): forward or backward toward
-G from K's projection on that line, so each starts with the trailer's own heading and only the
-lateral offset to correct. Before each segment the tractor is brought to rest (the drive's lag
-and limits included). When K sits beside G (too close along the line to correct the offset on
-the way) it first backs off along the line, then comes again. Each segment is timed from the
-distance, a gentle speed and the drive's acceleration. Longer than ``timeout`` (s) after the end
-of the plan it gives up.
+final heading), in the plan's own direction of travel, from K's projection on that line to G:
+each starts with the trailer's own heading and only the lateral offset to correct. A trailer
+that backed up to beside its goal pulls forward along the line (the stable direction) and backs
+in again. Before each
+segment the tractor is brought to rest (the drive's lag and limits included). Each segment is
+timed from the distance, a gentle speed and the drive's acceleration. It gives up, with the
+reason, when the trailer has overshot G or stopped beside it on a forward plan (backing up is an
+unstable manoeuvre of its own: a route plan's job, not a terminal correction's), or longer than
+``timeout``
+(s) after the end of the plan.
 """
 
 from dataclasses import dataclass
@@ -73,22 +76,35 @@ class GoalApproach:
         self.u_now = u_now
         self.error = math.inf
         self.settle_until: Optional[float] = None
+        self.reason = ''  # why the goal cannot be reached
         self.t_last: Optional[float] = None
 
     def distance(self, q: np.ndarray) -> float:
         """Return |K - G| (m)."""
         return float(math.hypot(q[0] - self.target[0], q[1] - self.target[1]))
 
-    def _plan_segment(self, t: float, q: np.ndarray) -> None:
+    def _plan_segment(self, t: float, q: np.ndarray) -> bool:
+        """Plan the next segment toward G; False (with ``reason``) when none can get there."""
         rel = np.asarray(q[:2], dtype=float) - self.target
         along = float(rel @ self.axis)  # > 0: K ahead of G in the trailer's forward sense
         lateral = float(rel @ self.normal)
+        motion = -1.0 if self.plan.reverse else 1.0
+        remaining = -along * motion  # > 0: G lies ahead in the plan's direction of travel
+        tol = self.goal.tolerance
+        if remaining < -tol:
+            self.reason = (f'overshot the goal by {-remaining:.3f} m (going back is a '
+                           'manoeuvre of its own, for a route plan)')
+            return False
         start = self.target + along * self.axis
         end = self.target
-        if abs(along) < self.goal.back_off / 2.0 and abs(lateral) > 0.5 * self.goal.tolerance:
-            # beside the goal: back off along the line first, to correct on the way back
-            end = self.target + math.copysign(self.goal.back_off, along or 1.0) * self.axis
-        reverse = bool((end - start) @ self.axis < 0.0)
+        reverse = self.plan.reverse
+        if remaining < 0.5 * tol:
+            if not self.plan.reverse:
+                self.reason = f'stopped beside the goal, {abs(lateral):.3f} m off its line'
+                return False
+            # backing into a goal: pull forward along the line (the stable direction), so that
+            # the next reverse segment corrects the offset on its way
+            end, reverse = self.target + self.goal.back_off * self.axis, False
         dist = float(np.linalg.norm(end - start))
         acc = 0.5 * (self.config.accel_limit or 1.0)
         duration = max(1.5 * dist / self.goal.speed, math.sqrt(6.0 * dist / acc), 1.0)
@@ -102,6 +118,7 @@ class GoalApproach:
         self.segment.reset(0.0, q)
         self.segment_start = t
         self.segments += 1
+        return True
 
     def _settle(self, t: float) -> Optional[Command]:
         """Bring the tractor to rest (ramped at the drive's limits) before a new segment."""
@@ -124,6 +141,9 @@ class GoalApproach:
         if self.phase != APPROACHING:
             return None, self.phase
         self.error = self.distance(q)
+        if t - self.t_end > self.goal.timeout:
+            self.phase = FAILED
+            return None, self.phase
         seg_t = t - self.segment_start
         if self.segment is None or seg_t > self.segment.reference.duration:
             settling = self._settle(t)
@@ -134,10 +154,9 @@ class GoalApproach:
             if self.error <= self.goal.tolerance:
                 self.phase = REACHED
                 return None, self.phase
-            if t - self.t_end > self.goal.timeout:
+            if not self._plan_segment(t, q):
                 self.phase = FAILED
                 return None, self.phase
-            self._plan_segment(t, q)
             seg_t = 0.0
         cmd = self.segment.step(seg_t, q, self.segment.reference.sample(seg_t))
         self.u_now = (cmd.v, cmd.omega)

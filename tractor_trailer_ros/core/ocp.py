@@ -50,12 +50,15 @@ def solve_tracking_ocp(reference: Reference, q0: np.ndarray, cfg: OcpSettings,
                        plant_dt: float = 1e-3, guess_u: Optional[np.ndarray] = None,
                        guess_x: Optional[np.ndarray] = None, max_iter: int = 500,
                        max_cpu_time: float = 120.0, tol: float = 1e-10,
-                       beta_max: float = math.pi / 2) -> OcpResult:
+                       beta_max: float = math.pi / 2, u0: Optional[np.ndarray] = None
+                       ) -> OcpResult:
     """
     Solve the tracking OCP from q0 at t0 (s) to t_end (default: the reference's end).
 
     Control intervals of cfg.dt, each integrated with ``round(cfg.dt / plant_dt)`` RK4 steps.
-    ``guess_u`` (N, 2) and/or ``guess_x`` (N+1, 4) initialise IPOPT.
+    ``guess_u`` (N, 2) and/or ``guess_x`` (N+1, 4) initialise IPOPT. When ``cfg`` has a
+    nonzero ``accel_limit`` / ``angular_accel_limit``, consecutive commands differ by at most
+    limit * dt (the first from ``u0``, default rest): the drive-limited bound J*_acc.
     """
     import casadi as ca
 
@@ -105,6 +108,13 @@ def solve_tracking_ocp(reference: Reference, q0: np.ndarray, cfg: OcpSettings,
     opti.subject_to(opti.bounded(-cfg.v_max, U[0, :], cfg.v_max))
     opti.subject_to(opti.bounded(-cfg.omega_max, U[1, :], cfg.omega_max))
     opti.subject_to(opti.bounded(-beta_max, X[2, :] - X[3, :], beta_max))
+    # the drive's rate limits on the command sequence (0 = none), from the command in force
+    u_prev = np.zeros(2) if u0 is None else np.asarray(u0, dtype=float)
+    for i, name in enumerate(('accel_limit', 'angular_accel_limit')):
+        lim = float(getattr(cfg, name, 0.0) or 0.0) * dt
+        if lim > 0.0:
+            du = ca.horzcat(U[i, 0] - u_prev[i], U[i, 1:] - U[i, :-1])
+            opti.subject_to(opti.bounded(-lim, du, lim))
     total = ca.sum2(cn)
     opti.minimize(total)
     if guess_u is not None:

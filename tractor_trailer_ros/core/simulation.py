@@ -168,9 +168,8 @@ def _supervised(controller: Controller, q0: np.ndarray, t_end: Optional[float],
                 for name in est.required:
                     sup.received_input(name, tk)
             qm = est.state(tk)
-            if controller.needs_preparation and not controller.prepared and qm is not None \
-                    and sup.preparation_due(tk):
-                controller.prepare(0.0, qm)  # sim time stands still meanwhile
+            if k == 0 and controller.needs_preparation and qm is not None:
+                controller.prepare(0.0, qm)  # before the start: sim time stands still
             decision = sup.decide(tk, tk, qm)
             u = np.array([decision.v, decision.omega])
             est.applied(u[0], u[1], tk)

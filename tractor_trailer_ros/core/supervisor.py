@@ -286,8 +286,8 @@ class Supervisor:
         if a.phase == REACHED:
             return Status(Level.OK, f'goal reached: {a.error:.3f} m from the goal')
         if a.phase == FAILED:
-            return Status(Level.ERROR, f'goal not reached within finish_timeout '
-                          f'{self.goal.timeout:g} s: {a.error:.3f} m from the goal')
+            why = a.reason or f'not within finish_timeout {self.goal.timeout:g} s'
+            return Status(Level.ERROR, f'goal not reached: {a.error:.3f} m from the goal, {why}')
         return Status(Level.OK, 'approaching the goal')
 
     def _approach(self, t: float, q: np.ndarray) -> Decision:

@@ -64,7 +64,7 @@ class OptimalPlanController(Controller):
             # the plan respects the package's hitch_limit (the bound allows pi/2)
             res = solve_tracking_ocp(self.reference, q, self.config, t, t_end, self.plant_dt,
                                      max_cpu_time=self.max_plan_time,
-                                     beta_max=self.config.hitch_limit)
+                                     beta_max=self.config.hitch_limit, u0=self.u_sent)
         except Exception as exc:  # noqa: B902 - any solver trouble means: use the fallback
             self.use_fallback, self.reason = True, f'solver error: {exc}'
             return
@@ -98,6 +98,10 @@ class OptimalPlanController(Controller):
                     u = self.plan.U[k] - self.gains[k] @ dx
                     v = max(-self.config.v_max, min(self.config.v_max, float(u[0])))
                     w = max(-self.config.omega_max, min(self.config.omega_max, float(u[1])))
+                    v, w, v_lim, w_lim = self.drive_limit(v, w)
                     self.fallback.follow(v, float(q[2] - q[3]))
+                    self.fallback.u_sent = self.u_sent
                     return Command(v, w, v != u[0], w != u[1])
-        return self.fallback.command(q, sample)
+        cmd = self.fallback.command(q, sample)
+        self.u_sent = self.fallback.u_sent
+        return cmd
