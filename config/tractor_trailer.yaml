@@ -12,6 +12,7 @@
     frame_id: odom                # fixed frame of odometry and plan (REP-105)
     cmd_stamped: false            # cmd_vel as TwistStamped (diff_drive_controller in Jazzy)
     hitch_joint: hitch_joint      # joint_states name of the hitch angle phi - theta (rad)
+    trailer_frame_id: trailer_link  # the trailer's frame (K): plant's odometry/TF, controller's TF
     # the drive: the plant simulates it, the controller respects it (0 = ideal)
     accel_limit: 0.0              # * |dv/dt| limit (m/s^2), diff_drive's linear.x.max_acceleration
     angular_accel_limit: 0.0      # * |domega/dt| limit (rad/s^2), angular.z.max_acceleration
@@ -39,7 +40,8 @@ flatness_controller:
     predict_latency: true         # * predict the state from its stamp to now (model (1))
     diagnostics_rate: 2.0         # (Hz)
     plan_in_background: true      # 'optimal': solve its plan in a thread (zero Twist meanwhile)
-    base_frame_id: base_link      # frame_id of TwistStamped commands
+    base_frame_id: base_link      # the tractor's frame: TwistStamped commands, TF poses
+    pose_source: odometry         # odometry | tf (a robot that publishes only /tf)
 
 plant_simulator:
   ros__parameters:
@@ -50,8 +52,8 @@ plant_simulator:
     publish_clock: false          # own simulated time: publish /clock
     real_time_factor: 1.0         # with publish_clock: sim s per wall s; 0 = lock-step
     lockstep_timeout: 0.05        # lock-step: advance anyway after this wall time (s)
-    trailer_frame_id: trailer_link  # child frame of trailer/odom
     tractor_frame_id: base_link   # child frame of tractor/odom
+    publish_tf: true              # odom -> base_link, odom -> trailer_link on /tf
     # sensors (0 = ideal; config/realistic.yaml and config/stress.yaml set them)
     odom_noise_xy: 0.0            # noise on published x, y (m, standard deviation)
     odom_noise_yaw: 0.0           # noise on published phi, theta (rad)

@@ -12,6 +12,10 @@ if [ -f "$_tt_root/install/setup.bash" ]; then
   eval "$_tt_u"; unset _tt_u
 fi
 export ROS_AUTOMATIC_DISCOVERY_RANGE=${ROS_AUTOMATIC_DISCOVERY_RANGE:-LOCALHOST}
+# ros2cli from ../shared/ros-extras finds its own verbs through the venv's ament index
+if [ -x "$VIRTUAL_ENV/bin/ros2" ]; then
+  export AMENT_PREFIX_PATH="${AMENT_PREFIX_PATH:+$AMENT_PREFIX_PATH:}$VIRTUAL_ENV"
+fi
 if ! command -v ros2 >/dev/null 2>&1; then
   ros2() {
     if [ "${1:-}" != run ] || [ $# -lt 3 ]; then

@@ -12,6 +12,17 @@ if [ ! -f .venv/.requirements-ok ] || [ requirements.txt -nt .venv/.requirements
   .venv/bin/python -m pip install -q --disable-pip-version-check -r requirements.txt
   touch .venv/.requirements-ok
 fi
+# launch, launch_ros, ros2cli and tf2_msgs are not on PyPI: install the prebuilt wheels of
+# ../shared/ros-extras when they are there (offline); without them the package still builds and
+# runs, without /tf and `ros2 launch` (those tests skip with a reason).
+extras="$here/../shared/ros-extras"
+if [ -f "$extras/install.sh" ] && [ ! -f .venv/.ros-extras-ok ]; then
+  if VENV="$here/.venv" bash "$extras/install.sh" >/dev/null; then
+    touch .venv/.ros-extras-ok
+  else
+    echo 'setup_env: ros-extras did not install; continuing without launch and tf2_msgs' >&2
+  fi
+fi
 # colcon builds from a workspace whose src/ holds (a link to) this package.
 mkdir -p .ws/src
 ln -sfn "$here" .ws/src/tractor_trailer_ros

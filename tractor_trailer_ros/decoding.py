@@ -59,6 +59,13 @@ def planar_pose(msg: Any) -> Tuple[float, float, float]:
     return float(p.x), float(p.y), yaw(msg.pose.pose.orientation)
 
 
+def planar_transform(msg: Any) -> Tuple[float, float, float]:
+    """Return (x, y, yaw) of a TransformStamped (m, m, rad); InputError if untrustworthy."""
+    p = msg.transform.translation
+    _finite('translation', (p.x, p.y), MAX_POSITION)
+    return float(p.x), float(p.y), yaw(msg.transform.rotation)
+
+
 def twist_command(msg: Any) -> Tuple[float, float]:
     """Return (v, omega) = (linear.x, angular.z) of a Twist or TwistStamped (m/s, rad/s)."""
     tw = msg.twist if hasattr(msg, 'header') else msg

@@ -14,9 +14,14 @@ from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import JointState
 from tractor_trailer_ros.core.planner import paper_reference
 from tractor_trailer_ros.nodes.common import LATCHED_QOS
-from tractor_trailer_ros.nodes.conversions import make_odometry, ns_to_time, trajectory_to_msg
+from tractor_trailer_ros.nodes.conversions import make_odometry, make_transform, ns_to_time
+from tractor_trailer_ros.nodes.conversions import trajectory_to_msg
 from tractor_trailer_ros.nodes.flatness_controller import FlatnessControllerNode
 from trajectory_msgs.msg import MultiDOFJointTrajectory
+try:
+    from tf2_msgs.msg import TFMessage
+except ImportError:  # not on PyPI
+    TFMessage = None
 
 D = 0.5
 START_NS = 1_000_000_000
@@ -33,6 +38,7 @@ class Feeder:
         self.trailer_pub = n.create_publisher(Odometry, 'trailer/odom', 10)
         self.tractor_pub = n.create_publisher(Odometry, 'tractor/odom', 10)
         self.joint_pub = n.create_publisher(JointState, 'joint_states', 10)
+        self.tf_pub = n.create_publisher(TFMessage, '/tf', 10) if TFMessage else None
         self.traj_pub = n.create_publisher(MultiDOFJointTrajectory, 'reference/trajectory',
                                            LATCHED_QOS)
         self.cmds = []
@@ -43,6 +49,8 @@ class Feeder:
         self.t_ns = 0
         self.feeding = True
         self.clock_stalled = False
+        self.odom = True
+        self.tf = True
         self.nan = False
         self.extra_beta = 0.0
         self.last_feed_wall = None
@@ -69,14 +77,20 @@ class Feeder:
         st = REF.state(max(0.0, (self.t_ns - START_NS) * 1e-9), D)
         x = float('nan') if self.nan else st.x
         phi = st.phi + self.extra_beta
-        self.trailer_pub.publish(make_odometry(stamp, 'odom', 'trailer_link', x, st.y,
-                                               st.theta, st.v_trailer, st.theta_dot))
-        self.tractor_pub.publish(make_odometry(
-            stamp, 'odom', 'base_link', st.x + D * math.cos(st.theta),
-            st.y + D * math.sin(st.theta), phi, st.v, st.omega))
+        if self.odom:
+            self.trailer_pub.publish(make_odometry(stamp, 'odom', 'trailer_link', x, st.y,
+                                                   st.theta, st.v_trailer, st.theta_dot))
+            self.tractor_pub.publish(make_odometry(
+                stamp, 'odom', 'base_link', st.x + D * math.cos(st.theta),
+                st.y + D * math.sin(st.theta), phi, st.v, st.omega))
         js = JointState(name=['hitch_joint'], position=[phi - st.theta])
         js.header.stamp = stamp
         self.joint_pub.publish(js)
+        if self.tf_pub is not None and self.tf:
+            self.tf_pub.publish(TFMessage(transforms=[
+                make_transform(stamp, 'odom', 'trailer_link', x, st.y, st.theta),
+                make_transform(stamp, 'odom', 'base_link', st.x + D * math.cos(st.theta),
+                               st.y + D * math.sin(st.theta), phi)]))
         self.last_feed_wall = time.monotonic()
 
 
@@ -242,3 +256,17 @@ def test_plan_in_another_frame_is_rejected_and_the_previous_kept(ctx, executor, 
     feed.traj_pub.publish(bad)
     assert spin(lambda: node.counts['rejected_inputs'] >= 1)
     assert node.supervisor.reference is kept
+
+
+@pytest.mark.skipif(TFMessage is None, reason='tf2_msgs is not installed (not on PyPI)')
+def test_poses_from_tf_only(ctx, executor, spin):
+    """pose_source tf: a robot that publishes only /tf is tracked like one with odometry."""
+    node = _controller(ctx, executor, pose_source='tf')
+    feed = Feeder(ctx, executor)
+    feed.odom = False
+    feed.send_plan()
+    assert spin(lambda: feed.t_ns > START_NS + 2_000_000_000 and feed.cmds[-1][1] > 0.3)
+    t, v, _ = feed.cmds[-1]
+    assert v == pytest.approx(REF.state((t - START_NS) * 1e-9, D).v, abs=0.02)
+    feed.tf = False
+    assert spin(lambda: node.status[0] == DiagnosticStatus.WARN and 'stale' in node.status[1])

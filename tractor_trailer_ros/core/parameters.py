@@ -166,8 +166,13 @@ SCHEMA: Tuple[Param, ...] = (
     Param('diagnostics_rate', 2.0, 'Hz', 'rate of diagnostics', _C, (0.01, 100.0)),
     Param('plan_in_background', True, '', "controller 'optimal': solve its plan in a thread, zero "
           'Twist meanwhile (false: in the executor, for lock-step sim time)', _C),
-    Param('base_frame_id', 'base_link', '', 'frame of the TwistStamped commands (the tractor)',
+    Param('base_frame_id', 'base_link', '', "the tractor's frame: of TwistStamped commands, and "
+          "its pose with pose_source 'tf'", _C),
+    Param('trailer_frame_id', 'trailer_link', '', "the trailer's frame (K), for pose_source 'tf'",
           _C),
+    Param('pose_source', 'odometry', '', 'poses from the odometry topics, or from /tf (odom -> '
+          'base_frame_id, odom -> trailer_frame_id) for a robot that publishes only TF', _C,
+          choices=('odometry', 'tf')),
     # -- shared by several nodes -------------------------------------------------------------
     Param('frame_id', 'odom', '', 'fixed frame of odometry and plan (REP-105); the controller '
           'rejects a plan in another frame', _CPT),
@@ -188,7 +193,10 @@ SCHEMA: Tuple[Param, ...] = (
           'lock-step with cmd_vel, as fast as possible', _P, (0.0, 10000.0)),
     Param('lockstep_timeout', 0.05, 's', 'lock-step: advance anyway after this wall time', _P,
           (1e-4, 10.0)),
-    Param('trailer_frame_id', 'trailer_link', '', 'child frame of trailer/odom', _P),
+    Param('trailer_frame_id', 'trailer_link', '', 'child frame of trailer/odom and of its TF', _P),
+    Param('publish_tf', True, '', 'broadcast odom -> base_link and odom -> trailer_link on /tf '
+          '(REP-105), stamped like the odometry (skipped, with one log line, without tf2_msgs)',
+          _P),
     Param('odom_noise_xy', 0.0, 'm', 'standard deviation of the noise on published x, y', _P,
           (0.0, 10.0)),
     Param('odom_noise_yaw', 0.0, 'rad', 'standard deviation of the noise on published phi, '

@@ -8,8 +8,8 @@ import math
 from typing import Optional
 
 from builtin_interfaces.msg import Duration, Time
-from geometry_msgs.msg import (Point, Pose, PoseStamped, Quaternion, Transform, Twist,
-                               TwistStamped, Vector3)
+from geometry_msgs.msg import (Point, Pose, PoseStamped, Quaternion, Transform,
+                               TransformStamped, Twist, TwistStamped, Vector3)
 from nav_msgs.msg import Odometry, Path
 from trajectory_msgs.msg import MultiDOFJointTrajectory, MultiDOFJointTrajectoryPoint
 
@@ -52,6 +52,18 @@ def make_odometry(stamp: Time, frame_id: str, child_frame_id: str, x: float, y: 
     msg.pose.pose = Pose(position=Point(x=float(x), y=float(y), z=0.0),
                          orientation=yaw_to_quaternion(yaw))
     msg.twist.twist = Twist(linear=Vector3(x=float(v_forward)), angular=Vector3(z=float(yaw_rate)))
+    return msg
+
+
+def make_transform(stamp: Time, frame_id: str, child_frame_id: str, x: float, y: float,
+                   yaw: float) -> TransformStamped:
+    """Build the TransformStamped of ``child_frame_id`` in ``frame_id`` (planar, REP-105)."""
+    msg = TransformStamped()
+    msg.header.stamp = stamp
+    msg.header.frame_id = frame_id
+    msg.child_frame_id = child_frame_id
+    msg.transform = Transform(translation=Vector3(x=float(x), y=float(y), z=0.0),
+                              rotation=yaw_to_quaternion(yaw))
     return msg
 
 

@@ -25,6 +25,10 @@ from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from sensor_msgs.msg import JointState
+try:  # tf2_msgs is not on PyPI: pose_source 'tf' needs it
+    from tf2_msgs.msg import TFMessage
+except ImportError:  # pragma: no cover - depends on the install
+    TFMessage = None
 from trajectory_msgs.msg import MultiDOFJointTrajectory
 
 from .common import LATCHED_QOS, run_node
@@ -36,7 +40,8 @@ from ..core.goal import GoalConfig
 from ..core.parameters import CONTROLLER
 from ..core.plant import Drive
 from ..core.supervisor import Decision, Level, SafetyLimits, Status, Supervisor
-from ..decoding import InputError, joint_position, planar_pose, stamp_ns, trajectory_from_msg
+from ..decoding import InputError, joint_position, planar_pose, planar_transform, stamp_ns
+from ..decoding import trajectory_from_msg
 
 
 def configs(values: Dict[str, Any]) -> tuple:
@@ -70,9 +75,18 @@ class FlatnessControllerNode(Node):
         self.diag_pub = self.create_publisher(DiagnosticArray, 'diagnostics', 10)
         callbacks = {TRAILER: (Odometry, self._on_trailer), TRACTOR: (Odometry, self._on_tractor),
                      HITCH: (JointState, self._on_joints)}
+        from_tf = self.p['pose_source'] == 'tf'
+        if from_tf:
+            if TFMessage is None:
+                raise ValueError('pose_source tf needs tf2_msgs, which is not installed')
+            if self.estimator.required != (TRAILER, TRACTOR):
+                raise ValueError('pose_source tf gives both poses: keep trailer_pose_source '
+                                 "'trailer_odom' and heading_source 'tractor_odom'")
+            self.create_subscription(TFMessage, '/tf', self._on_tf, 100)
         for name in self.estimator.required:
             msg_type, cb = callbacks[name]
-            self.create_subscription(msg_type, name, cb, 10)
+            if not (from_tf and name in (TRAILER, TRACTOR)):
+                self.create_subscription(msg_type, name, cb, 10)
         self.create_subscription(MultiDOFJointTrajectory, 'reference/trajectory',
                                  self._on_trajectory, LATCHED_QOS)
         self.add_on_set_parameters_callback(self._on_set_parameters)
@@ -148,6 +162,17 @@ class FlatnessControllerNode(Node):
             self._take(TRACTOR, planar_pose(msg), msg)
         except InputError as exc:
             self._reject(TRACTOR, str(exc))
+
+    def _on_tf(self, msg: Any) -> None:
+        frames = {self.p['trailer_frame_id']: TRAILER, self.p['base_frame_id']: TRACTOR}
+        for tr in msg.transforms:
+            name = frames.get(tr.child_frame_id)
+            if name is None or tr.header.frame_id != self.p['frame_id']:
+                continue
+            try:
+                self._take(name, planar_transform(tr), tr)
+            except InputError as exc:
+                self._reject(f'/tf {tr.child_frame_id}', str(exc))
 
     def _on_joints(self, msg: JointState) -> None:
         try:

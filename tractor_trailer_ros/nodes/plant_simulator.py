@@ -22,9 +22,13 @@ from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import JointState
+try:  # tf2_msgs is not on PyPI: without it there is no /tf (one log line)
+    from tf2_msgs.msg import TFMessage
+except ImportError:  # pragma: no cover - depends on the install
+    TFMessage = None
 
 from .common import run_node
-from .conversions import make_odometry, ns_to_time
+from .conversions import make_odometry, make_transform, ns_to_time
 from .params import declare_parameters
 from ..core.model import check_positive
 from ..core.parameters import PLANT
@@ -59,6 +63,12 @@ class PlantSimulatorNode(Node):
         self.trailer_pub = self.create_publisher(Odometry, 'trailer/odom', 10)
         self.tractor_pub = self.create_publisher(Odometry, 'tractor/odom', 10)
         self.joint_pub = self.create_publisher(JointState, 'joint_states', 10)
+        self.tf_pub = None
+        if self.p['publish_tf']:
+            if TFMessage is None:
+                self.get_logger().info('tf2_msgs is not installed: not publishing /tf')
+            else:
+                self.tf_pub = self.create_publisher(TFMessage, '/tf', 100)
         self.owns_clock = bool(self.p['publish_clock'])
         if self.owns_clock:
             if self.get_parameter('use_sim_time').value:
@@ -170,6 +180,10 @@ class PlantSimulatorNode(Node):
         js.position = [m.hitch]
         js.velocity = [w - m.trailer_rate]
         self.joint_pub.publish(js)
+        if self.tf_pub is not None:
+            self.tf_pub.publish(TFMessage(transforms=[
+                make_transform(stamp, frame, self.p['tractor_frame_id'], px, py, phi),
+                make_transform(stamp, frame, self.p['trailer_frame_id'], x, y, theta)]))
 
 
 def main(args: Optional[list] = None) -> int:
