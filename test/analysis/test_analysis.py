@@ -128,3 +128,37 @@ def test_user_errors_are_one_line(tmp_path, capsys, case):
     assert main([str(path)]) == 1
     err = capsys.readouterr().err
     assert err.startswith('analyze: error:') and err.count('\n') == 1 and 'Traceback' not in err
+
+
+@pytest.mark.parametrize('bad', ['nan', '-1', '0'])
+def test_a_bad_hitch_length_is_one_line_and_exit_1(recorded, capsys, bad):
+    bag, _ = recorded
+    assert main([str(bag), '--hitch-length', bad, '--json']) == 1
+    err = capsys.readouterr().err
+    assert err.startswith('analyze: error: --hitch-length') and len(err.splitlines()) == 1
+
+
+@pytest.mark.parametrize('keep', ['summary', 'few_bytes'])
+def test_a_cut_mcap_is_read_or_refused_in_one_line(recorded, tmp_path, capsys, keep):
+    bag, _ = recorded
+    src = next(bag.glob('*.mcap'))
+    data = src.read_bytes()
+    cut = tmp_path / 'cut.mcap'
+    cut.write_bytes(data[:len(data) - 1500] if keep == 'summary' else data[:12])
+    code = main([str(cut), '--json'])
+    err = capsys.readouterr().err
+    assert 'Traceback' not in err
+    if keep == 'summary':
+        assert code == 0 and 'cut off or damaged' in err
+    else:
+        assert code == 1 and err.startswith('analyze: error:')
+
+
+def test_recover_refuses_garbage_and_writes_nothing(tmp_path, capsys):
+    from tractor_trailer_ros.bag.recover import main as recover_main
+    src = tmp_path / 'junk'
+    src.mkdir()
+    (src / 'x.mcap').write_bytes(b'\x89MCAP0\r\n' + bytes(range(256)) * 4)
+    assert recover_main([str(src), str(tmp_path / 'out')]) == 1
+    assert 'no readable message' in capsys.readouterr().err
+    assert not (tmp_path / 'out').exists()

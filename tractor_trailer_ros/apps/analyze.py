@@ -2,6 +2,7 @@
 
 import argparse
 import csv
+import math
 import sys
 from typing import Any, Dict, List, Optional
 
@@ -54,6 +55,11 @@ def write_csv(a: Analysis, path: str) -> None:
 def main(argv: Optional[List[str]] = None) -> int:
     """Entry point; a user's mistake gives one line on stderr and exit code 1."""
     args = build_parser().parse_args(argv)
+    if args.hitch_length is not None and not (math.isfinite(args.hitch_length)
+                                              and args.hitch_length > 0.0):
+        print(f'analyze: error: --hitch-length must be a finite number > 0 m, got '
+              f'{args.hitch_length!r}', file=sys.stderr)
+        return 1
     topics = {k: getattr(args, f'{k}_topic') for k in DEFAULT_TOPICS}
     try:
         a = analyze(args.bag, topics, args.t_start, args.t_end, args.hitch_length)

@@ -135,7 +135,8 @@ def mcap_messages(path: Path, status: Dict[str, Any]
                     ch = channels[rec.channel_id]
                     sc = schemas[ch.schema_id]
                     yield ch.topic, sc.name, sc.data.decode(), rec.log_time, rec.data
-    except (McapError, EOFError, ValueError, KeyError, AssertionError) as exc:
+    except (McapError, EOFError, ValueError, KeyError, AssertionError, struct.error,
+            UnicodeDecodeError) as exc:
         status['error'] = f'{type(exc).__name__}: {exc}'
 
 

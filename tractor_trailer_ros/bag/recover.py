@@ -7,7 +7,7 @@ message up to the last flush is copied, byte for byte, into a properly closed ro
 
 from pathlib import Path
 import sys
-from typing import Dict, List, Optional
+from typing import Any, Dict, List, Optional
 
 from .reader import _mcap_files, BagError, mcap_messages
 from .writer import BagWriter
@@ -18,11 +18,17 @@ def recover(src: str, dst: str) -> Dict[str, int]:
     files = _mcap_files(Path(src))
     if not files:
         raise BagError(f'{src}: no .mcap file to recover')
-    out = BagWriter(Path(dst))
+    found = []
     for f in files:
-        for topic, msgtype, _, t_ns, data in mcap_messages(f, {}):
-            out.add_topic(topic, msgtype)
-            out.write(topic, t_ns, data)
+        status: Dict[str, Any] = {}
+        found += list(mcap_messages(f, status))
+    if not found:
+        raise BagError(f'{src}: no readable message in {len(files)} .mcap file(s); '
+                       'nothing written')
+    out = BagWriter(Path(dst))
+    for topic, msgtype, _, t_ns, data in found:
+        out.add_topic(topic, msgtype)
+        out.write(topic, t_ns, data)
     return out.close()
 
 

@@ -37,7 +37,15 @@ class QosSpec:
 def new_bag_path(output_dir: str, prefix: str = 'run') -> Path:
     """Return a bag directory under ``output_dir`` that does not exist yet (time-stamped)."""
     base = Path(output_dir)
-    base.mkdir(parents=True, exist_ok=True)
+    try:
+        base.mkdir(parents=True, exist_ok=True)
+    except (FileExistsError, NotADirectoryError):
+        raise ValueError(f'output_dir {output_dir!r} is not a directory') from None
+    except PermissionError:
+        raise ValueError(f'output_dir {output_dir!r} cannot be created: permission denied') \
+            from None
+    if not os.access(base, os.W_OK | os.X_OK):
+        raise ValueError(f'output_dir {output_dir!r} is not writable')
     stamp = datetime.datetime.now().strftime('%Y%m%d_%H%M%S')
     for i in range(10000):
         p = base / (f'{prefix}_{stamp}' + (f'_{i}' if i else ''))
