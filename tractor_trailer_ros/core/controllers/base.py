@@ -268,11 +268,18 @@ class Controller:
             return Command(0.0, 0.0, finished=True)
         try:
             cmd = self.command(q, sample)
+            if math.isfinite(cmd.v) and math.isfinite(cmd.omega):
+                return cmd
         except (OverflowError, ZeroDivisionError, ValueError):
-            return Command(0.0, 0.0, invalid=True)
-        if not (math.isfinite(cmd.v) and math.isfinite(cmd.omega)):
-            return Command(0.0, 0.0, invalid=True)
-        return cmd
+            pass
+        # never a non-finite command; and internal states that went non-finite start afresh
+        # from the reference, so the next step can succeed
+        self.u_sent = np.zeros(2)
+        try:
+            self.reset(sample.t, q)
+        except (OverflowError, ZeroDivisionError, ValueError):
+            pass
+        return Command(0.0, 0.0, invalid=True)
 
     def command(self, q: np.ndarray, sample: FlatSample) -> Command:  # pragma: no cover
         """One control period of the law itself (no end-of-plan or finiteness guard)."""
