@@ -72,8 +72,8 @@ def test_controller_config_defaults_and_ranges_come_from_the_schema():
 
 
 @pytest.mark.parametrize('node', NODES)
-def test_each_node_declares_exactly_the_schema_with_descriptors(ctx, node):
-    overrides = [Parameter('output_dir', value='/tmp')] if node == 'recorder' else []
+def test_each_node_declares_exactly_the_schema_with_descriptors(ctx, node, tmp_path):
+    overrides = [Parameter('output_dir', value=str(tmp_path))] if node == 'recorder' else []
     n = NODE_CLASSES[node](context=ctx, parameter_overrides=overrides)
     try:
         declared = set(n._parameters) - {'use_sim_time', 'start_type_description_service'}
