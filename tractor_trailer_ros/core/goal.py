@@ -98,13 +98,16 @@ class GoalApproach:
         start = self.target + along * self.axis
         end = self.target
         reverse = self.plan.reverse
-        if remaining < 0.5 * tol:
+        too_close = remaining < 0.5 * tol or (
+            self.plan.reverse and abs(lateral) > 0.5 * tol and remaining < 4.0 * abs(lateral))
+        if too_close:
             if not self.plan.reverse:
                 self.reason = f'stopped beside the goal, {abs(lateral):.3f} m off its line'
                 return False
             # backing into a goal: pull forward along the line (the stable direction), so that
-            # the next reverse segment corrects the offset on its way
-            end, reverse = self.target + self.goal.back_off * self.axis, False
+            # the next reverse segment has room to correct the offset on its way
+            back = max(self.goal.back_off, 6.0 * abs(lateral))
+            end, reverse = self.target + back * self.axis, False
         dist = float(np.linalg.norm(end - start))
         acc = 0.5 * (self.config.accel_limit or 1.0)
         duration = max(1.5 * dist / self.goal.speed, math.sqrt(6.0 * dist / acc), 1.0)
