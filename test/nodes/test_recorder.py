@@ -137,3 +137,32 @@ def test_a_bad_output_dir_is_refused_at_start_in_one_line(ctx, tmp_path, where):
     with pytest.raises(ValueError, match='output_dir') as exc:
         RecorderNode(context=ctx, parameter_overrides=[Parameter('output_dir', value=str(out))])
     assert len(str(exc.value).splitlines()) == 1
+
+
+def test_a_full_disk_closes_the_bag_with_what_was_written(ctx, executor, spin, tmp_path,
+                                                          monkeypatch):
+    import errno
+    rec = RecorderNode(context=ctx, parameter_overrides=[
+        Parameter('output_dir', value=str(tmp_path)), Parameter('topics', value=['odom_x']),
+        Parameter('topic_types', value=['odom_x:nav_msgs/msg/Odometry'])])
+    executor.add_node(rec)
+    src = rclpy.create_node('src', context=ctx)
+    pub = src.create_publisher(Odometry, 'odom_x', 10)
+    executor.add_node(src)
+    assert spin(lambda: pub.get_subscription_count() > 0)
+    write = rec.bag.write
+    calls = {'n': 0}
+
+    def limited(topic, t_ns, data):
+        calls['n'] += 1
+        if calls['n'] > 5:
+            raise OSError(errno.ENOSPC, 'No space left on device')
+        write(topic, t_ns, data)
+
+    monkeypatch.setattr(rec.bag, 'write', limited)
+    for k in range(10):
+        pub.publish(make_odometry(ns_to_time(k), 'odom', 'x', k, 0.0, 0.0, 0.0, 0.0))
+    assert spin(lambda: rec.received['/odom_x'] == 10)
+    assert rec.closed and isinstance(rec.write_error, OSError)
+    assert (rec.path / 'metadata.yaml').is_file()
+    assert len(read_bag(str(rec.path), ['/odom_x']).messages['/odom_x']) == 5

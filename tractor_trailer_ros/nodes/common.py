@@ -29,8 +29,14 @@ def check_params_files(argv: List[str]) -> Optional[str]:
     return None
 
 
-def _raise_interrupt(signum: int, frame: object) -> None:
-    raise KeyboardInterrupt
+class _Stop:
+    """Set by SIGINT/SIGTERM; the spin loop ends at its next turn (no exception mid-callback)."""
+
+    requested = False
+
+    @classmethod
+    def handler(cls, signum: int, frame: object) -> None:
+        cls.requested = True
 
 
 def run_node(factory: Callable[..., Node], args: Optional[List[str]] = None,
@@ -39,8 +45,11 @@ def run_node(factory: Callable[..., Node], args: Optional[List[str]] = None,
     Init rclpy, spin the node until SIGINT/SIGTERM, clean up; return an exit code.
 
     SIGINT and SIGTERM are handled here rather than by rclpy, so ``on_shutdown`` (zero Twist,
-    closing a bag) still runs with a valid context. A parameter rejected at start (out of its
-    declared range, bad value) is one error line and exit code 1, not a traceback.
+    closing a bag) still runs with a valid context; they only set a flag that ends the spin loop
+    at its next turn, so no exception is raised inside a callback or ``take_message`` (which
+    turned a signal under an odometry flood into a RuntimeError traceback). A parameter
+    rejected at start (out of its declared range, bad value) is one error line and exit code 1,
+    not a traceback.
     """
     problem = check_params_files(sys.argv if args is None else args)
     if problem:
@@ -51,7 +60,8 @@ def run_node(factory: Callable[..., Node], args: Optional[List[str]] = None,
     except Exception as exc:  # noqa: B902 - rclpy raises its RCLError for bad --ros-args
         print(f'[ERROR] cannot start: {exc}'.splitlines()[0], file=sys.stderr)
         return 1
-    previous = {sig: signal.signal(sig, _raise_interrupt)
+    _Stop.requested = False
+    previous = {sig: signal.signal(sig, _Stop.handler)
                 for sig in (signal.SIGINT, signal.SIGTERM)}
     node = None
     code = 0
@@ -59,7 +69,7 @@ def run_node(factory: Callable[..., Node], args: Optional[List[str]] = None,
         node = factory()
         executor = SingleThreadedExecutor()
         executor.add_node(node)
-        while rclpy.ok():
+        while rclpy.ok() and not _Stop.requested:
             executor.spin_once(timeout_sec=0.1)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass

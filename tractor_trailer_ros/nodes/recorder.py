@@ -48,6 +48,7 @@ class RecorderNode(Node):
         self.received: Dict[str, int] = dict.fromkeys(self.topics, 0)
         self.subs: Dict[str, object] = {}
         self.closed = False
+        self.write_error: Optional[OSError] = None
         self._discover()
         self.create_timer(self.p['discovery_period'], self._discover)
         self.create_timer(self.p['flush_period'], self.bag.flush)
@@ -60,9 +61,15 @@ class RecorderNode(Node):
         for topic in self.topics:
             if topic in self.subs:
                 continue
-            msgtype = self.given.get(topic) or (graph.get(topic) or [None])[0]
+            types = graph.get(topic) or []
+            msgtype = self.given.get(topic) or (types[0] if types else None)
             if msgtype is None:
                 continue
+            if len(types) > 1 and topic not in self.given:
+                self.get_logger().error(
+                    f'{topic} is published with {len(types)} types {types}: recording '
+                    f'{msgtype} only; messages of the others cannot be recorded '
+                    '(set topic_types to choose)')
             self._subscribe(topic, msgtype)
 
     def _offered_qos(self, topic: str) -> List[QosSpec]:
@@ -93,7 +100,16 @@ class RecorderNode(Node):
 
         def callback(data: bytes, topic: str = topic) -> None:
             self.received[topic] += 1
-            self.bag.write(topic, self.get_clock().now().nanoseconds, data)
+            if self.write_error is not None:
+                return
+            try:
+                self.bag.write(topic, self.get_clock().now().nanoseconds, data)
+            except OSError as exc:  # a full disk, a file-size limit: keep what was written
+                self.write_error = exc
+                self.get_logger().error(
+                    f'cannot write {self.path}: {exc.strerror or exc}; closing the bag with '
+                    'the messages written so far, the rest is counted as lost')
+                self.close()
 
         self.subs[topic] = self.create_subscription(cls, topic, callback, qos, raw=True)
         self.get_logger().info(f'recording {topic} [{msgtype}]')
@@ -102,10 +118,18 @@ class RecorderNode(Node):
         """Close the bag; log received and written counts per topic; return written counts."""
         if self.closed:
             return dict(self.bag.counts)
-        written = self.bag.close()
         self.closed = True
-        lines = [f'  {t}: received {self.received.get(t, 0)}, written {written.get(t, 0)}'
-                 for t in self.topics]
+        try:
+            written = self.bag.close()
+        except OSError as exc:
+            written = dict(self.bag.counts)
+            self.get_logger().error(f'{self.path}: the bag could not be finished ({exc}); '
+                                    'python -m tractor_trailer_ros.bag.recover rebuilds it')
+        lines = []
+        for t in self.topics:
+            rx, wr = self.received.get(t, 0), written.get(t, 0)
+            why = f' ({rx - wr} lost: {self.write_error})' if rx > wr and self.write_error else ''
+            lines.append(f'  {t}: received {rx}, written {wr}{why}')
         self.get_logger().info(f'bag closed: {self.path}\n' + '\n'.join(lines))
         return written
 
