@@ -267,7 +267,8 @@ class Controller:
         if sample.t > self.reference.duration:
             return Command(0.0, 0.0, finished=True)
         try:
-            cmd = self.command(q, sample)
+            with np.errstate(all='ignore'):  # a non-finite result is handled below, quietly
+                cmd = self.command(q, sample)
             if math.isfinite(cmd.v) and math.isfinite(cmd.omega):
                 return cmd
         except (OverflowError, ZeroDivisionError, ValueError):
