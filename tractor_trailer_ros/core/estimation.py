@@ -74,10 +74,6 @@ class StateEstimator:
         """Tell whether every required input has arrived at least once."""
         return all(v is not None for v in self.latest.values())
 
-    def missing(self) -> Tuple[str, ...]:
-        """Names of the required inputs never received."""
-        return tuple(k for k, v in self.latest.items() if v is None)
-
     def update(self, name: str, values: Tuple[float, ...], stamp: float) -> None:
         """Store the latest values of input ``name``, measured at ``stamp`` (s)."""
         if name not in self.latest:

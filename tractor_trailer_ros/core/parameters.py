@@ -11,7 +11,7 @@ Pure data: no ROS import.
 
 from dataclasses import dataclass
 import math
-from typing import Any, Dict, Iterable, Optional, Sequence, Tuple
+from typing import Any, Dict, Optional, Tuple
 
 CONTROLLER = 'flatness_controller'
 PLANT = 'plant_simulator'
@@ -267,20 +267,3 @@ def default(name: str, node: str = CONTROLLER) -> Any:
     """Return the default of ``name`` (lists as tuples, so it can be a dataclass default)."""
     value = param(name, node).default
     return tuple(value) if isinstance(value, list) else value
-
-
-def check_values(values: Dict[str, Any], node: str,
-                 names: Optional[Iterable[str]] = None) -> Dict[str, Any]:
-    """Check ``values`` of ``node`` (only ``names`` if given); return them normalised."""
-    table = node_params(node)
-    out = dict(values)
-    for name in (values if names is None else names):
-        if name in table and name in values:
-            out[name] = table[name].check(values[name])
-    return out
-
-
-def unknown_keys(values: Dict[str, Any], node: str) -> Sequence[str]:
-    """Keys of ``values`` that ``node`` does not declare (for params-file checks)."""
-    table = node_params(node)
-    return [k for k in values if k not in table and k != 'use_sim_time']
