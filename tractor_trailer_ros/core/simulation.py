@@ -168,8 +168,10 @@ def _supervised(controller: Controller, q0: np.ndarray, t_end: Optional[float],
                 for name in est.required:
                     sup.received_input(name, tk)
             qm = est.state(tk)
-            if k == 0 and controller.needs_preparation and qm is not None:
-                controller.prepare(0.0, qm)  # before the start: sim time stands still
+            if controller.needs_preparation and not controller.prepared and qm is not None:
+                # from the first measurement (with odom_delay it comes after the start): sim
+                # time stands still while the law prepares, as if it had been ready
+                controller.prepare(tk, qm)
             decision = sup.decide(tk, tk, qm)
             u = np.array([decision.v, decision.omega])
             est.applied(u[0], u[1], tk)
