@@ -26,6 +26,7 @@ import numpy as np
 from .controllers import Command, Controller, ControllerConfig
 from .parameters import CONTROLLER, default
 from .planner import CubicSCurve, Reference
+from .plant import rate_limit
 
 APPROACHING, REACHED, FAILED = 'approaching', 'reached', 'failed'
 
@@ -132,10 +133,8 @@ class GoalApproach:
         if t >= self.settle_until:
             return None
         dt = cfg.dt if self.t_last is None else max(t - self.t_last, 0.0)
-        v, w = self.u_now
-        a, alpha = cfg.accel_limit, cfg.angular_accel_limit
-        v = 0.0 if a <= 0.0 else math.copysign(max(abs(v) - a * dt, 0.0), v)
-        w = 0.0 if alpha <= 0.0 else math.copysign(max(abs(w) - alpha * dt, 0.0), w)
+        v = rate_limit(0.0, self.u_now[0], cfg.accel_limit, dt)
+        w = rate_limit(0.0, self.u_now[1], cfg.angular_accel_limit, dt)
         self.u_now = (v, w)
         return Command(v, w)
 

@@ -18,6 +18,7 @@ import numpy as np
 from ..flatness import flat_to_state, FlatState, REST_SPEED
 from ..parameters import CONTROLLER, default, param
 from ..planner import FlatSample, Reference
+from ..plant import rate_limit
 
 #: ControllerConfig fields that are also ROS parameters (same names in config/*.yaml).
 PARAMETERS = ('controller', 'hitch_length', 'control_rate', 'omega_max', 'v_max', 'paper_poles',
@@ -219,14 +220,8 @@ class Controller:
         Returns (v, omega, v limited, omega limited); unchanged at zero limits.
         """
         cfg = self.config
-        dt = cfg.dt
-        v_out, w_out = v, omega
-        if cfg.accel_limit > 0.0:
-            step = cfg.accel_limit * dt
-            v_out = min(self.u_sent[0] + step, max(self.u_sent[0] - step, v))
-        if cfg.angular_accel_limit > 0.0:
-            step = cfg.angular_accel_limit * dt
-            w_out = min(self.u_sent[1] + step, max(self.u_sent[1] - step, omega))
+        v_out = rate_limit(v, float(self.u_sent[0]), cfg.accel_limit, cfg.dt)
+        w_out = rate_limit(omega, float(self.u_sent[1]), cfg.angular_accel_limit, cfg.dt)
         self.u_sent = np.array([v_out, w_out])
         return v_out, w_out, v_out != v, w_out != omega
 
