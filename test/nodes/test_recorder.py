@@ -153,11 +153,11 @@ def test_a_full_disk_closes_the_bag_with_what_was_written(ctx, executor, spin, t
     write = rec.bag.write
     calls = {'n': 0}
 
-    def limited(topic, t_ns, data):
+    def limited(topic, t_ns, data, msgtype=None):
         calls['n'] += 1
         if calls['n'] > 5:
             raise OSError(errno.ENOSPC, 'No space left on device')
-        write(topic, t_ns, data)
+        write(topic, t_ns, data, msgtype)
 
     monkeypatch.setattr(rec.bag, 'write', limited)
     for k in range(10):
@@ -166,3 +166,36 @@ def test_a_full_disk_closes_the_bag_with_what_was_written(ctx, executor, spin, t
     assert rec.closed and isinstance(rec.write_error, OSError)
     assert (rec.path / 'metadata.yaml').is_file()
     assert len(read_bag(str(rec.path), ['/odom_x']).messages['/odom_x']) == 5
+
+
+def test_a_topic_whose_type_changes_is_recorded_with_both_types(ctx, executor, spin, tmp_path):
+    """The first publisher goes away, one of another type comes: nothing of either is lost."""
+    from std_msgs.msg import Int32, String
+    rec = RecorderNode(context=ctx, parameter_overrides=[
+        Parameter('output_dir', value=str(tmp_path)), Parameter('topics', value=['changing']),
+        Parameter('discovery_period', value=0.05)])
+    executor.add_node(rec)
+    from rclpy.context import Context
+    other = Context()  # one DDS participant cannot hold both types of a topic: another one
+    rclpy.init(context=other)
+    src = rclpy.create_node('src', context=other)
+    first = src.create_publisher(String, 'changing', 10)
+    assert spin(lambda: first.get_subscription_count() > 0)
+    for k in range(3):
+        first.publish(String(data=f'm{k}'))
+    assert spin(lambda: rec.received['/changing'] == 3)
+    src.destroy_publisher(first)
+    second = src.create_publisher(Int32, 'changing', 10)
+    assert spin(lambda: second.get_subscription_count() > 0)
+    for k in range(4):
+        second.publish(Int32(data=k))
+    assert spin(lambda: rec.received['/changing'] == 7)
+    assert rec.close() == {'/changing': 7}
+    msgs = [m for _, m in read_bag(str(rec.path), ['/changing']).messages['/changing']]
+    assert [m.data for m in msgs] == ['m0', 'm1', 'm2', 0, 1, 2, 3]
+    meta = yaml.safe_load((rec.path / 'metadata.yaml').read_text())
+    assert sorted(t['topic_metadata']['type'] for t in
+                  meta['rosbag2_bagfile_information']['topics_with_message_count']) == \
+        ['std_msgs/msg/Int32', 'std_msgs/msg/String']
+    src.destroy_node()
+    rclpy.try_shutdown(context=other)

@@ -28,7 +28,7 @@ def recover(src: str, dst: str) -> Dict[str, int]:
     out = BagWriter(Path(dst))
     for topic, msgtype, _, t_ns, data in found:
         out.add_topic(topic, msgtype)
-        out.write(topic, t_ns, data)
+        out.write(topic, t_ns, data, msgtype)
     return out.close()
 
 

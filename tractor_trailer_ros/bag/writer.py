@@ -5,7 +5,7 @@ import datetime
 import os
 from pathlib import Path
 import sys
-from typing import Dict, List, Optional, Sequence
+from typing import Dict, List, Optional, Sequence, Tuple
 
 from rosbags.interfaces import (Qos, QosDurability, QosHistory, QosLiveliness, QosReliability,
                                 QosTime)
@@ -96,11 +96,12 @@ class BagWriter:
         self.split_size = int(split_size)
         self.split_duration = int(split_duration)
         self.registry = registry or TypeRegistry()
-        self.topics: Dict[str, tuple] = {}
+        self.topics: Dict[Tuple[str, str], tuple] = {}
         self.counts: Dict[str, int] = {}
         self.paths: List[Path] = []
         self._writer: Optional[Writer] = None
-        self._conns: Dict[str, object] = {}
+        self._conns: Dict[Tuple[str, str], object] = {}
+        self._first_type: Dict[str, str] = {}
         self._bytes = 0
         self._first_ns: Optional[int] = None
         self._open()
@@ -113,25 +114,31 @@ class BagWriter:
         self._conns = {}
         self._bytes = 0
         self._first_ns = None
-        for topic, (msgtype, qos) in self.topics.items():
+        for (topic, msgtype), qos in self.topics.items():
             self._add(topic, msgtype, qos)
 
     def _add(self, topic: str, msgtype: str, qos: Sequence[QosSpec]) -> None:
-        self._conns[topic] = self._writer.add_connection(
+        self._conns[(topic, msgtype)] = self._writer.add_connection(
             topic, msgtype, typestore=self.registry.typestore,
             offered_qos_profiles=[q.to_rosbags() for q in qos])
 
     def add_topic(self, topic: str, msgtype: str, qos: Sequence[QosSpec] = ()) -> None:
-        """Register ``topic`` of type ``msgtype`` ('pkg/msg/Name') with its offered QoS."""
-        if topic in self.topics:
+        """
+        Register ``topic`` of type ``msgtype`` ('pkg/msg/Name') with its offered QoS.
+
+        A topic published with a second type gets a second connection (MCAP channel) under the
+        same name, as in the graph; ``counts`` sums over the types of a topic.
+        """
+        if (topic, msgtype) in self.topics:
             return
         self.registry.ensure(msgtype)
-        self.topics[topic] = (msgtype, tuple(qos))
-        self.counts[topic] = 0
+        self.topics[(topic, msgtype)] = tuple(qos)
+        self.counts.setdefault(topic, 0)
+        self._first_type.setdefault(topic, msgtype)
         self._add(topic, msgtype, qos)
 
-    def write(self, topic: str, t_ns: int, data: bytes) -> None:
-        """Write one serialized (CDR) message received at t_ns."""
+    def write(self, topic: str, t_ns: int, data: bytes, msgtype: Optional[str] = None) -> None:
+        """Write one serialized (CDR) message received at t_ns (``msgtype``: the first one)."""
         if self._first_ns is None:
             self._first_ns = t_ns
         elif ((self.split_size and self._bytes + len(data) > self.split_size)
@@ -139,7 +146,7 @@ class BagWriter:
             self._writer.close()
             self._open()
             self._first_ns = t_ns
-        self._writer.write(self._conns[topic], t_ns, data)
+        self._writer.write(self._conns[(topic, msgtype or self._first_type[topic])], t_ns, data)
         self._bytes += len(data)
         self.counts[topic] += 1
 

@@ -2,14 +2,17 @@
 ``recorder``: record topics of any type into a rosbag2 MCAP bag (a new directory per run).
 
 Subscribes with serialized (raw) subscriptions, so messages are stored exactly as received.
-Types come from the graph (or ``topic_types``: ``['topic:pkg/msg/Type', ...]``); the QoS of each
-subscription matches what the publishers offer, and is stored with the topic. The bag is closed
+Types come from the graph (or ``topic_types``: ``['topic:pkg/msg/Type', ...]``); a topic
+whose type changes is recorded with each type in turn (one bag connection per type, a WARN
+line); of a topic published with two types at once, which one DDS participant cannot subscribe
+to, the one recorded and the ones lost are named in an ERROR line. The QoS of each subscription matches what the publishers offer, and is
+stored with the topic. The bag is closed
 on shutdown (SIGINT, SIGTERM); every ``flush_period`` s the data so far is flushed to disk, so a
 SIGKILL loses at most that much (README: recovering a bag).
 """
 
 import importlib
-from typing import Any, Dict, List, Optional
+from typing import Any, Dict, List, Optional, Tuple
 
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
@@ -46,7 +49,7 @@ class RecorderNode(Node):
                              int(self.p['split_duration'] * 1e9))
         self.path = path
         self.received: Dict[str, int] = dict.fromkeys(self.topics, 0)
-        self.subs: Dict[str, object] = {}
+        self.subs: Dict[str, Tuple[str, Any]] = {}  # topic: (type recorded, subscription)
         self.closed = False
         self.write_error: Optional[OSError] = None
         self._discover()
@@ -55,22 +58,36 @@ class RecorderNode(Node):
         self.get_logger().info(f'recording {len(self.topics)} topics into {path}')
 
     def _discover(self) -> None:
-        if len(self.subs) == len(self.topics):
-            return
         graph = dict(self.get_topic_names_and_types())
         for topic in self.topics:
-            if topic in self.subs:
+            if topic in self.given:
+                if topic not in self.subs:
+                    self._subscribe(topic, self.given[topic])
                 continue
-            types = graph.get(topic) or []
-            msgtype = self.given.get(topic) or (types[0] if types else None)
-            if msgtype is None:
-                continue
-            if len(types) > 1 and topic not in self.given:
-                self.get_logger().error(
-                    f'{topic} is published with {len(types)} types {types}: recording '
-                    f'{msgtype} only; messages of the others cannot be recorded '
-                    '(set topic_types to choose)')
-            self._subscribe(topic, msgtype)
+            published = sorted({i.topic_type for i in self.get_publishers_info_by_topic(topic)})
+            recording = self.subs.get(topic, (None,))[0]
+            if recording is None:
+                types = published or graph.get(topic) or []
+                if types:
+                    self._subscribe(topic, types[0])
+                    self._warn_types(topic, published, types[0])
+            elif published and recording not in published:
+                self.get_logger().warning(
+                    f'{topic} changed type from {recording} to {published[0]}: recording it as '
+                    'a second connection of the topic in the bag')
+                self.destroy_subscription(self.subs.pop(topic)[1])
+                self._subscribe(topic, published[0])
+                self._warn_types(topic, published, published[0])
+            else:
+                self._warn_types(topic, published, recording)
+
+    def _warn_types(self, topic: str, published: List[str], recording: str) -> None:
+        others = [t for t in published if t != recording]
+        if others:
+            self.get_logger().error(
+                f'{topic} is published with {len(published)} types at once: recording '
+                f'{recording}; messages of {others} cannot be recorded by one DDS participant '
+                '(set topic_types to choose)', throttle_duration_sec=10.0)
 
     def _offered_qos(self, topic: str) -> List[QosSpec]:
         out = []
@@ -98,12 +115,12 @@ class RecorderNode(Node):
                                     throttle_duration_sec=10.0)
             return
 
-        def callback(data: bytes, topic: str = topic) -> None:
+        def callback(data: bytes, topic: str = topic, msgtype: str = msgtype) -> None:
             self.received[topic] += 1
             if self.write_error is not None:
                 return
             try:
-                self.bag.write(topic, self.get_clock().now().nanoseconds, data)
+                self.bag.write(topic, self.get_clock().now().nanoseconds, data, msgtype)
             except OSError as exc:  # a full disk, a file-size limit: keep what was written
                 self.write_error = exc
                 self.get_logger().error(
@@ -111,7 +128,8 @@ class RecorderNode(Node):
                     'the messages written so far, the rest is counted as lost')
                 self.close()
 
-        self.subs[topic] = self.create_subscription(cls, topic, callback, qos, raw=True)
+        self.subs[topic] = (msgtype, self.create_subscription(cls, topic, callback, qos,
+                                                              raw=True))
         self.get_logger().info(f'recording {topic} [{msgtype}]')
 
     def close(self) -> Dict[str, int]:
