@@ -5,8 +5,8 @@ Subscribes with serialized (raw) subscriptions, so messages are stored exactly a
 Types come from the graph (or ``topic_types``: ``['topic:pkg/msg/Type', ...]``); a topic
 whose type changes is recorded with each type in turn (one bag connection per type, a WARN
 line); of a topic published with two types at once, which one DDS participant cannot subscribe
-to, the one recorded and the ones lost are named in an ERROR line. The QoS of each subscription matches what the publishers offer, and is
-stored with the topic. The bag is closed
+to, the one recorded and the ones lost are named in an ERROR line. The QoS of each
+subscription matches what the publishers offer, and is stored with the topic. The bag is closed
 on shutdown (SIGINT, SIGTERM); every ``flush_period`` s the data so far is flushed to disk, so a
 SIGKILL loses at most that much (README: recovering a bag).
 """
