@@ -31,7 +31,9 @@ REF = paper_reference()
 class Feeder:
     """Probe node: /clock and consistent odometry every 10 ms (steady timer), records cmd_vel."""
 
-    def __init__(self, ctx, executor, cmd_type=Twist):
+    def __init__(self, ctx, executor, cmd_type=Twist, wall_clock=False):
+        self.wall_clock = wall_clock  # stamps from the system clock, no /clock
+        self.start_ns = time.time_ns() + 1_000_000_000 if wall_clock else START_NS
         self.node = rclpy.create_node('feeder', context=ctx)
         n = self.node
         self.clock_pub = n.create_publisher(ClockMsg, '/clock', 10)
@@ -63,18 +65,19 @@ class Feeder:
         self.cmd_wall.append(time.monotonic())
 
     def send_plan(self):
-        self.traj_pub.publish(trajectory_to_msg(REF, ns_to_time(START_NS), 'odom', 'trailer',
-                                                100.0, D))
+        self.traj_pub.publish(trajectory_to_msg(REF, ns_to_time(self.start_ns), 'odom',
+                                                'trailer', 100.0, D))
 
     def tick(self):
         if self.clock_stalled:
             return
-        self.t_ns += 10_000_000
+        self.t_ns = time.time_ns() if self.wall_clock else self.t_ns + 10_000_000
         stamp = ns_to_time(self.t_ns)
-        self.clock_pub.publish(ClockMsg(clock=stamp))
+        if not self.wall_clock:
+            self.clock_pub.publish(ClockMsg(clock=stamp))
         if not self.feeding:
             return
-        st = REF.state(max(0.0, (self.t_ns - START_NS) * 1e-9), D)
+        st = REF.state(max(0.0, (self.t_ns - self.start_ns) * 1e-9), D)
         x = float('nan') if self.nan else st.x
         phi = st.phi + self.extra_beta
         if self.odom:
@@ -244,6 +247,22 @@ def test_stalled_clock_still_gives_zero_and_a_warning(ctx, executor, spin):
     assert spin(lambda: any(s.level == DiagnosticStatus.WARN and 'clock' in s.message
                             for a in feed.diags for s in a.status))
     assert node.counts['watchdog'] > 0
+
+
+def test_use_sim_time_switched_on_without_clock_gives_zero_and_a_warning(ctx, executor, spin):
+    """On the wall clock, moving; then use_sim_time := true with nobody publishing /clock."""
+    node = _controller(ctx, executor, use_sim_time=False)
+    feed = Feeder(ctx, executor, wall_clock=True)
+    feed.send_plan()
+    assert spin(lambda: feed.cmds and feed.cmds[-1][1] > 0.3)
+    assert node.status == (DiagnosticStatus.OK, 'tracking')
+    assert node.set_parameters([Parameter('use_sim_time', value=True)])[0].successful
+    n0 = len(feed.cmds)
+    assert spin(lambda: len(feed.cmds) > n0 and feed.cmds[-1][1:] == (0.0, 0.0))
+    assert node.status[0] == DiagnosticStatus.WARN and 'clock' in node.status[1]
+    n1 = len(feed.cmds)
+    assert spin(lambda: len(feed.cmds) > n1 + 3)  # the watchdog keeps sending zero
+    assert all(c[1:] == (0.0, 0.0) for c in feed.cmds[n1:])
 
 
 def test_plan_in_another_frame_is_rejected_and_the_previous_kept(ctx, executor, spin):
