@@ -162,9 +162,11 @@ def test_a_full_disk_closes_the_bag_with_what_was_written(ctx, executor, spin, t
     monkeypatch.setattr(rec.bag, 'write', limited)
     for k in range(10):
         pub.publish(make_odometry(ns_to_time(k), 'odom', 'x', k, 0.0, 0.0, 0.0, 0.0))
-    assert spin(lambda: rec.received['/odom_x'] == 10)
-    assert rec.closed and isinstance(rec.write_error, OSError)
-    assert (rec.path / 'metadata.yaml').is_file()
+    assert spin(lambda: rec.closed)
+    assert isinstance(rec.write_error, OSError) and not rec.subs  # recording stopped
+    assert rec.received['/odom_x'] == 6 and rec.close() == {'/odom_x': 5}
+    meta = yaml.safe_load((rec.path / 'metadata.yaml').read_text())
+    assert meta['rosbag2_bagfile_information']['message_count'] == 5
     assert len(read_bag(str(rec.path), ['/odom_x']).messages['/odom_x']) == 5
 
 
@@ -199,3 +201,50 @@ def test_a_topic_whose_type_changes_is_recorded_with_both_types(ctx, executor, s
         ['std_msgs/msg/Int32', 'std_msgs/msg/String']
     src.destroy_node()
     rclpy.try_shutdown(context=other)
+
+
+def test_a_real_file_size_limit_closes_the_bag_without_a_traceback(tmp_path):
+    """RLIMIT_FSIZE as a full disk: the MCAP write fails inside rosbags; what was written stays."""
+    import re
+    import resource
+
+    def limit():
+        resource.setrlimit(resource.RLIMIT_FSIZE, (64 * 1024, 64 * 1024))
+        signal.signal(signal.SIGXFSZ, signal.SIG_IGN)
+
+    proc = subprocess.Popen(
+        [sys.executable, '-m', 'tractor_trailer_ros.nodes.recorder', '--ros-args',
+         '-p', f'output_dir:={tmp_path}', '-p', 'topics:=[trailer/odom]',
+         '-p', 'flush_period:=0.02', '-p', 'bag_name:=full'],
+        env=dict(os.environ), stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+        preexec_fn=limit)
+    from rclpy.context import Context
+    ctx = Context()
+    rclpy.init(context=ctx)
+    node = rclpy.create_node('pub', context=ctx)
+    pub = node.create_publisher(Odometry, 'trailer/odom', 100)
+    try:
+        deadline = time.monotonic() + 20
+        while pub.get_subscription_count() == 0 and time.monotonic() < deadline:
+            time.sleep(0.01)
+        assert pub.get_subscription_count() > 0, 'recorder never subscribed'
+        for i in range(600):  # about 430 kB, far beyond the limit
+            pub.publish(_odom(i))
+            time.sleep(0.002)
+        while pub.get_subscription_count() > 0 and time.monotonic() < deadline:
+            time.sleep(0.01)  # the recorder stops recording at the error
+        proc.send_signal(signal.SIGINT)
+        out, _ = proc.communicate(timeout=20)
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown(context=ctx)
+        if proc.poll() is None:
+            proc.kill()
+    assert proc.returncode == 0 and 'Traceback' not in out, out
+    assert 'File too large' in out
+    written = int(re.search(r'/trailer/odom: received \d+, written (\d+)', out).group(1))
+    bag_dir = next(tmp_path.glob('full*'))
+    meta = yaml.safe_load((bag_dir / 'metadata.yaml').read_text())
+    assert meta['rosbag2_bagfile_information']['message_count'] == written > 0
+    msgs = read_bag(str(bag_dir), ['/trailer/odom']).messages['/trailer/odom']
+    assert [round(m.x, 6) for _, m in msgs] == [round(0.1 * i, 6) for i in range(written)]

@@ -160,9 +160,82 @@ class BagWriter:
         storage.bio.flush()
         os.fsync(storage.bio.fileno())
 
+    def abandon(self) -> Dict[str, int]:
+        """
+        Stop writing after a write error (a full disk); return the counts the file really holds.
+
+        The MCAP summary cannot be written any more, so the file is left as it is (a partial
+        last record is ignored by readers that scan) and a metadata.yaml describing its complete
+        messages is written beside it: ``ros2 bag info`` and ``analyze`` read the bag, and
+        ``bag.recover`` rebuilds a summary. Raises OSError if even metadata.yaml cannot be
+        written.
+        """
+        from .reader import mcap_messages
+        storage = getattr(self._writer, 'storage', None)
+        self._writer = None
+        if storage is not None:
+            try:  # the pending chunk, if there is still room for it
+                if storage.chunk.bio.tell():
+                    storage.close_chunk()
+                storage.bio.flush()
+            except OSError:
+                pass
+            try:
+                storage.bio.close()
+            except OSError:
+                pass  # its buffer cannot be flushed either
+        path = self.paths[-1]
+        mcap = path / f'{path.name}.mcap'
+        counts: Dict[Tuple[str, str], int] = dict.fromkeys(self.topics, 0)
+        stamps: List[int] = []
+        for topic, msgtype, _, t_ns, _ in mcap_messages(mcap, {}):
+            counts[(topic, msgtype)] = counts.get((topic, msgtype), 0) + 1
+            stamps.append(t_ns)
+        self.counts = {topic: 0 for topic, _ in self.topics}
+        for (topic, _), n in counts.items():
+            self.counts[topic] = self.counts.get(topic, 0) + n
+        _write_metadata(path, mcap.name, counts, self.topics, stamps)
+        return dict(self.counts)
+
     def close(self) -> Dict[str, int]:
         """Close the bag (write the MCAP summary and metadata.yaml); return counts per topic."""
         if self._writer is not None:
             self._writer.close()
             self._writer = None
         return dict(self.counts)
+
+
+def _write_metadata(path: Path, mcap_name: str, counts: Dict[Tuple[str, str], int],
+                    qos: Dict[Tuple[str, str], tuple], stamps: List[int]) -> None:
+    """Write ``path/metadata.yaml`` (rosbag2 version 9) for an MCAP file without a summary."""
+    import yaml
+    start = min(stamps) if stamps else 0
+    duration = max(stamps) - start if stamps else 0
+    total = sum(counts.values())
+
+    def qos_dicts(specs: tuple) -> list:
+        return [{'history': 'keep_all' if q.keep_all else 'keep_last', 'depth': q.depth,
+                 'reliability': 'reliable' if q.reliable else 'best_effort',
+                 'durability': 'transient_local' if q.transient_local else 'volatile',
+                 'deadline': {'sec': 0, 'nsec': 0}, 'lifespan': {'sec': 0, 'nsec': 0},
+                 'liveliness': 'automatic', 'liveliness_lease_duration': {'sec': 0, 'nsec': 0},
+                 'avoid_ros_namespace_conventions': False} for q in specs]
+
+    info = {
+        'version': BAG_VERSION, 'storage_identifier': 'mcap',
+        'relative_file_paths': [mcap_name], 'duration': {'nanoseconds': duration},
+        'starting_time': {'nanoseconds_since_epoch': start}, 'message_count': total,
+        'topics_with_message_count': [
+            {'topic_metadata': {'name': topic, 'type': msgtype, 'serialization_format': 'cdr',
+                                'offered_qos_profiles': qos_dicts(qos.get((topic, msgtype), ())),
+                                'type_description_hash': ''},
+             'message_count': n} for (topic, msgtype), n in counts.items()],
+        'compression_format': '', 'compression_mode': '',
+        'files': [{'path': mcap_name, 'starting_time': {'nanoseconds_since_epoch': start},
+                   'duration': {'nanoseconds': duration}, 'message_count': total}],
+        'custom_data': {'closed_by': 'tractor_trailer_ros after a write error: no MCAP summary'},
+        'ros_distro': 'jazzy',
+    }
+    tmp = path / 'metadata.yaml.tmp'
+    tmp.write_text(yaml.safe_dump({'rosbag2_bagfile_information': info}, sort_keys=False))
+    tmp.replace(path / 'metadata.yaml')

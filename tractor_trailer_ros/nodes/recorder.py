@@ -54,10 +54,12 @@ class RecorderNode(Node):
         self.write_error: Optional[OSError] = None
         self._discover()
         self.create_timer(self.p['discovery_period'], self._discover)
-        self.create_timer(self.p['flush_period'], self.bag.flush)
+        self.create_timer(self.p['flush_period'], self._flush)
         self.get_logger().info(f'recording {len(self.topics)} topics into {path}')
 
     def _discover(self) -> None:
+        if self.closed:
+            return
         graph = dict(self.get_topic_names_and_types())
         for topic in self.topics:
             if topic in self.given:
@@ -121,16 +123,31 @@ class RecorderNode(Node):
                 return
             try:
                 self.bag.write(topic, self.get_clock().now().nanoseconds, data, msgtype)
-            except OSError as exc:  # a full disk, a file-size limit: keep what was written
-                self.write_error = exc
-                self.get_logger().error(
-                    f'cannot write {self.path}: {exc.strerror or exc}; closing the bag with '
-                    'the messages written so far, the rest is counted as lost')
-                self.close()
+            except OSError as exc:
+                self._write_failed(exc)
 
         self.subs[topic] = (msgtype, self.create_subscription(cls, topic, callback, qos,
                                                               raw=True))
         self.get_logger().info(f'recording {topic} [{msgtype}]')
+
+    def _flush(self) -> None:
+        if self.write_error is not None or self.closed:
+            return
+        try:
+            self.bag.flush()
+        except OSError as exc:
+            self._write_failed(exc)
+
+    def _write_failed(self, exc: OSError) -> None:
+        """A full disk, a file-size limit: keep what was written, count the rest as lost."""
+        self.write_error = exc
+        self.get_logger().error(
+            f'cannot write {self.path}: {exc.strerror or exc}; recording stops, the bag is '
+            'closed with the messages written so far, the rest is counted as lost')
+        for _, sub in self.subs.values():
+            self.destroy_subscription(sub)
+        self.subs.clear()
+        self.close()
 
     def close(self) -> Dict[str, int]:
         """Close the bag; log received and written counts per topic; return written counts."""
@@ -138,16 +155,25 @@ class RecorderNode(Node):
             return dict(self.bag.counts)
         self.closed = True
         try:
-            written = self.bag.close()
+            written = self.bag.close() if self.write_error is None else self.bag.abandon()
         except OSError as exc:
-            written = dict(self.bag.counts)
-            self.get_logger().error(f'{self.path}: the bag could not be finished ({exc}); '
-                                    'python -m tractor_trailer_ros.bag.recover rebuilds it')
+            if self.write_error is None:
+                self.write_error = exc
+            try:
+                written = self.bag.abandon()
+            except OSError as again:
+                written = dict(self.bag.counts)
+                self.get_logger().error(
+                    f'{self.path}: not even metadata.yaml can be written ({again}); '
+                    'python -m tractor_trailer_ros.bag.recover rebuilds the bag from its MCAP')
         lines = []
         for t in self.topics:
             rx, wr = self.received.get(t, 0), written.get(t, 0)
             why = f' ({rx - wr} lost: {self.write_error})' if rx > wr and self.write_error else ''
             lines.append(f'  {t}: received {rx}, written {wr}{why}')
+        if self.write_error is not None:
+            lines.append('  (closed after a write error: metadata.yaml lists the complete '
+                         'messages; the MCAP has no summary, bag.recover adds one)')
         self.get_logger().info(f'bag closed: {self.path}\n' + '\n'.join(lines))
         return written
 
