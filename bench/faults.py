@@ -27,29 +27,23 @@ import tempfile
 import time
 from typing import Any, Callable, Dict, List, Optional
 
+from diagnostic_msgs.msg import DiagnosticArray
+from geometry_msgs.msg import Twist
+from nav_msgs.msg import Odometry
 import numpy as np
-
-os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
-os.environ.setdefault('ROS_DOMAIN_ID', str(60 + os.getpid() % 40))
-
-import rclpy  # noqa: E402
-from rclpy.clock import Clock, ClockType  # noqa: E402
-from rclpy.context import Context  # noqa: E402
-from rclpy.executors import SingleThreadedExecutor  # noqa: E402
-from rclpy.parameter import Parameter  # noqa: E402
-
-from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
-from geometry_msgs.msg import Twist  # noqa: E402
-from nav_msgs.msg import Odometry  # noqa: E402
-from rosgraph_msgs.msg import Clock as ClockMsg  # noqa: E402
-from trajectory_msgs.msg import MultiDOFJointTrajectory  # noqa: E402
-
-from tractor_trailer_ros.core.model import hitch_angle  # noqa: E402
-from tractor_trailer_ros.core.planner import CubicSCurve, paper_reference  # noqa: E402
-from tractor_trailer_ros.core.plant import Plant  # noqa: E402
-from tractor_trailer_ros.nodes.common import LATCHED_QOS  # noqa: E402
-from tractor_trailer_ros.nodes.conversions import make_odometry, ns_to_time  # noqa: E402
-from tractor_trailer_ros.nodes.conversions import trajectory_to_msg  # noqa: E402
+import rclpy
+from rclpy.clock import Clock, ClockType
+from rclpy.context import Context
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.parameter import Parameter
+from rosgraph_msgs.msg import Clock as ClockMsg
+from tractor_trailer_ros.core.model import hitch_angle
+from tractor_trailer_ros.core.planner import CubicSCurve, paper_reference
+from tractor_trailer_ros.core.plant import Plant
+from tractor_trailer_ros.nodes.common import LATCHED_QOS
+from tractor_trailer_ros.nodes.conversions import make_odometry, ns_to_time
+from tractor_trailer_ros.nodes.conversions import trajectory_to_msg
+from trajectory_msgs.msg import MultiDOFJointTrajectory
 
 D = 0.5
 INPUT_TIMEOUT = 0.2
@@ -392,6 +386,8 @@ def main() -> int:
     ap.add_argument('--json', action='store_true')
     ap.add_argument('--rounds', type=int, default=1, help='repeat the SIGINT-flood case')
     args = ap.parse_args()
+    os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
+    os.environ.setdefault('ROS_DOMAIN_ID', str(60 + os.getpid() % 40))
     rows = []
     for name, inject, sim_time in CASES:
         for _ in range(args.rounds if inject is _sigint_under_flood else 1):

@@ -209,3 +209,35 @@ def test_reconfigure_is_all_or_nothing():
     assert (sup.config, sup.limits) == before
     sup.reconfigure(ControllerConfig(omega_max=0.5), SafetyLimits(TIMEOUT, math.radians(88)))
     assert sup.controller.config.omega_max == 0.5
+
+
+@pytest.mark.parametrize('controller', ['paper', 'flat'])
+@pytest.mark.parametrize('side', [1.0, -1.0])
+@pytest.mark.parametrize('drive', [(0.0, 0.0), (1.0, 2.0)])
+def test_a_plan_behind_the_moving_vehicle_never_drives_the_hitch_past_its_limit(
+        controller, side, drive):
+    """Pre-empted at 1.5 m/s by a plan starting 3 m behind, sideways: the law must back up."""
+    from tractor_trailer_ros.core.model import hitch_angle
+    from tractor_trailer_ros.core.planner import CubicSCurve
+    from tractor_trailer_ros.core.plant import Plant, PlantConfig
+    cfg = ControllerConfig(controller=controller, hitch_length=D, accel_limit=drive[0],
+                           angular_accel_limit=drive[1])
+    sup = Supervisor(cfg, SafetyLimits(TIMEOUT, math.radians(88.0)), INPUTS)
+    plant = Plant(_state(0.0), D, PlantConfig(accel_limit=drive[0],
+                                              angular_accel_limit=drive[1]))
+    sup.set_plan(REF)
+    t0, worst = 0.0, 0.0
+    for k in range(1000):
+        now = k * PERIOD
+        _feed(sup, now)
+        if k == 350:
+            x, y, _, th = plant.q
+            back = (x - 3.0 * math.cos(th), y - 3.0 * math.sin(th))
+            sup.set_plan(CubicSCurve(back, (back[0] + 6.0 * side * math.sin(th),
+                                            back[1] - 6.0 * side * math.cos(th)), 8.0))
+            t0 = now
+        d = sup.decide(now, now - t0, plant.q.copy())
+        plant.advance(np.array([d.v, d.omega]), PERIOD)
+        worst = max(worst, abs(hitch_angle(plant.q[2], plant.q[3])))
+    assert worst <= cfg.hitch_limit + 1e-3
+    assert sup.counts['jackknifes'] == 0

@@ -139,7 +139,7 @@ class RecorderNode(Node):
             self._write_failed(exc)
 
     def _write_failed(self, exc: OSError) -> None:
-        """A full disk, a file-size limit: keep what was written, count the rest as lost."""
+        """Stop at a full disk (or file-size limit): keep what was written, count the rest lost."""
         self.write_error = exc
         self.get_logger().error(
             f'cannot write {self.path}: {exc.strerror or exc}; recording stops, the bag is '

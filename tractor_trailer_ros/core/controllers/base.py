@@ -146,7 +146,8 @@ def limit_omega(omega: float, beta: float, theta_dot: float, cfg: ControllerConf
     """
     Keep |beta| within hitch_limit, then saturate |omega| <= omega_max.
 
-    beta' = omega - theta'. With an ideal drive, beta stops at the limit (omega = theta').
+    beta' = omega - theta'. With an ideal drive, beta stops at the limit: omega - theta' is held
+    below room / dt, so one period cannot step past it.
     With ``angular_accel_limit`` alpha, omega cannot fall back at once: beta would overshoot by
     (omega - theta')^2 / (2 alpha) (and by the lag times the rate); so omega - theta' is held
     below sqrt(2 alpha room), room being what is left to the limit (braking curve).
@@ -157,15 +158,14 @@ def limit_omega(omega: float, beta: float, theta_dot: float, cfg: ControllerConf
     for side in (1.0, -1.0):
         b = side * beta
         excess = side * (omega - theta_dot)
+        rate_now = max(side * (omega_now - theta_dot), 0.0) if alpha > 0.0 else 0.0
+        room = cfg.hitch_limit - b - cfg.drive_lag * rate_now
+        allowed = room / cfg.dt  # at most the limit after one period (no overshoot)
         if alpha > 0.0:
-            rate_now = max(side * (omega_now - theta_dot), 0.0)
-            room = cfg.hitch_limit - b - cfg.drive_lag * rate_now
-            allowed = math.sqrt(2.0 * alpha * room) if room > 0.0 else -math.sqrt(
-                2.0 * alpha * -room)
-            if excess > allowed:
-                omega, limited = theta_dot + side * allowed, True
-        elif b >= cfg.hitch_limit and excess > 0.0:
-            omega, limited = theta_dot, True
+            allowed = min(allowed, math.sqrt(2.0 * alpha * room) if room > 0.0
+                          else -math.sqrt(2.0 * alpha * -room))
+        if excess > allowed:
+            omega, limited = theta_dot + side * allowed, True
     omega, sat = clamp(omega, cfg.omega_max)
     return omega, sat, limited
 
@@ -224,6 +224,18 @@ class Controller:
         w_out = rate_limit(omega, float(self.u_sent[1]), cfg.angular_accel_limit, cfg.dt)
         self.u_sent = np.array([v_out, w_out])
         return v_out, w_out, v_out != v, w_out != omega
+
+    def hitch_guard(self, omega: float, v: float, beta: float) -> Tuple[float, bool, bool]:
+        """
+        ``limit_omega`` with the trailer's rate under the speed the drive will really run.
+
+        That is v (m/s) after the drive's rate limit, not the law's internal speed state, which
+        after the clamps can differ from it (near the limit, 1 / cos(beta) amplifies that).
+        """
+        cfg = self.config
+        v_real = rate_limit(v, float(self.u_sent[0]), cfg.accel_limit, cfg.dt)
+        return limit_omega(omega, beta, v_real * math.sin(beta) / cfg.hitch_length, cfg,
+                           float(self.u_sent[1]))
 
     def reference_state(self, sample: FlatSample) -> FlatState:
         """Flat inverse of a reference sample, with the heading at rest from the reference."""

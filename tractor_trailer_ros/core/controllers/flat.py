@@ -76,6 +76,8 @@ class FlatTracker(Controller):
         if cfg.low_speed_fade and v_k * v_k < cfg.v_eps ** 2:
             steer *= v_k * v_k / cfg.v_eps ** 2  # at rest the tractor does not turn on the spot
         omega = theta_dot + steer
+        # guarded first with the law's own trailer rate (for the drive-lag lead below), then
+        # again with the speed that is really commanded
         omega, w_sat, limited = limit_omega(omega, beta, theta_dot, cfg, self.u_sent[1])
         # The drive's acceleration limit bounds the trailer's too: a state constraint on a.
         if cfg.accel_limit > 0.0:
@@ -91,6 +93,8 @@ class FlatTracker(Controller):
         v_hold = v_k + 0.5 * a * dt + jerk * dt * dt / 6.0
         lead = cfg.drive_lag * (a + v_k * math.tan(beta) * (omega - theta_dot)) / cos_b
         v_cmd, v_sat = clamp_speed(v_hold / cos_b + lead, beta, cfg)
+        omega, w_sat2, limited2 = self.hitch_guard(omega, v_cmd, beta)
+        w_sat, limited = w_sat or w_sat2, limited or limited2
         v_cmd, omega, v_lim, w_lim = self.drive_limit(v_cmd, omega)
         w_sat = w_sat or w_lim
         if v_sat and not v_lim:

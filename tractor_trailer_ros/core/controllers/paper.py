@@ -5,7 +5,7 @@ from typing import Tuple
 
 import numpy as np
 
-from .base import (char_poly, clamp_speed, Command, Controller, ControllerConfig, limit_omega,
+from .base import (char_poly, clamp_speed, Command, Controller, ControllerConfig,
                    reference_heading_rates, regularised)
 from ..model import hitch_angle, r_inverse, wrap_angle
 from ..planner import FlatSample, Reference
@@ -73,8 +73,6 @@ class PaperController(Controller):
         omega = float(lam3 @ xi) / regularised(v, cfg.v_eps, direction)
         if cfg.low_speed_fade and abs(v) < cfg.v_eps:
             omega *= abs(v) / cfg.v_eps  # at rest the tractor does not turn on the spot
-        omega, w_sat, limited = limit_omega(omega, hitch_angle(phi, theta),
-                                            v * math.sin(beta) / d, cfg, self.u_sent[1])
         # The drive's acceleration limit bounds v' (a state constraint, no windup).
         if cfg.accel_limit > 0.0:
             v_dot = max(-cfg.accel_limit, min(cfg.accel_limit, v_dot))
@@ -82,6 +80,7 @@ class PaperController(Controller):
         # with a drive lag tau, lead by tau v'.
         lead = cfg.drive_lag * v_dot
         v_cmd, v_sat = clamp_speed(v + 0.5 * v_dot * cfg.dt + lead, beta, cfg)
+        omega, w_sat, limited = self.hitch_guard(omega, v_cmd, hitch_angle(phi, theta))
         v_cmd, omega, v_lim, w_lim = self.drive_limit(v_cmd, omega)
         w_sat = w_sat or w_lim
         if v_lim:
