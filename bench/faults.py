@@ -97,6 +97,7 @@ class Vehicle:
         self.clock_running = True
         self.odometry: Callable[[Odometry], Odometry] = lambda m: m
         self.flood = 0                   # extra trailer odometry messages per tick
+        self.param_result: Optional[str] = None
         self._last = time.monotonic()
         n.create_timer(PERIOD, self._tick, clock=Clock(clock_type=ClockType.STEADY_TIME))
         self.executor = SingleThreadedExecutor(context=self.ctx)
@@ -194,7 +195,14 @@ def controller_case(name: str, inject: Callable[[Vehicle, Any], str], sim_time: 
         row['expected'] = expected
     finally:
         veh.close()
-        row.update({k: v for k, v in stop(proc).items() if k != 'output'})
+        res = stop(proc)
+        row.update({k: v for k, v in res.items() if k != 'output'})
+        errors = [ln.split(']: ', 1)[-1] for ln in res['output'].splitlines()
+                  if ln.startswith('[ERROR]') and 'rejected' in ln]
+        if errors:
+            row['did'] = f"{row.get('did', '')}; logged ERROR: {errors[0]}"
+        if getattr(veh, 'param_result', None) is not None:
+            row['did'] = f"{row.get('did', '')}; set_parameters: {veh.param_result}"
     bound = INPUT_TIMEOUT + PERIOD
     if row.get('expected') == 'zero':
         row['ok'] = row['zero_after_s'] is not None and row['zero_after_s'] <= bound + 0.05
@@ -213,7 +221,10 @@ def _set_param(veh: Vehicle, name: str, value: Any) -> bool:
     client.wait_for_services(5.0)
     future = client.set_parameters([Parameter(name, value=value)])
     veh.spin_for(5.0, future.done)
-    return bool(future.done() and future.result().results[0].successful)
+    result = future.result().results[0] if future.done() else None
+    veh.param_result = ('no answer' if result is None else 'accepted' if result.successful
+                        else f'refused ({result.reason})')
+    return bool(result is not None and result.successful)
 
 
 def _stop_odometry(veh: Vehicle, proc: Any) -> str:
@@ -262,8 +273,12 @@ def _plan_behind(veh: Vehicle, proc: Any) -> str:
 
 
 def _absurd_poles(veh: Vehicle, proc: Any) -> str:
-    accepted = _set_param(veh, 'flat_poles', [-1e300, -1e300])
-    veh.node.get_logger().info(f'flat_poles -1e300 accepted: {accepted}')
+    _set_param(veh, 'flat_poles', [-1e300, -1e300, -1e300])
+    return 'keeps tracking'
+
+
+def _good_poles(veh: Vehicle, proc: Any) -> str:
+    _set_param(veh, 'flat_poles', [-3.0, -3.0, -3.0])
     return 'keeps tracking'
 
 
@@ -375,7 +390,8 @@ CASES = [
     ('use_sim_time := true, no /clock', _sim_time_on, False),
     ('plan at 1e103 m/s, mid-run', _huge_plan, False),
     ('plan 3 m behind the trailer, to its right, mid-run', _plan_behind, False),
-    ('flat_poles := [-1e300, -1e300]', _absurd_poles, False),
+    ('flat_poles := [-1e300] * 3 (parameter service)', _absurd_poles, False),
+    ('flat_poles := [-3, -3, -3] (parameter service)', _good_poles, False),
     ('SIGINT under a 1 kHz odometry flood', _sigint_under_flood, False),
 ]
 

@@ -21,3 +21,54 @@ def test_three_processes_reach_the_goal(preset, tolerance):
     assert result['ok'] and result['final_error'] < tolerance
     assert result['status'].startswith('goal reached')
     assert result['cmd_vel_nonzero'] > 500
+
+
+def test_sigint_under_an_odometry_flood_exits_cleanly_with_a_zero_twist():
+    """Three rounds: SIGINT while 1 kHz of trailer odometry arrives; exit 0, no traceback."""
+    import os
+    import signal
+    import time
+
+    from geometry_msgs.msg import Twist
+    from nav_msgs.msg import Odometry
+    import rclpy
+    from rclpy.context import Context
+    from rclpy.executors import SingleThreadedExecutor
+    from tractor_trailer_ros.nodes.conversions import make_odometry, ns_to_time
+    ctx = Context()
+    rclpy.init(context=ctx)
+    node = rclpy.create_node('flood', context=ctx)
+    ex = SingleThreadedExecutor(context=ctx)
+    ex.add_node(node)
+    cmds = []
+    node.create_subscription(Twist, 'cmd_vel', cmds.append, 100)
+    pub = node.create_publisher(Odometry, 'trailer/odom', 100)
+    try:
+        for _ in range(3):
+            proc = subprocess.Popen(
+                [sys.executable, '-m', 'tractor_trailer_ros.nodes.flatness_controller'],
+                env=dict(os.environ), stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+                text=True)
+            deadline = time.monotonic() + 30
+            while pub.get_subscription_count() == 0 and time.monotonic() < deadline:
+                ex.spin_once(timeout_sec=0.01)
+            n0 = len(cmds)
+            k = 0
+            while (len(cmds) < n0 + 20 or k < 500) and time.monotonic() < deadline:
+                pub.publish(make_odometry(ns_to_time(k), 'odom', 'trailer_link', 0.0, 0.0,
+                                          0.0, 0.0, 0.0))
+                k += 1
+                ex.spin_once(timeout_sec=0.001)
+            proc.send_signal(signal.SIGINT)
+            while proc.poll() is None and time.monotonic() < deadline:
+                pub.publish(make_odometry(ns_to_time(k), 'odom', 'trailer_link', 0.0, 0.0,
+                                          0.0, 0.0, 0.0))
+                k += 1
+                ex.spin_once(timeout_sec=0.001)
+            out, _ = proc.communicate(timeout=20)
+            assert proc.returncode == 0 and 'Traceback' not in out, out
+            assert k >= 500 and len(cmds) > n0
+            assert (cmds[-1].linear.x, cmds[-1].angular.z) == (0.0, 0.0)
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown(context=ctx)

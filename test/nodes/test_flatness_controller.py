@@ -206,6 +206,25 @@ def test_runtime_parameter_changes_are_validated(ctx, executor):
     assert list(node.get_parameter('flat_poles').value) == [-6.0, -6.0, -6.0]
 
 
+def test_list_parameters_change_through_the_parameter_service(ctx, executor, spin):
+    """As ``ros2 param set`` does it: the service hands the node an array of doubles."""
+    from rclpy.parameter_client import AsyncParameterClient
+    node = _controller(ctx, executor)
+    probe = rclpy.create_node('param_probe', context=ctx)
+    executor.add_node(probe)
+    client = AsyncParameterClient(probe, 'flatness_controller')
+    assert spin(lambda: client.services_are_ready())
+    future = client.set_parameters([Parameter('flat_poles', value=[-3.0, -2.5, -2.0])])
+    assert spin(future.done)
+    assert future.result().results[0].successful, future.result().results[0].reason
+    assert node.config.flat_poles == (-3.0, -2.5, -2.0)
+    future = client.set_parameters([Parameter('flat_poles', value=[-1e300, -2.5, -2.0])])
+    assert spin(future.done)
+    result = future.result().results[0]
+    assert not result.successful and 'flat_poles' in result.reason
+    assert node.config.flat_poles == (-3.0, -2.5, -2.0)
+
+
 def test_stop_publishes_zero(ctx, executor, spin):
     node = _controller(ctx, executor)
     feed = Feeder(ctx, executor)

@@ -9,6 +9,7 @@ defaults, and the check of ``config/tractor_trailer.yaml`` (``test/test_paramete
 Pure data: no ROS import.
 """
 
+import array
 from dataclasses import dataclass
 import math
 from typing import Any, Dict, Optional, Tuple
@@ -78,8 +79,9 @@ class Param:
             value = int(value) if kind is int else float(value)
             self._check_range(value)
             return value
-        # lists: of numbers, or of strings
-        if not isinstance(value, (list, tuple)):
+        # lists: of numbers, or of strings (a change through the parameter service, as
+        # ``ros2 param set`` makes it, arrives as an array.array of doubles)
+        if not isinstance(value, (list, tuple, array.array)):
             raise ValueError(f'{name} must be a list, got {value!r}')
         if self.length is not None and len(value) != self.length:
             raise ValueError(f'{name} must have {self.length} entries, got {len(value)}')

@@ -22,6 +22,7 @@ from geometry_msgs.msg import Twist, TwistStamped
 from nav_msgs.msg import Odometry
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.clock import Clock, ClockType
+from rclpy.duration import Duration
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from sensor_msgs.msg import JointState
@@ -272,9 +273,11 @@ class FlatnessControllerNode(Node):
         stamp = ns_to_time(now_ns) if self.p['cmd_stamped'] else None
         self.cmd_pub.publish(make_twist(v, omega, stamp, self.p['base_frame_id']))
 
-    def stop(self) -> None:
-        """Publish a zero command (on shutdown, and whenever inputs cannot be trusted)."""
+    def stop(self, wait: float = 0.0) -> None:
+        """Publish a zero command; with ``wait`` (s), wait that long for every reader's ack."""
         self.publish(0.0, 0.0)
+        if wait > 0.0:  # on shutdown: the process must not exit before the zero is delivered
+            self.cmd_pub.wait_for_all_acked(Duration(nanoseconds=int(wait * 1e9)))
 
     def _diagnose(self) -> None:
         status = self.supervisor.status
@@ -292,7 +295,7 @@ class FlatnessControllerNode(Node):
 
 def main(args: Optional[list] = None) -> int:
     """Entry point of ``ros2 run tractor_trailer_ros flatness_controller``."""
-    return run_node(FlatnessControllerNode, args, on_shutdown=lambda n: n.stop())
+    return run_node(FlatnessControllerNode, args, on_shutdown=lambda n: n.stop(wait=0.5))
 
 
 if __name__ == '__main__':
