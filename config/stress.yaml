@@ -16,8 +16,8 @@ plant_simulator:
 
 flatness_controller:
   ros__parameters:
-    flat_poles: [-1.5, -1.5, -1.5]
-    paper_poles: [-1.5, -1.5]
+    flat_poles: [-1.0, -1.0, -1.0]  # slower than realistic: 0.25 s of lag + delay
+    paper_poles: [-1.0, -1.0]
     v_eps: 0.3
     filter_time_constant: 0.1
     low_speed_fade: true
