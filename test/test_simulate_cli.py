@@ -55,3 +55,12 @@ def test_params_file_is_read(tmp_path, capsys):
     f.write_text('not: [valid')
     assert main(['--params-file', str(f)]) == 1
     assert 'not valid YAML' in capsys.readouterr().err
+
+
+def test_demo_takes_the_plant_presets_and_reaches_the_goal_over_topics(tmp_path, capsys):
+    """demo --plant realistic: the plant preset's files, over ROS in lock-step, to the goal."""
+    from tractor_trailer_ros.apps.demo import main as demo
+    assert demo(['--plant', 'realistic', '--seed', '2', '--json', '--output',
+                 str(tmp_path)]) == 0
+    out = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
+    assert out['status'].startswith('goal reached') and out['goal_error'] <= 0.05

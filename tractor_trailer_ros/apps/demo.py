@@ -8,6 +8,7 @@ Table-3 report printed (``--json``: the same JSON as ``simulate --json``).
 
 import argparse
 from dataclasses import dataclass
+import math
 from pathlib import Path
 import sys
 import time
@@ -21,12 +22,13 @@ from rclpy.parameter import Parameter
 from .analyze import report_of
 from ..analysis.analyze import Analysis, analyze
 from ..analysis.report import markdown_table, to_json
-from ..config_file import ConfigError, default_params_file, load_params
+from ..config_file import ConfigError, default_params_file, load_layers, preset_files, PRESETS
 from ..core.controllers import CONTROLLERS
 from ..core.parameters import CONTROLLER, default, node_params, NODES, PLANT, RECORDER
 from ..core.parameters import TRAJECTORY
 from ..core.planner import CubicSCurve
 from ..core.scenarios import make_scenario
+from ..core.supervisor import Level
 from ..nodes.flatness_controller import FlatnessControllerNode
 from ..nodes.plant_simulator import PlantSimulatorNode
 from ..nodes.recorder import RecorderNode
@@ -111,9 +113,21 @@ def build_system(context: Context, scenario: str = 'paper', params: Optional[dic
     return System(traj, ctl, plant, rec)
 
 
+def _ended(system: System) -> bool:
+    """Tell whether the controller is done: at the goal, given up, finished, or in ERROR."""
+    status = system.controller.supervisor.status
+    return status.level == Level.ERROR or status.message.startswith(
+        ('goal reached', 'goal not reached', 'finished'))
+
+
 def spin_until_finished(executor: SingleThreadedExecutor, systems: List[System],
                         wall_timeout: float = 120.0, tail: float = 0.05) -> bool:
-    """Spin until every system's trajectory has ended (plus ``tail`` s of sim time)."""
+    """
+    Spin until every system's trajectory has ended (plus ``tail`` s of sim time).
+
+    And until the controller is done (``_ended``): with ``goal_tolerance`` it drives on after
+    the plan until it has reached the goal or given up; ``fit_plan`` may have slowed the plan.
+    """
     deadline = time.monotonic() + wall_timeout
     while time.monotonic() < deadline:
         executor.spin_once(timeout_sec=0.05)
@@ -121,7 +135,7 @@ def spin_until_finished(executor: SingleThreadedExecutor, systems: List[System],
         for s in systems:
             t = s.trajectory
             if t.start_ns is None or t.get_clock().now().nanoseconds < (
-                    t.start_ns + int((t.reference.duration + tail) * 1e9)):
+                    t.start_ns + int((t.reference.duration + tail) * 1e9)) or not _ended(s):
                 done = False
         if done:
             return True
@@ -147,10 +161,15 @@ def run(scenario: str = 'paper', params: Optional[dict] = None, output_dir: str 
         executor.spin_once(timeout_sec=0.01)
         bag = str(system.recorder.path)
         cfg = system.controller.config
+        end = system.trajectory.reference.sample(system.trajectory.reference.duration).z
+        q = system.plant.q
+        outcome = {'goal_error': float(math.hypot(q[0] - end[0], q[1] - end[1])),
+                   'status': system.controller.supervisor.status.message}
         system.destroy()
         system = None
         a = analyze(bag, hitch_length=cfg.hitch_length)
         report = report_of(a, scenario, cfg.controller, cfg.control_rate)
+        report.update(outcome)
         report.update({'bag': bag, 'wall_time': wall})
         return report, a
     finally:
@@ -165,7 +184,12 @@ def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog='demo', description=__doc__.splitlines()[0])
     p.add_argument('--scenario', default='paper', choices=SCENARIOS)
     p.add_argument('--controller', choices=CONTROLLERS, default=None)
-    p.add_argument('--params-file', default=None, help='default: config/tractor_trailer.yaml')
+    p.add_argument('--plant', choices=PRESETS, default=None,
+                   help='plant preset: its params files after the default one')
+    p.add_argument('--seed', type=int, default=None, help='noise seed of the plant')
+    p.add_argument('--params-file', action='append', default=None,
+                   help='params file (repeatable, later files win; default: '
+                        'config/tractor_trailer.yaml)')
     p.add_argument('--output', default='bags', help='directory for the bag (default ./bags)')
     p.add_argument('--json', action='store_true', help='print one JSON object (SI units)')
     p.add_argument('--plots', metavar='DIR', help='also write the figures into DIR')
@@ -178,10 +202,12 @@ def main(argv: Optional[List[str]] = None) -> int:
     """Entry point of ``ros2 run tractor_trailer_ros demo``."""
     args = build_parser().parse_args(sys.argv[1:] if argv is None else argv)
     try:
-        path = args.params_file or str(default_params_file())
+        files = (preset_files(args.plant) if args.plant else []) + (args.params_file or [])
         params: Dict[str, Any] = {}
         for node in NODES:
-            params.update(load_params(path, node))
+            params.update(load_layers(files or [str(default_params_file())], node))
+        if args.seed is not None:
+            params['noise_seed'] = args.seed
         if args.controller:
             params['controller'] = args.controller
         report, analysis = run(args.scenario, params, args.output)
