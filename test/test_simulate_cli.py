@@ -58,7 +58,7 @@ def test_params_file_is_read(tmp_path, capsys):
 
 
 def test_demo_takes_the_plant_presets_and_reaches_the_goal_over_topics(tmp_path, capsys):
-    """demo --plant realistic: the plant preset's files, over ROS in lock-step, to the goal."""
+    """With --plant realistic: the plant preset's files, over ROS in lock-step, to the goal."""
     from tractor_trailer_ros.apps.demo import main as demo
     assert demo(['--plant', 'realistic', '--seed', '2', '--json', '--output',
                  str(tmp_path)]) == 0
