@@ -163,3 +163,27 @@ def test_realistic_preset_reaches_every_goal(scenario):
     assert r['goal_reached'] and r['goal_error'] <= 0.05
     assert not r['jackknifed'] and r['non_finite_commands'] == 0
     assert r['max_hitch_angle'] < ControllerConfig().hitch_limit
+
+
+@pytest.mark.parametrize('reverse', [False, True])
+def test_a_trailer_at_rest_beside_its_goal_backs_off_and_drives_in(reverse):
+    """At rest 49 mm beside the goal, 20 mm short of it (53 mm off; tolerance 50 mm)."""
+    from tractor_trailer_ros.core.goal import GoalApproach, REACHED
+    from tractor_trailer_ros.core.planner import CubicSCurve
+    from tractor_trailer_ros.core.plant import Plant
+    plan = CubicSCurve((0.0, 0.0), (-4.0, 0.0) if reverse else (4.0, 0.0), 8.0, reverse)
+    cfg = ControllerConfig(hitch_length=D, flat_poles=(-2.0,) * 3, accel_limit=1.0,
+                           angular_accel_limit=2.0, v_eps=0.3, low_speed_fade=True)  # realistic
+    goal = GoalConfig(tolerance=0.05)
+    approach = GoalApproach(plan, cfg, goal, make_controller)
+    short = 0.02 if reverse else -0.02  # the trailer faces +x in both plans
+    plant = Plant(np.array([plan.goal[0] + short, 0.049, 0.0, 0.0]), D)
+    assert approach.distance(plant.q) > goal.tolerance
+    t = plan.duration
+    while approach.phase == 'approaching' and t < plan.duration + goal.timeout + 1.0:
+        cmd, _ = approach.step(t, plant.q.copy())
+        plant.advance(np.zeros(2) if cmd is None else np.array([cmd.v, cmd.omega]), cfg.dt)
+        t += cfg.dt
+    assert approach.phase == REACHED, approach.reason
+    assert approach.distance(plant.q) <= goal.tolerance
+    assert approach.segments >= 2  # a back-off (forward plan) or pull-forward (reverse), then in

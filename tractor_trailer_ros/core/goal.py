@@ -8,13 +8,13 @@ short rest-to-rest straight S-curves on the plan's final line (through G along t
 final heading), in the plan's own direction of travel, from K's projection on that line to G:
 each starts with the trailer's own heading and only the lateral offset to correct. A trailer
 that backed up to beside its goal pulls forward along the line (the stable direction) and backs
-in again. Before each
-segment the tractor is brought to rest (the drive's lag and limits included). Each segment is
-timed from the distance, a gentle speed and the drive's acceleration. It gives up, with the
-reason, when the trailer has overshot G or stopped beside it on a forward plan (backing up is an
-unstable manoeuvre of its own: a route plan's job, not a terminal correction's), or longer than
-``timeout``
-(s) after the end of the plan.
+in again; one that stopped beside its goal on a forward plan backs up straight along the line,
+slowly, and drives in again (at most ``MAX_BACKOFFS`` times). Before each segment the tractor is
+brought to rest (the drive's lag and limits included). Each segment is timed from the distance,
+a gentle speed and the drive's acceleration. It gives up, with the reason, when the trailer has
+overshot G (going back past the goal is a route plan's job, not a terminal correction's), stopped
+beside it once more after its back-offs, or longer than ``timeout`` (s) after the end of the
+plan.
 """
 
 from dataclasses import dataclass
@@ -29,6 +29,8 @@ from .planner import CubicSCurve, Reference
 from .plant import rate_limit
 
 APPROACHING, REACHED, FAILED = 'approaching', 'reached', 'failed'
+#: Straight back-offs a forward plan may make when it stopped beside its goal.
+MAX_BACKOFFS = 2
 
 
 @dataclass(frozen=True)
@@ -78,6 +80,7 @@ class GoalApproach:
         self.error = math.inf
         self.settle_until: Optional[float] = None
         self.reason = ''  # why the goal cannot be reached
+        self.backoffs = 0
         self.t_last: Optional[float] = None
 
     def distance(self, q: np.ndarray) -> float:
@@ -102,13 +105,19 @@ class GoalApproach:
         too_close = remaining < 0.5 * tol or (
             self.plan.reverse and abs(lateral) > 0.5 * tol and remaining < 4.0 * abs(lateral))
         if too_close:
-            if not self.plan.reverse:
+            back = max(self.goal.back_off, 6.0 * abs(lateral))
+            if self.plan.reverse:
+                # backing into a goal: pull forward along the line (the stable direction), so
+                # that the next reverse segment has room to correct the offset on its way
+                end, reverse = self.target + back * self.axis, False
+            elif self.backoffs < MAX_BACKOFFS:
+                # stopped beside the goal: back up straight along the line, slowly, then drive
+                # in again with room to correct the offset
+                end, reverse = self.target - back * self.axis, True
+                self.backoffs += 1
+            else:
                 self.reason = f'stopped beside the goal, {abs(lateral):.3f} m off its line'
                 return False
-            # backing into a goal: pull forward along the line (the stable direction), so that
-            # the next reverse segment has room to correct the offset on its way
-            back = max(self.goal.back_off, 6.0 * abs(lateral))
-            end, reverse = self.target + back * self.axis, False
         dist = float(np.linalg.norm(end - start))
         acc = 0.5 * (self.config.accel_limit or 1.0)
         duration = max(1.5 * dist / self.goal.speed, math.sqrt(6.0 * dist / acc), 1.0)
