@@ -24,7 +24,7 @@ from tractor_trailer_ros.core.controllers import ControllerConfig, make_controll
 from tractor_trailer_ros.core.planner import paper_reference
 from tractor_trailer_ros.core.scenarios import make_scenario
 from tractor_trailer_ros.core.simulation import simulate
-from tractor_trailer_ros.nodes import demo
+from tractor_trailer_ros.apps import demo
 from tractor_trailer_ros.nodes.common import LATCHED_QOS
 from tractor_trailer_ros.nodes.conversions import make_odometry, ns_to_time, trajectory_to_msg
 from trajectory_msgs.msg import MultiDOFJointTrajectory
@@ -76,8 +76,17 @@ class Feeder(Node):
             self.lags.append(time.perf_counter() - self.last_pub)
 
 
+#: The controller variants measured: its trigger parameter.
+TRIGGERS = {'controller': 'timer', 'controller-odometry': 'odometry'}
+
+
 def latency(target: str, seconds: float = 5.0) -> tuple:
-    """p50, p99 (s) of odometry-publish to cmd_vel-receipt for 'controller'/'echo', in/out."""
+    """
+    Return p50, p99, max (s) and count of odometry-publish to cmd_vel-receipt lags.
+
+    ``target``: 'echo', 'controller' (trigger timer) or 'controller-odometry', then '/in' or
+    '/out' (in this process, or as its own process over DDS on loopback).
+    """
     env_domain = str(70 + os.getpid() % 20)
     os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
     os.environ['ROS_DOMAIN_ID'] = env_domain
@@ -90,9 +99,11 @@ def latency(target: str, seconds: float = 5.0) -> tuple:
     other = None
     kind, where = target.split('/')
     if where == 'in':
-        if kind == 'controller':
+        if kind.startswith('controller'):
+            from rclpy.parameter import Parameter
             from tractor_trailer_ros.nodes.flatness_controller import FlatnessControllerNode
-            other = FlatnessControllerNode(context=ctx)
+            other = FlatnessControllerNode(context=ctx, parameter_overrides=[
+                Parameter('trigger', value=TRIGGERS[kind])])
         else:
             other = rclpy.create_node('echo', context=ctx)
             pub = other.create_publisher(Twist, 'cmd_vel', 10)
@@ -100,8 +111,9 @@ def latency(target: str, seconds: float = 5.0) -> tuple:
                                       10)
         ex.add_node(other)
     else:
-        cmd = ([sys.executable, '-m', 'tractor_trailer_ros.nodes.flatness_controller']
-               if kind == 'controller' else [sys.executable, '-c', ECHO])
+        cmd = ([sys.executable, '-m', 'tractor_trailer_ros.nodes.flatness_controller',
+                '--ros-args', '-p', f'trigger:={TRIGGERS[kind]}']
+               if kind.startswith('controller') else [sys.executable, '-c', ECHO])
         proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     try:
         deadline = time.monotonic() + 20
@@ -121,11 +133,19 @@ def latency(target: str, seconds: float = 5.0) -> tuple:
             if n is not None:
                 n.destroy_node()
         rclpy.try_shutdown(context=ctx)
-    return float(np.percentile(lags, 50)), float(np.percentile(lags, 99)), len(lags)
+    return (float(np.percentile(lags, 50)), float(np.percentile(lags, 99)), float(lags.max()),
+            len(lags))
 
 
 def main() -> None:
-    """Print the benchmark tables."""
+    """Print the benchmark tables (``--latency-only``: skip the demo speed)."""
+    if '--latency-only' not in sys.argv:
+        demo_speed()
+    latency_table()
+
+
+def demo_speed() -> None:
+    """Print the demo's sim-time speed against the pure core."""
     sc = make_scenario('paper', 0.5)
     t0 = time.perf_counter()
     simulate(make_controller(ControllerConfig(), sc.reference), sc.q0)
@@ -140,16 +160,21 @@ def main() -> None:
     print(f'| core simulate (1 ms plant) | {core:.1f} | 1.00 |')
     print(f'| demo over topics, recorded (lock-step) | {speed:.1f} | {speed / core:.2f} |')
     print()
-    print('| odometry -> cmd_vel | p50 (ms) | p99 (ms) | samples | p50 / echo p50 |')
-    print('|---|---:|---:|---:|---:|')
+
+
+def latency_table() -> None:
+    """Print odometry -> cmd_vel latency: the echo node, then the controller's triggers."""
+    print('| odometry -> cmd_vel | p50 (ms) | p99 (ms) | max (ms) | samples | p99 / echo p99 |')
+    print('|---|---:|---:|---:|---:|---:|')
     for where in ('in', 'out'):
         echo = latency(f'echo/{where}')
-        ctl = latency(f'controller/{where}')
         label = 'in-process' if where == 'in' else 'across processes'
-        print(f'| echo node, {label} | {echo[0] * 1e3:.2f} | {echo[1] * 1e3:.2f} | {echo[2]} '
-              '| 1.00 |')
-        print(f'| flatness_controller (100 Hz timer), {label} | {ctl[0] * 1e3:.2f} | '
-              f'{ctl[1] * 1e3:.2f} | {ctl[2]} | {ctl[0] / echo[0]:.2f} |')
+        rows = [('echo node', echo)] + [
+            (f'flatness_controller, trigger {TRIGGERS[k]}', latency(f'{k}/{where}'))
+            for k in TRIGGERS]
+        for name, r in rows:
+            print(f'| {name}, {label} | {r[0] * 1e3:.2f} | {r[1] * 1e3:.2f} | '
+                  f'{r[2] * 1e3:.2f} | {r[3]} | {r[1] / echo[1]:.2f} |')
 
 
 if __name__ == '__main__':

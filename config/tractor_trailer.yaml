@@ -42,6 +42,7 @@ flatness_controller:
     plan_in_background: true      # 'optimal': solve its plan in a thread (zero Twist meanwhile)
     base_frame_id: base_link      # the tractor's frame: TwistStamped commands, TF poses
     pose_source: odometry         # odometry | tf (a robot that publishes only /tf)
+    trigger: timer                # timer (control_rate) | odometry (a command per fresh odometry set)
 
 plant_simulator:
   ros__parameters:

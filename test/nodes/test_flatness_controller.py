@@ -284,6 +284,30 @@ def test_use_sim_time_switched_on_without_clock_gives_zero_and_a_warning(ctx, ex
     assert all(c[1:] == (0.0, 0.0) for c in feed.cmds[n1:])
 
 
+@pytest.mark.parametrize('trigger', ['timer', 'odometry'])
+def test_odometry_trigger_commands_once_per_complete_set(ctx, executor, spin, trigger):
+    """With trigger odometry: a command as soon as both odometries of one instant are in."""
+    node = _controller(ctx, executor, trigger=trigger)
+    sent = []
+    node.publish = lambda v, w: sent.append((v, w))
+    st = REF.state(0.0, D)
+    for k in range(1, 4):
+        stamp = ns_to_time(k * 10_000_000)
+        node._on_trailer(make_odometry(stamp, 'odom', 'trailer_link', st.x, st.y, st.theta,
+                                       0.0, 0.0))
+        n_after_trailer = len(sent)
+        node._on_tractor(make_odometry(stamp, 'odom', 'base_link', st.x + D, st.y, st.phi,
+                                       0.0, 0.0))
+        assert n_after_trailer == (k - 1 if trigger == 'odometry' else 0)
+        assert len(sent) == (k if trigger == 'odometry' else 0)
+    node._on_tractor(make_odometry(ns_to_time(30_000_000), 'odom', 'base_link', st.x + D, st.y,
+                                   st.phi, 0.0, 0.0))
+    assert len(sent) == (3 if trigger == 'odometry' else 0)  # the same instant again: no step
+    feed = Feeder(ctx, executor)  # the timer still runs the loop (here: zero, no plan)
+    feed.odom = False
+    assert spin(lambda: len(sent) > 5)
+
+
 def test_plan_in_another_frame_is_rejected_and_the_previous_kept(ctx, executor, spin):
     node = _controller(ctx, executor)
     feed = Feeder(ctx, executor)

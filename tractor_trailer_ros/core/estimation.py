@@ -82,6 +82,13 @@ class StateEstimator:
         if name == self.primary or self.estimate is None:
             self._correct()
 
+    def complete_set(self) -> Optional[float]:
+        """Return the stamp (s) if every required input holds a measurement of that instant."""
+        if not self.complete:
+            return None
+        stamps = [v[1] for v in self.latest.values()]
+        return stamps[0] if max(stamps) - min(stamps) < 1e-6 else None
+
     def applied(self, v: float, omega: float, t: Optional[float] = None) -> None:
         """Record the command sent at time t (s), v (m/s) and omega (rad/s)."""
         self.last_u = np.array([v, omega], dtype=float)

@@ -172,6 +172,10 @@ SCHEMA: Tuple[Param, ...] = (
           "its pose with pose_source 'tf'", _C),
     Param('trailer_frame_id', 'trailer_link', '', "the trailer's frame (K), for pose_source 'tf'",
           _C),
+    Param('trigger', 'timer', '', "when a command is computed: on the 'timer' at control_rate, or "
+          "as soon as a complete, fresh set of 'odometry' arrives (latency = compute + "
+          'transport; the timer then only covers a period without odometry)', _C,
+          choices=('timer', 'odometry')),
     Param('pose_source', 'odometry', '', 'poses from the odometry topics, or from /tf (odom -> '
           'base_frame_id, odom -> trailer_frame_id) for a robot that publishes only TF', _C,
           choices=('odometry', 'tf')),

@@ -71,6 +71,8 @@ class FlatnessControllerNode(Node):
         self._planner_law: Any = None
         self._plan_done_ns = 0
         self._logged: Optional[Status] = None
+        self._triggered_stamp = -float('inf')
+        self._last_step = -float('inf')
         self.cmd_pub = self.create_publisher(
             TwistStamped if self.p['cmd_stamped'] else Twist, 'cmd_vel', 10)
         self.diag_pub = self.create_publisher(DiagnosticArray, 'diagnostics', 10)
@@ -151,6 +153,11 @@ class FlatnessControllerNode(Node):
     def _take(self, name: str, values: tuple, msg: Any) -> None:
         self.estimator.update(name, values, stamp_ns(msg) * 1e-9)
         self.supervisor.received_input(name, time.monotonic())
+        if self.p['trigger'] == 'odometry':
+            stamp = self.estimator.complete_set()
+            if stamp is not None and stamp > self._triggered_stamp:
+                self._triggered_stamp = stamp
+                self._tick(triggered=True)
 
     def _on_trailer(self, msg: Odometry) -> None:
         try:
@@ -235,7 +242,12 @@ class FlatnessControllerNode(Node):
         """[x, y, phi, theta] at now_ns (predicted from the odometry stamp if enabled)."""
         return self.estimator.state(now_ns * 1e-9)
 
-    def _tick(self) -> None:
+    def _tick(self, triggered: bool = False) -> None:
+        """One control step: on odometry (``trigger: odometry``) or on the timer."""
+        if not triggered and self.p['trigger'] == 'odometry' and (
+                time.monotonic() - self._last_step < 1.5 * self.config.dt):
+            return  # the odometry drives the loop; the timer covers only its silence
+        self._last_step = time.monotonic()
         now_ns = self.get_clock().now().nanoseconds
         t = (now_ns - self.start_ns) * 1e-9
         self._prepare(now_ns, t)
