@@ -20,11 +20,11 @@ from rclpy.context import Context
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 
+from tractor_trailer_ros.apps import demo
 from tractor_trailer_ros.core.controllers import ControllerConfig, make_controller
 from tractor_trailer_ros.core.planner import paper_reference
 from tractor_trailer_ros.core.scenarios import make_scenario
 from tractor_trailer_ros.core.simulation import simulate
-from tractor_trailer_ros.apps import demo
 from tractor_trailer_ros.nodes.common import LATCHED_QOS
 from tractor_trailer_ros.nodes.conversions import make_odometry, ns_to_time, trajectory_to_msg
 from trajectory_msgs.msg import MultiDOFJointTrajectory
