@@ -38,6 +38,8 @@ def build_parser() -> argparse.ArgumentParser:
     """Build the command-line parser."""
     p = argparse.ArgumentParser(prog='simulate', description=__doc__.splitlines()[1])
     p.add_argument('--scenario', default='paper', choices=sorted(SCENARIOS))
+    p.add_argument('--route', metavar='FILE', default=None,
+                   help='follow this route file (YAML, README: routes) instead of a scenario')
     p.add_argument('--controller', choices=CONTROLLERS, default=None,
                    help='tracking law (default: from the params file)')
     p.add_argument('--plant', choices=PRESETS, default=None,
@@ -119,8 +121,63 @@ def run(args: argparse.Namespace) -> Dict[str, Any]:
                               ('control_rate', args.control_rate),
                               ('omega_max', args.omega_max), ('v_max', args.v_max),
                               ('initial_speed', args.initial_speed)) if v is not None}
+    if args.route:
+        return run_route(args.route, files, args.controller, args.seed, over, args.t_end,
+                         args.plant_dt, plant=args.plant is not None)
     return run_scenario(args.scenario, files, args.plant is not None, args.controller,
                         args.seed, over, args.t_end, args.plant_dt)
+
+
+def run_route(path: str, files: Sequence[str], controller: Optional[str] = None,
+              seed: Optional[int] = None, overrides: Optional[Dict[str, Any]] = None,
+              t_end: Optional[float] = None, plant_dt: float = 1e-3, plant: bool = True
+              ) -> Dict[str, Any]:
+    """
+    Plan the route of ``path`` within the controller's limits and follow it (supervised).
+
+    The trailer starts at rest at the route's start with its heading. The report adds
+    ``goal_error`` (m), ``final_heading_error`` (rad), ``max_cross_track`` (m, largest distance
+    from K to the planned path), ``duration`` (s, planned) and ``optimal_duration`` (s, the
+    time-optimal profile along the same geometry).
+    """
+    from ..core.routes import load_route, plan_route, RouteLimits
+    ctl = load_layers(files, CONTROLLER)
+    cfg = ControllerConfig.from_params(ctl, controller=controller, **(overrides or {}))
+    frame, segments = load_route(path)
+    route = plan_route(segments, RouteLimits.from_config(cfg), frame_id=frame)
+    q0 = route.state(0.0, cfg.hitch_length).q
+    plant_cfg = (PlantConfig.from_params(load_layers(files, PLANT), noise_seed=seed) if plant
+                 else PlantConfig())
+    limits = SafetyLimits(ctl.get('input_timeout', default('input_timeout')),
+                          ctl.get('jackknife_limit', default('jackknife_limit')))
+    result = simulate(make_controller(cfg, route), q0, t_end, plant_dt, plant=plant_cfg,
+                      goal=GoalConfig.from_params(ctl),
+                      filter_time_constant=ctl.get('filter_time_constant', 0.0),
+                      limits=limits.check(cfg))
+    o = result.outcome
+    qf = result.q[-1]
+    heading_error = math.remainder(float(qf[3]) - route.rest_heading(route.duration),
+                                   2.0 * math.pi)
+    extra = {'route': path, 'plant': dataclasses.asdict(plant_cfg), 'goal_error': o.goal_error,
+             'final_heading_error': abs(heading_error),
+             'max_cross_track': max_cross_track(route, result.q[:, :2]),
+             'max_hitch_angle': o.max_hitch_angle, 'jackknifed': o.jackknifed,
+             'goal_reached': o.goal_reached, 'non_finite_commands': o.non_finite_commands,
+             'status': o.status, **route.report(), 'run_time': float(result.t[-1])}
+    window = result.t <= route.duration + 1e-9
+    errors = tracking_errors(_window(result, window).series())
+    extra['saturated_fraction'] = float(result.saturated[window].mean())
+    return report_dict('route', cfg.controller, cfg.hitch_length, cfg.control_rate,
+                       int(window.sum()), errors, extra)
+
+
+def max_cross_track(route: Any, xy: np.ndarray) -> float:
+    """Largest distance (m) from the points ``xy`` to the route's planned path."""
+    from scipy.spatial import cKDTree
+    pts = np.concatenate([seg.curve.at(np.linspace(0.0, seg.curve.length,
+                                                   max(2, int(seg.curve.length / 0.005))))[0]
+                          for seg in route.segments])
+    return float(cKDTree(pts).query(xy)[0].max())
 
 
 def main(argv: Optional[List[str]] = None) -> int:

@@ -91,11 +91,14 @@ def simulate(controller: Controller, q0: np.ndarray, t_end: Optional[float] = No
     ``t_end`` defaults to the reference's duration. With ``plant`` or ``goal`` the run is
     supervised (module docstring; ``filter_time_constant``, ``limits`` and ``fit_plan`` as the
     node's parameters), ``t_end`` defaults to the end of the goal approach, and ``outcome`` is set.
+    A ``core.routes.Route`` as the controller's reference always runs supervised: segment by
+    segment, each with its own direction.
     """
     cfg = controller.config
     plant_dt = check_positive('plant_dt', plant_dt)
     sub = _substeps(cfg.dt, cfg.control_rate, plant_dt)
-    if plant is not None or goal is not None:
+    if plant is not None or goal is not None or getattr(controller.reference, 'segments', None):
+        # (a route runs segment by segment: in the supervisor)
         return _supervised(controller, q0, t_end, plant_dt, sub, plant or PlantConfig(),
                            goal or GoalConfig(tolerance=0.0), filter_time_constant, limits,
                            fit_plan)
@@ -181,7 +184,8 @@ def _supervised(controller: Controller, q0: np.ndarray, t_end: Optional[float],
                     st.startswith('goal') or st == 'finished'):
                 stop_at = tk + settle
         sample = reference.sample(tk)
-        rs = controller.reference_state(sample)
+        rs = (reference.state(tk, cfg.hitch_length) if sup.route is not None
+              else controller.reference_state(sample))
         q[k], cmd[k], ref_z[k] = plant.q, plant.drive.actual, sample.z
         ref_vk[k], ref_v[k], sat[k] = rs.v_trailer, rs.v, limited
         if tk >= stop_at:

@@ -28,7 +28,7 @@ timer that calls ``decide`` never fires): zero, WARN, once ``input_timeout`` has
 from dataclasses import dataclass
 import enum
 import math
-from typing import Callable, Dict, List, Optional, Sequence, Tuple
+from typing import Any, Callable, Dict, List, Optional, Sequence, Tuple
 
 import numpy as np
 
@@ -123,6 +123,10 @@ class Supervisor:
         self.controller: Optional[Controller] = None
         self.started = False
         self.preparing = False
+        self.route: Optional[Any] = None  # a core.routes.Route, run segment by segment
+        self.segment = 0
+        self.segment_offset = 0.0
+        self.approach_offset = 0.0
         self.status = WAITING_PLAN
         self.last_decision = -math.inf
         self.events: List[Tuple[Level, str]] = []
@@ -147,7 +151,16 @@ class Supervisor:
 
         With ``fit_plan`` a plan faster than the limits allow is slowed uniformly to fit them.
         """
-        if self.fit_plan:
+        self.route = reference if getattr(reference, 'segments', None) else None
+        self.segment = 0
+        self.approach_offset = 0.0
+        self.segment_offset = 0.0
+        if self.route is not None:
+            # a route runs segment by segment, each a plan of its own direction (they meet at
+            # rest); it was planned within the limits, so fit_plan does not apply
+            name = law.name if law is not None else self.config.controller
+            law = self.factory(self.config.with_controller(name), self.route.segments[0])
+        elif self.fit_plan:
             rate = fit_rate(reference, self.config)
             if rate < 1.0:
                 reference = TimeScaled(reference, rate)
@@ -161,6 +174,23 @@ class Supervisor:
         self.started = False
         self.preparing = False
         return self.controller
+
+    def _next_segment(self, t: float) -> None:
+        """Past the end of a route's segment (at rest): the next segment, with a fresh law."""
+        route = self.route
+        while (self.segment + 1 < len(route.segments)
+               and t > route.offsets[self.segment + 1]):
+            self.segment += 1
+            self.segment_offset = float(route.offsets[self.segment])
+            u = self.controller.u_sent
+            self.controller = self.factory(self.config.with_controller(self.controller.name),
+                                           route.segments[self.segment])
+            self.controller.start_from(u)
+            self.started = False
+            seg = route.segments[self.segment]
+            self.events.append((Level.OK, f'route segment {self.segment + 1} of '
+                                f"{len(route.segments)}: {'reverse' if seg.reverse else 'forward'}"
+                                f', {seg.duration:.2f} s'))
 
     def reconfigure(self, config: ControllerConfig, limits: SafetyLimits,
                     goal: Optional[GoalConfig] = None) -> None:
@@ -206,8 +236,8 @@ class Supervisor:
                                 'over'))
 
     def _fall_back(self, why: str) -> None:
-        self.controller = self.factory(self.config.with_controller(self.fallback_law),
-                                       self.reference)
+        plan = self.reference if self.route is None else self.route.segments[self.segment]
+        self.controller = self.factory(self.config.with_controller(self.fallback_law), plan)
         self.started = False
         self.events.append((Level.WARN, f'{why}: tracking with the {self.fallback_law} law'))
 
@@ -260,12 +290,15 @@ class Supervisor:
                                      'rad'))
         if finished:
             return self._approach(t, q)
+        if self.route is not None:
+            self._next_segment(t)
         if self.controller.needs_preparation and not self.controller.prepared:
             self._fall_back(f'the {self.controller.name} law was never prepared')
+        tl = t - self.segment_offset  # the law's time: from its segment's start
         if not self.started:
-            self.controller.reset(t, q)
+            self.controller.reset(tl, q)
             self.started = True
-        cmd = self.controller.step(t, q, self.controller.reference.sample(t))
+        cmd = self.controller.step(tl, q, self.controller.reference.sample(tl))
         if cmd.invalid:
             self.counts['non_finite_commands'] += 1
             return self._zero(NON_FINITE_COMMAND)
@@ -293,9 +326,11 @@ class Supervisor:
     def _approach(self, t: float, q: np.ndarray) -> Decision:
         if self.approach is None:
             u = tuple(self.controller.u_sent)
-            self.approach = GoalApproach(self.reference, self.config, self.goal, self.factory, u,
-                                         t)
-        cmd, _ = self.approach.step(t, q)
+            plan = self.reference if self.route is None else self.route.segments[-1]
+            self.approach_offset = 0.0 if self.route is None else float(self.route.offsets[-2])
+            self.approach = GoalApproach(plan, self.config, self.goal, self.factory, u,
+                                         t - self.approach_offset)
+        cmd, _ = self.approach.step(t - self.approach_offset, q)
         if cmd is None:
             return self._zero(self._end_status())
         if cmd.invalid:
