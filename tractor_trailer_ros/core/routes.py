@@ -6,9 +6,9 @@ waypoints for the trailer point K (x, y in m), with an optional final heading of
 (rad). Each segment becomes a :class:`SegmentTrajectory` of the flat output, continuous to the
 third derivative (as the flat tracker needs), rest to rest; segments meet at rest. Per segment:
 
-1. **Geometry.** Nearly collinear points are merged (Ramer-Douglas-Peucker within
-   ``tolerance`` m): a dense, slightly noisy path from a planner loses its noise. Every corner
-   is replaced by a blend whose heading turns as a septic smoothstep over its length (curvature
+1. **Geometry.** A dense path (a planner's, points closer than ``DENSE``) is smoothed along
+   itself and resampled: it loses its noise. Of sparse waypoints, nearly collinear ones are merged
+   (Ramer-Douglas-Peucker within ``tolerance`` m) and every corner is replaced by a blend whose heading turns as a septic smoothstep over its length (curvature
    and its first two derivatives 0 at both ends, so omega and domega/dt stay continuous), of
    ``corner_radius`` where the legs allow. A quintic spline through the blended polyline, in arc length, is the curve.
 2. **The hitch.** Along the path, beta = atan(s d kappa) (s = +1 forward, -1 in reverse): the
@@ -43,6 +43,10 @@ MARGIN = 0.8
 HITCH_MARGIN = 0.95
 #: Drive limits assumed when the controller's are 0 ("no limit"): m/s^2, rad/s^2.
 DEFAULT_ACCEL = (1.0, 2.0)
+#: A path whose points are closer than this (m, median) is a planner's: it is smoothed along
+#: itself and resampled every RESAMPLE m instead of having its corners blended.
+DENSE = 0.2
+RESAMPLE = 0.25
 #: Backing up, the hitch angle diverges at the rate |v| / d: the planned reverse speed keeps
 #: that rate below this (1/s), so that the feedback, lag and delay included, stays ahead of it.
 REVERSE_RATE = 1.0
@@ -163,6 +167,37 @@ def simplify(points: np.ndarray, tolerance: float) -> np.ndarray:
     return points[keep]
 
 
+def _is_dense(points: np.ndarray) -> bool:
+    return len(points) >= 5 and float(np.median(np.hypot(*np.diff(points, axis=0).T))) < DENSE
+
+
+def resample(points: np.ndarray, step: float) -> np.ndarray:
+    """Points every ``step`` m of arc length along the polyline (both ends kept)."""
+    s = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(points, axis=0).T))])
+    n = max(2, int(round(s[-1] / step)) + 1)
+    at = np.linspace(0.0, s[-1], n)
+    return np.stack([np.interp(at, s, points[:, 0]), np.interp(at, s, points[:, 1])], axis=1)
+
+
+def denoise(points: np.ndarray, tolerance: float) -> np.ndarray:
+    """
+    Smooth a dense path along itself (a Gaussian over about ``5 tolerance`` m); ends kept.
+
+    A planner's noise of the order of the tolerance goes; turns of a metre stay (their apex
+    moves inward by a few millimetres).
+    """
+    spacing = float(np.median(np.hypot(*np.diff(points, axis=0).T)))
+    width = 5.0 * tolerance / max(spacing, 1e-6)
+    m = min(len(points) - 1, int(4 * width) + 1)
+    # odd reflection about each end: the ends stay exactly where they are, and straight
+    # (curvature 0, as the trailer at rest must start and stop)
+    ext = np.concatenate([2.0 * points[0] - points[m:0:-1], points,
+                          2.0 * points[-1] - points[-2:-m - 2:-1]])
+    out = np.stack([gaussian_filter1d(ext[:, i], width, mode='nearest') for i in (0, 1)],
+                   axis=1)
+    return out[m:m + len(points)]
+
+
 def _smoothstep(x: np.ndarray) -> np.ndarray:
     """Septic smoothstep: 0 -> 1 with three vanishing derivatives at both ends."""
     return x ** 4 * (35.0 - 84.0 * x + 70.0 * x * x - 20.0 * x ** 3)
@@ -221,11 +256,13 @@ def _dedupe(pts: np.ndarray) -> np.ndarray:
 
 
 class Curve:
-    """A quintic spline C(p) in (nearly) arc length p in [0, length], with derivatives."""
+    """A quintic spline C(p) in (nearly) arc length p in [0, length], straight at its ends."""
 
     def __init__(self, points: np.ndarray) -> None:
         p = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(points, axis=0).T))])
-        self.spline = make_interp_spline(p, points, k=5)
+        # straight at both ends (C'' = C''' = 0): the trailer at rest has beta = 0
+        ends = [(2, np.zeros(2)), (3, np.zeros(2))]
+        self.spline = make_interp_spline(p, points, k=5, bc_type=(ends, ends))
         self.length = float(p[-1])
         self.derivs = [self.spline.derivative(k) for k in (1, 2, 3)]
 
@@ -247,15 +284,19 @@ def geometry(seg: Segment, limits: RouteLimits, corner_radius: float, tolerance:
         pre = pts[-1] - lead * motion
         pts = np.vstack([pts[:-1], pre, pts[-1:]]) if float(
             np.hypot(*(pre - pts[-2]))) > 1e-3 else pts
-    simple = simplify(pts, tolerance)
-    legs = np.diff(simple, axis=0)
-    units = legs / np.hypot(legs[:, 0], legs[:, 1])[:, None]
-    for i in range(1, len(simple) - 1):
-        if units[i - 1] @ units[i] < math.cos(math.radians(179.0)):
-            raise RouteError(f'{where} waypoint {_nearest(seg.waypoints, simple[i])}: a '
-                             'hairpin (it turns back on itself); split it into a forward and '
-                             'a reverse segment')
-    curve = Curve(blend_corners(simple, corner_radius))
+    if _is_dense(pts):
+        # a planner's path: smoothed along itself, resampled every RESAMPLE m, interpolated
+        curve = Curve(resample(denoise(pts, tolerance), RESAMPLE))
+    else:
+        simple = simplify(pts, tolerance)
+        legs = np.diff(simple, axis=0)
+        units = legs / np.hypot(legs[:, 0], legs[:, 1])[:, None]
+        for i in range(1, len(simple) - 1):
+            if units[i - 1] @ units[i] < math.cos(math.radians(179.0)):
+                raise RouteError(f'{where} waypoint {_nearest(seg.waypoints, simple[i])}: a '
+                                 'hairpin (it turns back on itself); split it into a forward '
+                                 'and a reverse segment')
+        curve = Curve(blend_corners(simple, corner_radius))
     p = np.linspace(0.0, curve.length, max(200, int(curve.length / 0.01)))
     _, c1, c2, _ = curve.at(p)
     kappa = (c1[:, 0] * c2[:, 1] - c1[:, 1] * c2[:, 0]) / np.hypot(c1[:, 0], c1[:, 1]) ** 3
@@ -404,9 +445,8 @@ class SegmentTrajectory(Reference):
                           c3 * v ** 3 + 3.0 * c2 * v * a + c1 * j)
 
     def rest_heading(self, t: float) -> float:
-        """Trailer heading (rad) at rest: the curve's tangent at that end (reversed in reverse)."""
-        p = 0.0 if t <= 0.5 * self.duration else self.curve.length
-        c1 = self.curve.at(p)[1]
+        """Trailer heading (rad) where slow: the curve's tangent there (reversed in reverse)."""
+        c1 = self.curve.at(self._p_at(t))[1]
         sign = -1.0 if self.reverse else 1.0
         return math.atan2(sign * c1[1], sign * c1[0])
 
@@ -425,7 +465,7 @@ def time_segment(curve: Curve, sign: float, lim: RouteLimits, smoothing: float =
     x = _odd_smooth(x, 0.5 * width)
     traj = SegmentTrajectory(curve, pr.p, x, sign < 0.0)
     for _ in range(20):  # check through the flat maps; slow down uniformly until within
-        worst = limit_ratio(traj, lim)
+        worst = limit_ratio(traj, lim) / 0.98  # (2 % for what the samples miss)
         if worst <= 1.0:
             break
         x = x / max(worst, 1.001) ** 2
@@ -433,7 +473,7 @@ def time_segment(curve: Curve, sign: float, lim: RouteLimits, smoothing: float =
     return traj, optimal
 
 
-def limit_ratio(reference: Reference, lim: RouteLimits, n: int = 1500) -> float:
+def limit_ratio(reference: Reference, lim: RouteLimits, n: int = 3000) -> float:
     """Largest sample / limit over |v|, |omega|, |dv/dt|, |domega/dt| (and |beta| / limit)."""
     from .timescale import profile
     beta, v, w, dv, dw = profile(reference, lim.hitch_length, 0.0, reference.duration, n)
