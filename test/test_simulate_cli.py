@@ -64,3 +64,28 @@ def test_demo_takes_the_plant_presets_and_reaches_the_goal_over_topics(tmp_path,
                  str(tmp_path)]) == 0
     out = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
     assert out['status'].startswith('goal reached') and out['goal_error'] <= 0.05
+
+
+@pytest.mark.parametrize('plant,goal_tol,heading_tol',
+                         [(None, 0.02, 0.02), ('realistic', 0.05, 0.05)])
+def test_route_dock_backs_the_trailer_in(capsys, plant, goal_tol, heading_tol):
+    """Drive past the dock, stop, back in: at the dock, square to it, no jackknife."""
+    argv = ['--route', 'dock', '--json']  # the package's config/routes/dock.yaml
+    argv += ['--plant', plant, '--seed', '4'] if plant else []
+    assert main(argv) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out['goal_error'] <= goal_tol and out['final_heading_error'] <= heading_tol
+    assert not out['jackknifed'] and out['status'].startswith('goal reached')
+    assert out['max_cross_track'] < 0.3
+    assert out['duration'] >= out['optimal_duration'] > 0.0
+    assert [s['direction'] for s in out['segments']] == ['forward', 'reverse']
+
+
+def test_a_bad_route_file_is_one_line(tmp_path, capsys):
+    bad = tmp_path / 'r.yaml'
+    bad.write_text('segments:\n  - direction: forward\n'
+                   '    waypoints: [[0, 0], [3, 0], [0, 0.02]]\n')
+    assert main(['--route', str(bad)]) == 1
+    err = capsys.readouterr().err.strip()
+    assert err.startswith('simulate: error: route file') and 'hairpin' in err
+    assert len(err.splitlines()) == 1

@@ -13,12 +13,12 @@ from tractor_trailer_ros.core.simulation import replay_feedforward
 from tractor_trailer_ros.core.timescale import profile
 
 ROOT = Path(__file__).resolve().parents[2]
-DOCK = str(ROOT / 'config' / 'routes' / 'dock.yaml')
+DOCK_PATH = str(ROOT / 'config' / 'routes' / 'dock.yaml')
 LIMITS = RouteLimits.from_config(ControllerConfig(hitch_length=0.5))
 
 
 def _noisy_turn(seed: int = 0, spacing: float = 0.05, noise: float = 0.01) -> np.ndarray:
-    """A planner's path: 3 m east, a 90 deg turn of 1 m radius, 3 m north; noisy, dense."""
+    """Return a planner's path: 3 m east, a 90 deg turn of 1 m radius, 3 m north; noisy."""
     rng = np.random.default_rng(seed)
     east = np.stack([np.arange(0.0, 3.0, spacing), np.zeros(int(3.0 / spacing))], axis=1)
     ang = np.arange(0.0, math.pi / 2, spacing / 1.0)
@@ -31,7 +31,7 @@ def _noisy_turn(seed: int = 0, spacing: float = 0.05, noise: float = 0.01) -> np
 
 
 def _routes():
-    yield 'dock', load_route(DOCK)[1]
+    yield 'dock', load_route(DOCK_PATH)[1]
     yield 'nav2', parse_route({'segments': [{'waypoints': _noisy_turn().tolist()}]})[1]
     yield 'zigzag reverse', parse_route({'segments': [
         {'direction': 'reverse', 'waypoints': [[0, 0], [-3, 0], [-5, 2], [-8, 2]]}]})[1]
@@ -114,3 +114,15 @@ def test_a_route_file_that_is_not_yaml_or_not_utf8_is_one_line(tmp_path):
     with pytest.raises(RouteError, match='route file') as exc:
         load_route(str(bad))
     assert len(str(exc.value).splitlines()) == 1
+
+
+def test_the_dock_scenario_is_the_dock_route_file():
+    from tractor_trailer_ros.core.scenarios import DOCK, make_scenario
+    frame, segments = load_route(DOCK_PATH)
+    mine = parse_route(DOCK)[1]
+    assert frame == DOCK['frame_id'] and len(mine) == len(segments)
+    for a, b in zip(mine, segments):
+        assert a.direction == b.direction and a.final_heading == b.final_heading
+        np.testing.assert_array_equal(a.waypoints, b.waypoints)
+    sc = make_scenario('dock', 0.5)
+    assert sc.reference.duration > 0.0 and len(sc.reference.segments) == 2

@@ -39,7 +39,8 @@ def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog='simulate', description=__doc__.splitlines()[1])
     p.add_argument('--scenario', default='paper', choices=sorted(SCENARIOS))
     p.add_argument('--route', metavar='FILE', default=None,
-                   help='follow this route file (YAML, README: routes) instead of a scenario')
+                   help='follow this route file (YAML, README: routes; or the name of one in '
+                        "the package's config/routes, e.g. dock) instead of a scenario")
     p.add_argument('--controller', choices=CONTROLLERS, default=None,
                    help='tracking law (default: from the params file)')
     p.add_argument('--plant', choices=PRESETS, default=None,
@@ -140,11 +141,15 @@ def run_route(path: str, files: Sequence[str], controller: Optional[str] = None,
     from K to the planned path), ``duration`` (s, planned) and ``optimal_duration`` (s, the
     time-optimal profile along the same geometry).
     """
-    from ..core.routes import load_route, plan_route, RouteLimits
+    from ..core.routes import load_route, plan_route, RouteError, RouteLimits
     ctl = load_layers(files, CONTROLLER)
     cfg = ControllerConfig.from_params(ctl, controller=controller, **(overrides or {}))
+    path = route_path(path)
     frame, segments = load_route(path)
-    route = plan_route(segments, RouteLimits.from_config(cfg), frame_id=frame)
+    try:
+        route = plan_route(segments, RouteLimits.from_config(cfg), frame_id=frame)
+    except RouteError as exc:
+        raise RouteError(f'route file {path}: {exc}') from None
     q0 = route.state(0.0, cfg.hitch_length).q
     plant_cfg = (PlantConfig.from_params(load_layers(files, PLANT), noise_seed=seed) if plant
                  else PlantConfig())
@@ -169,6 +174,22 @@ def run_route(path: str, files: Sequence[str], controller: Optional[str] = None,
     extra['saturated_fraction'] = float(result.saturated[window].mean())
     return report_dict('route', cfg.controller, cfg.hitch_length, cfg.control_rate,
                        int(window.sum()), errors, extra)
+
+
+def route_path(path: str) -> str:
+    """Return ``path``, or the package's ``config/routes/<path>`` (``.yaml`` optional)."""
+    import os
+    if os.path.exists(path):
+        return path
+    from ..config_file import config_file
+    for name in (path, f'{path}.yaml'):
+        try:
+            found = config_file(f'routes/{name}')
+        except ConfigError:
+            continue
+        if found.is_file():
+            return str(found)
+    return path
 
 
 def max_cross_track(route: Any, xy: np.ndarray) -> float:

@@ -7,10 +7,12 @@ waypoints for the trailer point K (x, y in m), with an optional final heading of
 third derivative (as the flat tracker needs), rest to rest; segments meet at rest. Per segment:
 
 1. **Geometry.** A dense path (a planner's, points closer than ``DENSE``) is smoothed along
-   itself and resampled: it loses its noise. Of sparse waypoints, nearly collinear ones are merged
-   (Ramer-Douglas-Peucker within ``tolerance`` m) and every corner is replaced by a blend whose heading turns as a septic smoothstep over its length (curvature
-   and its first two derivatives 0 at both ends, so omega and domega/dt stay continuous), of
-   ``corner_radius`` where the legs allow. A quintic spline through the blended polyline, in arc length, is the curve.
+   itself and resampled: it loses its noise. Of sparse waypoints, nearly collinear ones are
+   merged (Ramer-Douglas-Peucker within ``tolerance`` m) and every corner is replaced by a blend
+   whose heading turns as a septic smoothstep over its length (curvature and its first two
+   derivatives 0 at both ends, so omega and domega/dt stay continuous), of ``corner_radius``
+   where the legs allow. A quintic spline through the points, in arc length, straight at both
+   ends, is the curve.
 2. **The hitch.** Along the path, beta = atan(s d kappa) (s = +1 forward, -1 in reverse): the
    hitch angle is geometric. A curve that needs |beta| > ``hitch_limit`` is rejected, naming the
    segment and the waypoint.
@@ -273,7 +275,7 @@ class Curve:
 
 def geometry(seg: Segment, limits: RouteLimits, corner_radius: float, tolerance: float,
              where: str) -> Curve:
-    """The curve of one segment (module docstring, steps 1-2); RouteError if undrivable."""
+    """Return the curve of one segment (module docstring, steps 1-2); RouteError if undrivable."""
     pts = seg.waypoints
     if seg.final_heading is not None:
         # arrive along the final heading: motion along it forward, against it in reverse

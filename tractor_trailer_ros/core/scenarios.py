@@ -50,9 +50,25 @@ def _figure_eight(d: float) -> Scenario:
                     'One lap of a 4 m x 2 m figure-eight, rest to rest, from a consistent start')
 
 
+#: The dock route (as config/routes/dock.yaml): past the dock, stop, back the trailer in.
+DOCK = {'frame_id': 'odom', 'segments': [
+    {'direction': 'forward', 'waypoints': [[0.0, 0.0], [6.0, 0.0], [9.0, 3.0], [9.0, 7.0]]},
+    {'direction': 'reverse', 'waypoints': [[9.0, 7.0], [9.0, 3.5]], 'final_heading': 1.5708},
+]}
+
+
+def _dock(d: float) -> Scenario:
+    from .controllers import ControllerConfig
+    from .routes import parse_route, plan_route, RouteLimits
+    route = plan_route(parse_route(DOCK)[1],
+                       RouteLimits.from_config(ControllerConfig(hitch_length=d)))
+    return Scenario('dock', route, route.state(0.0, d).q,
+                    'Drive past a dock, stop, back the trailer in (a route with a cusp)')
+
+
 SCENARIOS: Dict[str, Callable[[float], Scenario]] = {
     'paper': _paper, 'paper-consistent': _paper_consistent, 'offset': _offset,
-    'reverse': _reverse, 'figure-eight': _figure_eight,
+    'reverse': _reverse, 'figure-eight': _figure_eight, 'dock': _dock,
 }
 
 
