@@ -17,16 +17,17 @@
     accel_limit: 0.0              # * |dv/dt| limit (m/s^2), diff_drive's linear.x.max_acceleration
     angular_accel_limit: 0.0      # * |domega/dt| limit (rad/s^2), angular.z.max_acceleration
     drive_lag: 0.0                # * first-order drive lag (s)
+    # the limits: the controller respects them, the trajectory publisher plans routes within
+    omega_max: 1.0                # * |omega| limit (rad/s), the paper's
+    v_max: 3.0                    # * |v| limit (m/s); the paper's S-curve peaks at 2.37 m/s
+    hitch_limit: 1.4835298641951802  # * never command |phi - theta| beyond (rad) = 85 deg
 
 flatness_controller:
   ros__parameters:
     controller: flat              # paper | flat | optimal
     control_rate: 100.0           # (Hz)
-    omega_max: 1.0                # * |omega| limit (rad/s), the paper's
-    v_max: 3.0                    # * |v| limit (m/s); the paper's S-curve peaks at 2.37 m/s
     paper_poles: [-40.0, -40.0]   # * error poles of the paper's law, eq. (4) (1/s)
     flat_poles: [-6.0, -6.0, -6.0]  # * error poles of the exact flat tracker (1/s)
-    hitch_limit: 1.4835298641951802  # * never command |phi - theta| beyond (rad) = 85 deg
     v_eps: 0.05                   # * speed below which 1/v is regularised (m/s)
     low_speed_fade: false         # * below v_eps fade the steering out (no turning on the spot)
     filter_time_constant: 0.0     # * odometry observer (s); 0 = each measurement as it is
@@ -74,6 +75,11 @@ trajectory_publisher:
     start_topic: trailer/odom     # nav_msgs/Odometry
     sample_rate: 100.0            # knots per second in reference/trajectory (Hz)
     reference_rate: 100.0         # rate of reference/odom (Hz)
+    route_file: ''                # a route file (README: routes) instead of the S-curve; '' = none
+    path_topic: ''                # nav_msgs/Path topic to plan from (e.g. plan, Nav2's); '' = off
+    path_direction: forward       # forward | reverse along a received path
+    corner_radius: 1.0            # radius of a route's corner blends (m)
+    path_tolerance: 0.03          # a route's path may deviate this much from its points (m)
     child_frame_id: trailer_reference  # child frame of reference/odom
 
 recorder:

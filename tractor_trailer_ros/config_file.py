@@ -56,6 +56,18 @@ def config_file(name: str) -> Path:
     raise ConfigError(f'config/{name} not found; pass --params-file')
 
 
+def route_path(path: str) -> str:
+    """Return ``path``, or the package's ``config/routes/<path>`` (``.yaml`` optional)."""
+    if Path(path).exists():
+        return path
+    for name in (path, f'{path}.yaml'):
+        try:
+            return str(config_file(f'routes/{name}'))
+        except ConfigError:
+            continue
+    return path
+
+
 def default_params_file() -> Path:
     """Locate ``config/tractor_trailer.yaml`` of the package (installed or source)."""
     return config_file('tractor_trailer.yaml')

@@ -94,7 +94,8 @@ def trajectory_from_msg(msg: Any) -> Tuple[SampledTrajectory, int]:
     Return (reference, start ns) of a MultiDOFJointTrajectory; InputError if malformed.
 
     Knots from the first transform, velocity and acceleration of each point; the plan is a
-    reversing one when the headings point against the velocities. Times must increase; positions,
+    reversing one when the headings point against the velocities. A plan whose direction flips
+    (a route with cusps) becomes a ``core.routes.Route`` of one segment per direction. Times must increase; positions,
     speeds and accelerations must be finite and of magnitudes a vehicle can have.
     """
     pts = msg.points
@@ -119,10 +120,32 @@ def trajectory_from_msg(msg: Any) -> Tuple[SampledTrajectory, int]:
         if len(pt.accelerations):
             ddz[i] = pt.accelerations[0].linear.x, pt.accelerations[0].linear.y
     try:
-        ref = SampledTrajectory(t - t[0], z, dz, ddz, _reverse(headings, dz))
+        cusps = _cusps(headings, dz)
+        if not cusps:
+            return SampledTrajectory(t - t[0], z, dz, ddz, _reverse(headings, dz)), stamp_ns(msg)
+        from .core.routes import Route
+        bounds = [0] + cusps + [n - 1]
+        segments = [SampledTrajectory(t[a:b + 1] - t[a], z[a:b + 1], dz[a:b + 1], ddz[a:b + 1],
+                                      _reverse(headings[a:b + 1], dz[a:b + 1]))
+                    for a, b in zip(bounds[:-1], bounds[1:])]
+        return Route(segments, frame_id=msg.header.frame_id or 'odom'), stamp_ns(msg)
     except ValueError as exc:
         raise InputError(str(exc)) from None
-    return ref, stamp_ns(msg)
+
+
+def _cusps(headings: np.ndarray, dz: np.ndarray) -> list:
+    """Knot indices where the direction of travel flips (at rest): a route's segment ends."""
+    speed = np.hypot(dz[:, 0], dz[:, 1])
+    moving = np.flatnonzero(speed > 1e-3)
+    if len(moving) < 2:
+        return []
+    sign = np.sign(np.cos(headings[moving]) * dz[moving, 0]
+                   + np.sin(headings[moving]) * dz[moving, 1])
+    cusps = []
+    for j in np.flatnonzero(sign[1:] != sign[:-1]):
+        a, b = moving[j], moving[j + 1]  # the slowest knot between: the cusp
+        cusps.append(int(a + np.argmin(speed[a:b + 1])))
+    return cusps
 
 
 def _reverse(headings: np.ndarray, dz: np.ndarray) -> bool:

@@ -78,3 +78,60 @@ def test_bad_duration_fails_at_start_naming_the_parameter(ctx):
         TrajectoryPublisherNode(context=ctx, parameter_overrides=[
             Parameter('duration', value=-1.0)])
     assert 'duration' in str(exc.value)
+
+
+def test_a_route_file_is_published_as_one_plan_with_its_cusp(ctx, executor, spin):
+    """The dock route: forward then reverse; the controller's decoder finds both segments."""
+    node = TrajectoryPublisherNode(context=ctx, parameter_overrides=[
+        Parameter('start_on_odom', value=False), Parameter('route_file', value='dock'),
+        Parameter('sample_rate', value=20.0)])
+    executor.add_node(node)
+    probe, got = _probe(ctx, executor)
+    assert spin(lambda: got['traj'])
+    plan, _ = msg_to_trajectory(got['traj'][-1])
+    assert [s.reverse for s in plan.segments] == [False, True]
+    assert plan.duration == pytest.approx(node.reference.duration, abs=1e-6)
+    np.testing.assert_allclose(plan.sample(plan.duration).z, [9.0, 3.5], atol=1e-6)
+    cusp = plan.offsets[1]
+    np.testing.assert_allclose(plan.sample(cusp).z, [9.0, 7.0], atol=1e-3)
+    assert np.hypot(*plan.sample(cusp).dz) < 1e-6  # they meet at rest
+
+
+def _turn_path(frame='odom', n=120, seed=0):
+    rng = np.random.default_rng(seed)
+    msg = Path()
+    msg.header.frame_id = frame
+    from geometry_msgs.msg import PoseStamped
+    pts = [(1.0 + 0.05 * i, 2.0) for i in range(60)] + [(4.0, 2.0 + 0.05 * i)
+                                                        for i in range(1, n - 59)]
+    for x, y in pts:
+        ps = PoseStamped()
+        ps.pose.position.x = x + rng.normal(0.0, 0.01)
+        ps.pose.position.y = y + rng.normal(0.0, 0.01)
+        ps.pose.orientation.w = 1.0
+        msg.poses.append(ps)
+    return msg
+
+
+def test_a_received_path_is_planned_from_the_trailer_and_started(ctx, executor, spin):
+    """path_topic: nothing until a path, then a plan from K along the trailer's heading."""
+    from tractor_trailer_ros.nodes.conversions import make_odometry, ns_to_time
+    node = TrajectoryPublisherNode(context=ctx, parameter_overrides=[
+        Parameter('path_topic', value='plan')])
+    executor.add_node(node)
+    probe, got = _probe(ctx, executor)
+    odom = probe.create_publisher(Odometry, 'trailer/odom', 10)
+    path_pub = probe.create_publisher(Path, 'plan', 10)
+    assert spin(lambda: path_pub.get_subscription_count() > 0)
+    for _ in range(3):
+        odom.publish(make_odometry(ns_to_time(0), 'odom', 'trailer_link', 1.0, 2.0, 0.0, 0, 0))
+        executor.spin_once(timeout_sec=0.01)
+    assert not got['traj'] and node.reference is None  # no plan before a path
+    path_pub.publish(_turn_path('map'))  # another frame: refused
+    path_pub.publish(_turn_path())
+    assert spin(lambda: got['traj'])
+    plan, _ = msg_to_trajectory(got['traj'][-1])
+    np.testing.assert_allclose(plan.sample(0.0).z, [1.0, 2.0], atol=1e-9)
+    end = _turn_path().poses[-1].pose.position
+    assert np.hypot(*(plan.sample(plan.duration).z - [end.x, end.y])) < 1e-6
+    assert len(got['traj']) == 1

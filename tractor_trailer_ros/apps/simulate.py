@@ -23,6 +23,7 @@ import numpy as np
 
 from ..analysis.report import markdown_table, report_dict, to_json
 from ..config_file import ConfigError, default_params_file, load_layers, preset_files, PRESETS
+from ..config_file import route_path
 from ..core.controllers import ControllerConfig, CONTROLLERS, make_controller
 from ..core.goal import GoalConfig
 from ..core.metrics import tracking_errors
@@ -176,29 +177,10 @@ def run_route(path: str, files: Sequence[str], controller: Optional[str] = None,
                        int(window.sum()), errors, extra)
 
 
-def route_path(path: str) -> str:
-    """Return ``path``, or the package's ``config/routes/<path>`` (``.yaml`` optional)."""
-    import os
-    if os.path.exists(path):
-        return path
-    from ..config_file import config_file
-    for name in (path, f'{path}.yaml'):
-        try:
-            found = config_file(f'routes/{name}')
-        except ConfigError:
-            continue
-        if found.is_file():
-            return str(found)
-    return path
-
-
 def max_cross_track(route: Any, xy: np.ndarray) -> float:
     """Largest distance (m) from the points ``xy`` to the route's planned path."""
     from scipy.spatial import cKDTree
-    pts = np.concatenate([seg.curve.at(np.linspace(0.0, seg.curve.length,
-                                                   max(2, int(seg.curve.length / 0.005))))[0]
-                          for seg in route.segments])
-    return float(cKDTree(pts).query(xy)[0].max())
+    return float(cKDTree(route.path_points()).query(xy)[0].max())
 
 
 def main(argv: Optional[List[str]] = None) -> int:

@@ -108,6 +108,7 @@ class Param:
 
 _C, _P, _T, _R = (CONTROLLER,), (PLANT,), (TRAJECTORY,), (RECORDER,)
 _CPT = (CONTROLLER, PLANT, TRAJECTORY)
+_CT = (CONTROLLER, TRAJECTORY)
 _RECORDED = ['trailer/odom', 'tractor/odom', 'joint_states', 'cmd_vel', 'reference/trajectory',
              'reference/odom', 'reference/path', 'diagnostics']
 
@@ -119,15 +120,15 @@ SCHEMA: Tuple[Param, ...] = (
           "flat tracker) or 'optimal' (OCP plan from the measured state, then TV-LQR)", _C,
           choices=LAWS),
     Param('control_rate', 100.0, 'Hz', 'controller rate', _C, (0.1, 2000.0)),
-    Param('omega_max', 1.0, 'rad/s', 'limit on |omega| of the tractor', _C, (1e-3, 100.0),
+    Param('omega_max', 1.0, 'rad/s', 'limit on |omega| of the tractor', _CT, (1e-3, 100.0),
           runtime=True),
-    Param('v_max', 3.0, 'm/s', 'limit on |v| of the tractor', _C, (1e-3, 100.0), runtime=True),
+    Param('v_max', 3.0, 'm/s', 'limit on |v| of the tractor', _CT, (1e-3, 100.0), runtime=True),
     Param('paper_poles', [-40.0, -40.0], '1/s', "two error poles of the paper's law, eq. (4), "
           'each < 0', _C, (-1e4, -1e-6), runtime=True, length=2),
     Param('flat_poles', [-6.0, -6.0, -6.0], '1/s', 'three error poles of the flat tracker, '
           'each < 0', _C, (-1e4, -1e-6), runtime=True, length=3),
     Param('hitch_limit', math.radians(85.0), 'rad', 'the laws never command |phi - theta| '
-          'beyond this', _C, (0.01, 1.5607), runtime=True),
+          'beyond this', _CT, (0.01, 1.5607), runtime=True),
     Param('v_eps', 0.05, 'm/s', 'speed below which the 1/v of the omega channel is '
           'regularised', _C, (1e-4, 10.0), runtime=True),
     Param('low_speed_fade', False, '', 'below v_eps, fade the steering feedback out with the '
@@ -135,10 +136,10 @@ SCHEMA: Tuple[Param, ...] = (
           _C, runtime=True),
     # -- the drive as the controller knows it (0 = no limit / no lag) -------------------------
     Param('accel_limit', 0.0, 'm/s^2', "the drive's limit on |dv/dt| (diff_drive_controller's "
-          'linear.x.max_acceleration); 0 = none', (CONTROLLER, PLANT), (0.0, 100.0),
+          'linear.x.max_acceleration); 0 = none', _CPT, (0.0, 100.0),
           runtime=True),
     Param('angular_accel_limit', 0.0, 'rad/s^2', "the drive's limit on |domega/dt| "
-          '(angular.z.max_acceleration); 0 = none', (CONTROLLER, PLANT), (0.0, 1000.0),
+          '(angular.z.max_acceleration); 0 = none', _CPT, (0.0, 1000.0),
           runtime=True),
     Param('drive_lag', 0.0, 's', "time constant of the drive's first-order lag; 0 = none",
           (CONTROLLER, PLANT), (0.0, 10.0), runtime=True),
@@ -232,6 +233,17 @@ SCHEMA: Tuple[Param, ...] = (
     Param('sample_rate', 100.0, 'Hz', 'knots per second in reference/trajectory', _T,
           (0.1, 10000.0)),
     Param('reference_rate', 100.0, 'Hz', 'rate of reference/odom', _T, (0.1, 10000.0)),
+    Param('route_file', '', '', 'a route (YAML: frame_id, segments of direction and waypoints; '
+          "README) instead of the S-curve, or the name of one in config/routes; '' = none", _T),
+    Param('path_topic', '', '', "a nav_msgs/Path topic (e.g. 'plan', Nav2's planner): publish "
+          "nothing until a path arrives, then plan each one from the trailer's position; '' = "
+          'off', _T),
+    Param('path_direction', 'forward', '', 'direction of travel along a received path', _T,
+          choices=('forward', 'reverse')),
+    Param('corner_radius', 1.0, 'm', 'radius of the blends that replace the corners of a route',
+          _T, (1e-3, 1e3)),
+    Param('path_tolerance', 0.03, 'm', "how far a route's path may deviate from the waypoints "
+          "besides its corners (a planner's noise is smoothed within it)", _T, (1e-4, 10.0)),
     Param('child_frame_id', 'trailer_reference', '', 'child frame of reference/odom', _T),
     # -- the recorder ------------------------------------------------------------------------
     Param('topics', _RECORDED, '', 'topics to record (relative names resolve in the namespace)',

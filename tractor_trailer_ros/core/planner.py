@@ -237,10 +237,14 @@ class SampledTrajectory(Reference):
 
 
 def sample_reference(reference: Reference, rate: float) -> SampledTrajectory:
-    """Knots of ``reference`` every 1/rate s over [0, duration] (the last knot at the end)."""
+    """Knots of ``reference`` every 1/rate s over [0, duration] (and at a route's cusps)."""
     rate = check_positive('sample_rate', rate)
     n = max(2, int(math.ceil(reference.duration * rate - 1e-9)) + 1)
     times = np.linspace(0.0, reference.duration, n)
+    offsets = getattr(reference, 'offsets', None)  # a route: a knot where each segment ends
+    if offsets is not None:
+        times = np.unique(np.concatenate([times, offsets]))
+        times = times[np.concatenate([[True], np.diff(times) > 1e-6])]
     samples = [reference.sample(t) for t in times]
     return SampledTrajectory(times, np.array([s.z for s in samples]),
                              np.array([s.dz for s in samples]),

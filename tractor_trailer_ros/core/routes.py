@@ -466,13 +466,29 @@ def time_segment(curve: Curve, sign: float, lim: RouteLimits, smoothing: float =
         x = np.minimum(_odd_smooth(x, width), feasible)
     x = _odd_smooth(x, 0.5 * width)
     traj = SegmentTrajectory(curve, pr.p, x, sign < 0.0)
-    for _ in range(20):  # check through the flat maps; slow down uniformly until within
-        worst = limit_ratio(traj, lim) / 0.98  # (2 % for what the samples miss)
+    for _ in range(20):  # slow down uniformly until every grid point is within the limits
+        worst = grid_ratio(traj, pr, lim) / 0.98  # (2 % for what lies between grid points)
         if worst <= 1.0:
             break
         x = x / max(worst, 1.001) ** 2
         traj = SegmentTrajectory(curve, pr.p, x, sign < 0.0)
     return traj, optimal
+
+
+def grid_ratio(traj: SegmentTrajectory, pr: Profile, lim: RouteLimits) -> float:
+    """
+    Return the largest value / limit of |v|, |omega|, |dv/dt|, |domega/dt| on the grid.
+
+    Speeds scale with k, accelerations with k^2 under a uniform slow-down by k: hence the
+    square roots of the acceleration ratios.
+    """
+    x = np.maximum(traj.law(pr.p), 0.0)
+    half_dx = 0.5 * traj.dlaw(pr.p)
+    r = np.sqrt(x)
+    return float(max(np.max(r * pr.G) / lim.v_max, np.max(np.abs(r * pr.H)) / lim.omega_max,
+                     math.sqrt(np.max(np.abs(half_dx * pr.G + x * pr.dG)) / lim.accel_limit),
+                     math.sqrt(np.max(np.abs(half_dx * pr.H + x * pr.dH))
+                               / lim.angular_accel_limit)))
 
 
 def limit_ratio(reference: Reference, lim: RouteLimits, n: int = 3000) -> float:
@@ -487,10 +503,15 @@ def limit_ratio(reference: Reference, lim: RouteLimits, n: int = 3000) -> float:
 
 @dataclass
 class Route(Reference):
-    """Segments one after the other in time; ``locate(t)`` gives the segment and its time."""
+    """
+    Segments one after the other in time; ``locate(t)`` gives the segment and its time.
 
-    segments: List[SegmentTrajectory]
-    optimal: List[float]
+    Planned segments are :class:`SegmentTrajectory`; a route received as knots (``decoding``)
+    has sampled ones. ``optimal``: the time-optimal durations, when planned here.
+    """
+
+    segments: List[Reference]
+    optimal: List[float] = field(default_factory=list)
     frame_id: str = 'odom'
     offsets: np.ndarray = field(init=False)
 
@@ -528,6 +549,20 @@ class Route(Reference):
                               'duration': s.duration, 'optimal_duration': o,
                               'length': s.curve.length}
                              for s, o in zip(self.segments, self.optimal)]}
+
+    def path_points(self, step: float = 0.005) -> np.ndarray:
+        """Points of the planned path of K every ``step`` m (or s, for sampled segments)."""
+        out = []
+        for seg in self.segments:
+            curve = getattr(seg, 'curve', None)
+            if curve is not None:
+                out.append(curve.at(np.linspace(0.0, curve.length,
+                                                max(2, int(curve.length / step))))[0])
+            else:
+                out.append(np.array([seg.sample(t).z for t in
+                                     np.linspace(0.0, seg.duration,
+                                                 max(2, int(seg.duration / step)))]))
+        return np.concatenate(out)
 
 
 def plan_route(segments: Sequence[Segment], limits: RouteLimits, corner_radius: float = 1.0,

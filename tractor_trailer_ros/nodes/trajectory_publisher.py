@@ -1,14 +1,21 @@
 """
-``trajectory_publisher``: the S-curve plan for the trailer axle midpoint K.
+``trajectory_publisher``: the plan for the trailer axle midpoint K.
 
-Publishes the whole plan on ``reference/trajectory`` (MultiDOFJointTrajectory, latched), the
-path on ``reference/path`` (nav_msgs/Path, latched) and the current reference sample on
-``reference/odom`` (nav_msgs/Odometry). Starts after ``start_delay`` s, or on the first
-``trailer/odom`` when ``start_on_odom``; ``~/restart`` (std_srvs/Trigger) starts it again now.
+The S-curve from ``start`` to ``goal``, or a route (``route_file``: segments forward and in
+reverse, ``core.routes``), or, with ``path_topic``, every nav_msgs/Path received (a planner's,
+e.g. Nav2's ``plan``) planned from the trailer's position at once. Publishes the whole plan on
+``reference/trajectory`` (MultiDOFJointTrajectory, latched), the path on ``reference/path``
+(nav_msgs/Path, latched) and the current reference sample on ``reference/odom``
+(nav_msgs/Odometry). Starts after ``start_delay`` s, or on the first ``trailer/odom`` when
+``start_on_odom``; ``~/restart`` (std_srvs/Trigger) starts it again now. Routes are planned
+within ``v_max``, ``omega_max``, ``accel_limit``, ``angular_accel_limit`` and ``hitch_limit``
+(the controller's); a path that cannot be driven is refused with one ERROR line, and the
+previous plan stays.
 """
 
 import math
-from typing import Any, Optional
+import time
+from typing import Any, Dict, Optional
 
 from nav_msgs.msg import Odometry, Path
 from rclpy.node import Node
@@ -18,9 +25,18 @@ from trajectory_msgs.msg import MultiDOFJointTrajectory
 from .common import LATCHED_QOS, run_node
 from .conversions import make_odometry, ns_to_time, trajectory_to_msg, trajectory_to_path
 from .params import declare_parameters
+from ..config_file import route_path
 from ..core.parameters import TRAJECTORY
-from ..core.planner import CubicSCurve
-from ..decoding import trajectory_from_msg
+from ..core.planner import CubicSCurve, Reference
+from ..core.routes import load_route, parse_route, plan_route, RouteError, RouteLimits
+from ..decoding import InputError, planar_pose, trajectory_from_msg
+
+
+def route_limits(p: Dict[str, Any]) -> RouteLimits:
+    """The limits a route is planned within, from the node's parameter values."""
+    return RouteLimits(p['hitch_length'], p['v_max'], p['omega_max'],
+                       p['accel_limit'] or 1.0, p['angular_accel_limit'] or 2.0,
+                       p['hitch_limit'])
 
 
 class TrajectoryPublisherNode(Node):
@@ -29,8 +45,28 @@ class TrajectoryPublisherNode(Node):
     def __init__(self, **kwargs: Any) -> None:
         super().__init__('trajectory_publisher', **kwargs)
         self.p = declare_parameters(self, TRAJECTORY)
-        self.reference = CubicSCurve(self.p['start'], self.p['goal'], self.p['duration'],
-                                     self.p['reverse'])
+        self.reference: Optional[Reference] = None
+        self.pose: Optional[tuple] = None  # the trailer's (x, y, theta), for paths
+        if self.p['path_topic']:
+            what = f"paths on {self.resolve_topic_name(self.p['path_topic'])}"
+        elif self.p['route_file']:
+            path = route_path(self.p['route_file'])
+            frame, segments = load_route(path)
+            if frame != self.p['frame_id']:
+                raise ValueError(f"route file {path}: frame_id '{frame}', the plan's frame_id "
+                                 f"is '{self.p['frame_id']}'")
+            try:
+                self.reference = plan_route(segments, route_limits(self.p),
+                                            self.p['corner_radius'], self.p['path_tolerance'])
+            except RouteError as exc:
+                raise ValueError(f'route file {path}: {exc}') from None
+            what = (f'route {path}: {len(segments)} segments, '
+                    f'{self.reference.duration:.2f} s')
+        else:
+            self.reference = CubicSCurve(self.p['start'], self.p['goal'], self.p['duration'],
+                                         self.p['reverse'])
+            what = (f"S-curve {list(self.p['start'])} -> {list(self.p['goal'])} m in "
+                    f"{self.p['duration']} s")
         self.traj_pub = self.create_publisher(MultiDOFJointTrajectory, 'reference/trajectory',
                                               LATCHED_QOS)
         self.path_pub = self.create_publisher(Path, 'reference/path', LATCHED_QOS)
@@ -38,17 +74,19 @@ class TrajectoryPublisherNode(Node):
         self.start_ns: Optional[int] = None
         self.sampled = None
         self.odom_sub = None
-        if self.p['start_on_odom']:
+        if self.p['start_on_odom'] or self.p['path_topic']:
             self.odom_sub = self.create_subscription(Odometry, self.p['start_topic'],
                                                      self._on_odom, 10)
         else:
             self._start(self.get_clock().now().nanoseconds)
+        if self.p['path_topic']:
+            self.create_subscription(Path, self.p['path_topic'], self._on_path, 10)
         self.srv = self.create_service(Trigger, '~/restart', self._on_restart)
         self.timer = self.create_timer(1.0 / self.p['reference_rate'], self._tick)
         self.get_logger().info(
-            f"S-curve {list(self.p['start'])} -> {list(self.p['goal'])} m in "
-            f"{self.p['duration']} s; "
-            + (f"waiting for {self.p['start_topic']}" if self.odom_sub else 'started'))
+            f'{what}; ' + ('waiting for a path' if self.p['path_topic'] else
+                           f"waiting for {self.p['start_topic']}" if self.odom_sub
+                           else 'started'))
 
     def _start(self, now_ns: int) -> None:
         self.start_ns = now_ns + int(round(self.p['start_delay'] * 1e9))
@@ -60,11 +98,50 @@ class TrajectoryPublisherNode(Node):
         self.get_logger().info(f'trajectory starts at t = {self.start_ns * 1e-9:.3f} s')
 
     def _on_odom(self, msg: Odometry) -> None:
-        if self.start_ns is None:
+        try:
+            self.pose = planar_pose(msg)
+        except InputError:
+            return
+        if self.start_ns is None and self.reference is not None:
             self._start(self.get_clock().now().nanoseconds)
+
+    def _on_path(self, msg: Path) -> None:
+        """Plan a received path from the trailer's position; start it at once."""
+        if msg.header.frame_id and msg.header.frame_id != self.p['frame_id']:
+            self.get_logger().error(f"path in frame '{msg.header.frame_id}', plans in "
+                                    f"'{self.p['frame_id']}': refused")
+            return
+        if self.pose is None:
+            self.get_logger().error(f"path received before any {self.p['start_topic']}: "
+                                    'refused (the plan starts where the trailer is)')
+            return
+        x, y, theta = self.pose
+        pts = [(float(ps.pose.position.x), float(ps.pose.position.y)) for ps in msg.poses]
+        sign = -1.0 if self.p['path_direction'] == 'reverse' else 1.0
+        lead = (x + sign * 0.2 * math.cos(theta), y + sign * 0.2 * math.sin(theta))
+        if pts and math.hypot(pts[0][0] - x, pts[0][1] - y) < 0.2:
+            pts = pts[1:]  # the planner's path starts at the robot: start at K itself
+        try:
+            # from K along the trailer's heading (the plan starts with the hitch straight)
+            seg = parse_route({'segments': [{'direction': self.p['path_direction'],
+                                             'waypoints': [(x, y), lead] + pts}]})[1]
+            t0 = time.perf_counter()
+            self.reference = plan_route(seg, route_limits(self.p), self.p['corner_radius'],
+                                        self.p['path_tolerance'])
+        except RouteError as exc:
+            self.get_logger().error(f'path of {len(msg.poses)} poses refused: {exc}')
+            return
+        self.get_logger().info(f'path of {len(msg.poses)} poses planned in '
+                               f'{1e3 * (time.perf_counter() - t0):.0f} ms: '
+                               f'{self.reference.duration:.2f} s')
+        self._start(self.get_clock().now().nanoseconds)
 
     def _on_restart(self, request: Trigger.Request, response: Trigger.Response
                     ) -> Trigger.Response:
+        if self.reference is None:
+            response.success = False
+            response.message = 'no plan yet (waiting for a path)'
+            return response
         self._start(self.get_clock().now().nanoseconds)
         response.success = True
         response.message = f'restarted at t = {self.start_ns * 1e-9:.3f} s'
@@ -83,7 +160,7 @@ class TrajectoryPublisherNode(Node):
     @property
     def finished(self) -> bool:
         """Tell whether the trajectory's end time has passed."""
-        if self.start_ns is None:
+        if self.start_ns is None or self.reference is None:
             return False
         return self.get_clock().now().nanoseconds > self.start_ns + int(
             math.ceil(self.reference.duration * 1e9))
