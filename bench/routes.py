@@ -2,8 +2,9 @@
 """
 Routes: planning time, duration against the time-optimal profile, the dock route followed.
 
-The dock route is followed on the realistic and stress plants over many seeds. Planning: a 20-waypoint route (a zigzag through a plant, forward) and a 400-pose Nav2-like path
-(5 cm spacing, 1 cm noise, a 90 deg turn), timed over repeats (median and max; target 100 ms).
+The dock route is followed on the realistic and stress plants over many seeds. Planning: a
+20-waypoint route (a zigzag through a plant, forward) and a 400-pose Nav2-like path (5 cm
+spacing, 1 cm noise, a 90 deg turn), timed over repeats (median and max; target 100 ms).
 Duration: the planned trajectory's against the time-optimal profile along the same geometry
 under the same limits (the ratio is the price of the margin and of smoothness). Following:
 ``simulate --route config/routes/dock.yaml --plant P --seed N`` for each law and seed: worst goal

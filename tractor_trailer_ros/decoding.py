@@ -95,8 +95,9 @@ def trajectory_from_msg(msg: Any) -> Tuple[SampledTrajectory, int]:
 
     Knots from the first transform, velocity and acceleration of each point; the plan is a
     reversing one when the headings point against the velocities. A plan whose direction flips
-    (a route with cusps) becomes a ``core.routes.Route`` of one segment per direction. Times must increase; positions,
-    speeds and accelerations must be finite and of magnitudes a vehicle can have.
+    (a route with cusps) becomes a ``core.routes.Route`` of one segment per direction. Times
+    must increase; positions, speeds and accelerations must be finite and of magnitudes a
+    vehicle can have.
     """
     pts = msg.points
     if len(pts) < 2:

@@ -33,7 +33,7 @@ from ..decoding import InputError, planar_pose, trajectory_from_msg
 
 
 def route_limits(p: Dict[str, Any]) -> RouteLimits:
-    """The limits a route is planned within, from the node's parameter values."""
+    """Return the limits a route is planned within, from the node's parameter values."""
     return RouteLimits(p['hitch_length'], p['v_max'], p['omega_max'],
                        p['accel_limit'] or 1.0, p['angular_accel_limit'] or 2.0,
                        p['hitch_limit'])
