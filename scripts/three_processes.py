@@ -38,6 +38,43 @@ def command(name: str) -> list:
     return [sys.executable, '-m', f'tractor_trailer_ros.nodes.{name}']
 
 
+def turn_path(seed: int = 0) -> list:
+    """Return a planner's path from K = (0, 0): 3 m east, a 90 deg turn, 3 m north; 5 cm, noisy."""
+    import math
+    import numpy as np
+    rng = np.random.default_rng(seed)
+    pts = [(0.05 * i, 0.0) for i in range(1, 60)]
+    pts += [(3.0 + math.sin(a), 1.0 - math.cos(a)) for a in np.linspace(0, math.pi / 2, 32)]
+    pts += [(4.0, 1.0 + 0.05 * i) for i in range(1, 61)]
+    out = [(x + rng.normal(0, 0.01), y + rng.normal(0, 0.01)) for x, y in pts[:-1]]
+    return out + [pts[-1]]
+
+
+def path_msg(points: list) -> object:
+    """Return a nav_msgs/Path in odom of (x, y) points."""
+    from geometry_msgs.msg import PoseStamped
+    from nav_msgs.msg import Path as PathMsg
+    msg = PathMsg()
+    msg.header.frame_id = 'odom'
+    for x, y in points:
+        ps = PoseStamped()
+        ps.header.frame_id = 'odom'
+        ps.pose.position.x, ps.pose.position.y = float(x), float(y)
+        ps.pose.orientation.w = 1.0
+        msg.poses.append(ps)
+    return msg
+
+
+def cross_track(path: list, trail: list) -> float:
+    """Largest distance (m) from the trailer's positions to the path (as a dense polyline)."""
+    import numpy as np
+    from scipy.spatial import cKDTree
+    pts = np.array([(0.0, 0.0)] + list(path))
+    dense = np.concatenate([np.linspace(a, b, 20, endpoint=False) for a, b in
+                            zip(pts[:-1], pts[1:])] + [pts[-1:]])
+    return float(cKDTree(dense).query(np.array(trail))[0].max()) if trail else float('nan')
+
+
 def main() -> int:
     """Start the three processes, watch the trailer, stop them; print a JSON summary."""
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -46,6 +83,9 @@ def main() -> int:
     ap.add_argument('--goal', type=float, nargs=2, default=(5.0, 15.0))
     ap.add_argument('--duration', type=float, default=10.0)
     ap.add_argument('--preset', default=None, help='plant preset: realistic | stress')
+    ap.add_argument('--path', action='store_true',
+                    help="publish one dense, noisy nav_msgs/Path with a 90 deg turn on 'plan' "
+                    "(trajectory_publisher's path_topic) instead of the S-curve")
     args = ap.parse_args()
     ros_args: list = []
     if args.preset:
@@ -56,7 +96,13 @@ def main() -> int:
     env = dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST',
                ROS_DOMAIN_ID=os.environ.get('ROS_DOMAIN_ID', str(40 + os.getpid() % 50)))
     os.environ.update(env)
-    procs = [subprocess.Popen(command(n) + ros_args, env=env, stdout=subprocess.PIPE,
+    extra = {n: [] for n in NODES}
+    if args.path:
+        extra['trajectory_publisher'] = ((['--ros-args'] if not ros_args else [])
+                                         + ['-p', 'trajectory_publisher:path_topic:=plan'])
+        path_xy = turn_path()
+        args.goal = tuple(path_xy[-1])
+    procs = [subprocess.Popen(command(n) + ros_args + extra[n], env=env, stdout=subprocess.PIPE,
                               stderr=subprocess.STDOUT, text=True) for n in NODES]
     rclpy.init()
     node = rclpy.create_node('three_process_monitor')
@@ -81,7 +127,15 @@ def main() -> int:
         state['cmds'] += 1
         state['moving'] += msg.linear.x != 0.0
 
+    trail = []
     node.create_subscription(Odometry, 'trailer/odom', on_odom, 10)
+    node.create_subscription(Odometry, 'trailer/odom', lambda m: trail.append(
+        (m.pose.pose.position.x, m.pose.pose.position.y)), 10)
+    plan_pub = None
+    if args.path:
+        from nav_msgs.msg import Path as PathMsg
+        plan_pub = node.create_publisher(PathMsg, 'plan', 10)
+    sent = False
     node.create_subscription(Twist, 'cmd_vel', on_cmd, 10)
     node.create_subscription(DiagnosticArray, 'diagnostics', on_diag, 10)
     ex = SingleThreadedExecutor()
@@ -94,12 +148,19 @@ def main() -> int:
             if any(p.poll() is not None for p in procs):
                 result['error'] = 'a node exited early'
                 break
+            if plan_pub is not None and not sent and state['first'] is not None and (
+                    time.monotonic() - state['first'] > 1.0
+                    and plan_pub.get_subscription_count() > 0):
+                plan_pub.publish(path_msg(path_xy))  # once: the planner's path
+                sent = True
             end = state['end']
             if end is not None and time.monotonic() - end > 1.0:
                 p = state['odom'].pose.pose.position
                 err = ((p.x - args.goal[0]) ** 2 + (p.y - args.goal[1]) ** 2) ** 0.5
                 result = {'ok': err < args.tolerance and state['moving'] > 0,
                           'final_position': [p.x, p.y], 'goal': list(args.goal),
+                          **({'max_cross_track': cross_track(path_xy, trail)}
+                             if args.path else {}),
                           'final_error': err, 'cmd_vel_received': state['cmds'],
                           'cmd_vel_nonzero': state['moving'], 'status': state['status']}
                 break

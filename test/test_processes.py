@@ -23,6 +23,19 @@ def test_three_processes_reach_the_goal(preset, tolerance):
     assert result['cmd_vel_nonzero'] > 500
 
 
+@pytest.mark.parametrize('preset', [None, 'realistic'])
+def test_three_processes_follow_a_planners_path(preset):
+    """A dense, noisy nav_msgs/Path with a 90 deg turn, sent once on 'plan', wall clock."""
+    cmd = [sys.executable, str(ROOT / 'scripts' / 'three_processes.py'), '--path',
+           '--tolerance', '0.05'] + (['--preset', preset] if preset else [])
+    out = subprocess.run(cmd, capture_output=True, text=True, timeout=150)
+    assert out.returncode == 0, out.stdout + out.stderr
+    result = json.loads(out.stdout.strip().splitlines()[-1])
+    assert result['ok'] and result['final_error'] < 0.05
+    assert result['goal'] == [4.0, 4.0] and result['status'].startswith('goal reached')
+    assert result['max_cross_track'] < 0.15
+
+
 def test_sigint_under_an_odometry_flood_exits_cleanly_with_a_zero_twist():
     """Three rounds: SIGINT while 1 kHz of trailer odometry arrives; exit 0, no traceback."""
     import os
