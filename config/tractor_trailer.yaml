@@ -44,6 +44,7 @@ flatness_controller:
     base_frame_id: base_link      # the tractor's frame: TwistStamped commands, TF poses
     pose_source: odometry         # odometry | tf (a robot that publishes only /tf)
     trigger: timer                # timer (control_rate) | odometry (a command per fresh odometry set)
+    visualization_rate: 5.0       # MarkerArray on visualization for RViz / Foxglove (Hz); 0 = off
 
 plant_simulator:
   ros__parameters:

@@ -308,6 +308,25 @@ def test_odometry_trigger_commands_once_per_complete_set(ctx, executor, spin, tr
     assert spin(lambda: len(sent) > 5)
 
 
+def test_markers_show_the_vehicle_its_plan_and_the_trail(ctx, executor, spin):
+    """The markers on visualization: the hitch is the drawbar from K to P, d long."""
+    from visualization_msgs.msg import MarkerArray
+    _controller(ctx, executor, visualization_rate=50.0)
+    feed = Feeder(ctx, executor)
+    got = []
+    feed.node.create_subscription(MarkerArray, 'visualization', got.append, 10)
+    feed.send_plan()
+    assert spin(lambda: feed.t_ns > START_NS + 1_500_000_000 and len(got) > 3)
+    ns = {m.ns: m for m in got[-1].markers}
+    assert set(ns) == {'tractor', 'trailer', 'hitch', 'plan', 'trail'}
+    k, p = ns['hitch'].points
+    assert math.hypot(p.x - k.x, p.y - k.y) == pytest.approx(D, abs=1e-9)
+    assert all(m.header.frame_id == 'odom' for m in ns.values())
+    end = REF.sample(REF.duration).z
+    assert (ns['plan'].points[-1].x, ns['plan'].points[-1].y) == pytest.approx(tuple(end))
+    assert len(ns['trail'].points) >= 2
+
+
 def test_plan_in_another_frame_is_rejected_and_the_previous_kept(ctx, executor, spin):
     node = _controller(ctx, executor)
     feed = Feeder(ctx, executor)

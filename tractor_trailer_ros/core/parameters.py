@@ -173,6 +173,9 @@ SCHEMA: Tuple[Param, ...] = (
           "its pose with pose_source 'tf'", _C),
     Param('trailer_frame_id', 'trailer_link', '', "the trailer's frame (K), for pose_source 'tf'",
           _C),
+    Param('visualization_rate', 5.0, 'Hz', 'rate of the visualization_msgs/MarkerArray on '
+          "'visualization' (tractor, trailer, hitch, plan, trail of K) for RViz and Foxglove; 0 = "
+          'off', _C, (0.0, 100.0)),
     Param('trigger', 'timer', '', "when a command is computed: on the 'timer' at control_rate, or "
           "as soon as a complete, fresh set of 'odometry' arrives (latency = compute + "
           'transport; the timer then only covers a period without odometry)', _C,

@@ -7,19 +7,22 @@ Inputs: ``trailer/odom`` (K and theta), the tractor heading phi from ``tractor/o
 hitch angle from ``joint_states`` (``heading_source``), or without trailer odometry the tractor
 pose and the hitch angle (``trailer_pose_source: tractor_and_hitch``); the plan on
 ``reference/trajectory``. Output: ``cmd_vel`` (Twist; TwistStamped with ``cmd_stamped``, as
-ros2_control's diff_drive_controller takes in Jazzy) at ``control_rate``, and ``diagnostics``.
+ros2_control's diff_drive_controller takes in Jazzy) at ``control_rate``, ``diagnostics``, and
+``visualization`` (MarkerArray: tractor, trailer, hitch, plan, trail of K; ``nodes/markers``).
 
 The control step runs on the ROS clock (sim time if ``use_sim_time``); a watchdog and the
 diagnostics run on the steady clock, so a stalled ``/clock`` still gives a zero Twist and a WARN.
 """
 
+from collections import deque
 import threading
 import time
-from typing import Any, Dict, List, Optional
+from typing import Any, Deque, Dict, List, Optional
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import Twist, TwistStamped
 from nav_msgs.msg import Odometry
+import numpy as np
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.clock import Clock, ClockType
 from rclpy.duration import Duration
@@ -31,6 +34,10 @@ try:  # tf2_msgs is not on PyPI: pose_source 'tf' needs it
 except ImportError:  # pragma: no cover - depends on the install
     TFMessage = None
 from trajectory_msgs.msg import MultiDOFJointTrajectory
+try:  # pictures for RViz / Foxglove; without visualization_msgs, no markers (one log line)
+    from visualization_msgs.msg import MarkerArray
+except ImportError:  # pragma: no cover - depends on the install
+    MarkerArray = None
 
 from .common import LATCHED_QOS, run_node
 from .conversions import make_twist, ns_to_time
@@ -98,6 +105,16 @@ class FlatnessControllerNode(Node):
         self.watchdog_timer = self.create_timer(self.config.dt, self._watch, clock=steady)
         self.diag_timer = self.create_timer(1.0 / self.p['diagnostics_rate'], self._diagnose,
                                             clock=steady)
+        self.plan_points: List[tuple] = []
+        self.trail: Deque[tuple] = deque(maxlen=2000)
+        self.viz_pub = None
+        if self.p['visualization_rate'] > 0.0:
+            if MarkerArray is None:
+                self.get_logger().warning('visualization_msgs is not installed: no markers')
+            else:
+                self.viz_pub = self.create_publisher(MarkerArray, 'visualization', 1)
+                self.create_timer(1.0 / self.p['visualization_rate'], self._visualize,
+                                  clock=steady)
         self.get_logger().info(
             f'{self.config.controller} controller at {self.config.control_rate} Hz, '
             f'd = {self.config.hitch_length} m, |omega| <= {self.config.omega_max} rad/s, '
@@ -203,6 +220,9 @@ class FlatnessControllerNode(Node):
             return
         self.supervisor.set_plan(reference)
         self.start_ns = start_ns
+        n = int(min(400, max(2, reference.duration * 20)))
+        self.plan_points = [tuple(reference.sample(float(t)).z)
+                            for t in np.linspace(0.0, reference.duration, n)]
         self.get_logger().info(
             f'new trajectory: {len(msg.points)} points, {reference.duration:.3f} s, '
             f"{'reverse' if reference.reverse else 'forward'}, starts at "
@@ -290,6 +310,18 @@ class FlatnessControllerNode(Node):
         self.publish(0.0, 0.0)
         if wait > 0.0:  # on shutdown: the process must not exit before the zero is delivered
             self.cmd_pub.wait_for_all_acked(Duration(nanoseconds=int(wait * 1e9)))
+
+    def _visualize(self) -> None:
+        """Publish the MarkerArray of the measured vehicle, the plan and the trail of K."""
+        now_ns = self.get_clock().now().nanoseconds
+        q = self.estimator.state(now_ns * 1e-9)
+        if q is None or not np.all(np.isfinite(q)):
+            return
+        from .markers import vehicle_markers
+        self.trail.append((float(q[0]), float(q[1])))
+        trail = list(self.trail)[::max(1, len(self.trail) // 500)]
+        self.viz_pub.publish(vehicle_markers(q, self.config.hitch_length, self.p['frame_id'],
+                                             ns_to_time(now_ns), self.plan_points, trail))
 
     def _diagnose(self) -> None:
         status = self.supervisor.status

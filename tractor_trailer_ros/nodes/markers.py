@@ -1,0 +1,68 @@
+"""
+RViz / Foxglove pictures of one tractor-trailer: visualization_msgs/MarkerArray.
+
+Namespaces (``ns``): ``tractor`` and ``trailer`` (outlines, LINE_STRIP), ``hitch`` (the drawbar
+from K to the tractor's axle centre P, LINE_LIST), ``plan`` (the planned path of K, LINE_STRIP)
+and ``trail`` (where K has been, LINE_STRIP), all in the plan's fixed frame. The outlines are
+drawn from the hitch length d (m): a tractor 1.2 d long behind and ahead of P, a trailer from
+0.3 d behind K to 0.2 d short of P, both 0.5 m wide (pictures, not collision shapes).
+"""
+
+import math
+from typing import Iterable, List, Sequence, Tuple
+
+from builtin_interfaces.msg import Time
+from geometry_msgs.msg import Point
+from std_msgs.msg import ColorRGBA
+from visualization_msgs.msg import Marker, MarkerArray
+
+WIDTH = 0.5  # m
+
+
+def _box(cx: float, cy: float, heading: float, back: float, front: float,
+         width: float = WIDTH) -> List[Tuple[float, float]]:
+    """Return the closed outline of a rectangle from ``back`` behind to ``front`` ahead (m)."""
+    c, s = math.cos(heading), math.sin(heading)
+    h = 0.5 * width
+    corners = [(-back, -h), (front, -h), (front, h), (-back, h), (-back, -h)]
+    return [(cx + c * u - s * w, cy + s * u + c * w) for u, w in corners]
+
+
+def outlines(q: Sequence[float], d: float) -> dict:
+    """Return polylines ((x, y) lists, m) of the tractor, trailer and hitch at q."""
+    x, y, phi, theta = (float(v) for v in q)
+    px, py = x + d * math.cos(theta), y + d * math.sin(theta)
+    return {'tractor': _box(px, py, phi, 0.4 * d + 0.2, 0.8 * d + 0.2),
+            'trailer': _box(x, y, theta, 0.3 * d + 0.2, 0.8 * d),
+            'hitch': [(x, y), (px, py)]}
+
+
+def _marker(ns: str, kind: int, frame: str, stamp: Time, points: Iterable[Tuple[float, float]],
+            rgba: Tuple[float, float, float, float], width: float) -> Marker:
+    m = Marker(ns=ns, id=0, type=kind, action=Marker.ADD)
+    m.header.frame_id, m.header.stamp = frame, stamp
+    m.pose.orientation.w = 1.0
+    m.scale.x = width
+    m.color = ColorRGBA(r=rgba[0], g=rgba[1], b=rgba[2], a=rgba[3])
+    m.points = [Point(x=float(px), y=float(py), z=0.0) for px, py in points]
+    return m
+
+
+def vehicle_markers(q: Sequence[float], d: float, frame: str, stamp: Time,
+                    plan: Sequence[Tuple[float, float]] = (),
+                    trail: Sequence[Tuple[float, float]] = ()) -> MarkerArray:
+    """Return the MarkerArray of the vehicle at q, its planned path and the trail of K."""
+    shapes = outlines(q, d)
+    out = [_marker('tractor', Marker.LINE_STRIP, frame, stamp, shapes['tractor'],
+                   (0.1, 0.4, 0.9, 1.0), 0.04),
+           _marker('trailer', Marker.LINE_STRIP, frame, stamp, shapes['trailer'],
+                   (0.9, 0.5, 0.1, 1.0), 0.04),
+           _marker('hitch', Marker.LINE_LIST, frame, stamp, shapes['hitch'],
+                   (0.2, 0.2, 0.2, 1.0), 0.03)]
+    if len(plan) >= 2:
+        out.append(_marker('plan', Marker.LINE_STRIP, frame, stamp, plan,
+                           (0.2, 0.8, 0.2, 0.8), 0.02))
+    if len(trail) >= 2:
+        out.append(_marker('trail', Marker.LINE_STRIP, frame, stamp, trail,
+                           (0.9, 0.1, 0.1, 0.8), 0.02))
+    return MarkerArray(markers=out)
