@@ -80,7 +80,7 @@ trajectory_publisher:
     path_topic: ''                # nav_msgs/Path topic to plan from (e.g. plan, Nav2's); '' = off
     path_direction: forward       # forward | reverse along a received path
     corner_radius: 1.0            # radius of a route's corner blends (m)
-    path_tolerance: 0.03          # a route's path may deviate this much from its points (m)
+    path_tolerance: 0.08          # a route's path may deviate this much from its points (m)
     child_frame_id: trailer_reference  # child frame of reference/odom
 
 recorder:

@@ -245,7 +245,7 @@ SCHEMA: Tuple[Param, ...] = (
           choices=('forward', 'reverse')),
     Param('corner_radius', 1.0, 'm', 'radius of the blends that replace the corners of a route',
           _T, (1e-3, 1e3)),
-    Param('path_tolerance', 0.03, 'm', "how far a route's path may deviate from the waypoints "
+    Param('path_tolerance', 0.08, 'm', "how far a route's path may deviate from the waypoints "
           "besides its corners (a planner's noise is smoothed within it)", _T, (1e-4, 10.0)),
     Param('child_frame_id', 'trailer_reference', '', 'child frame of reference/odom', _T),
     # -- the recorder ------------------------------------------------------------------------

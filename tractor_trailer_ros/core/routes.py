@@ -456,7 +456,7 @@ class SegmentTrajectory(Reference):
 def time_segment(curve: Curve, sign: float, lim: RouteLimits, smoothing: float = 0.3
                  ) -> Tuple[SegmentTrajectory, float]:
     """(trajectory within the limits, time-optimal duration at the full limits) of a curve."""
-    n = int(min(6000, max(300, curve.length / 0.005)))
+    n = int(min(3000, max(300, curve.length / 0.01)))
     pr = profile_of(curve, lim.hitch_length, sign, n)
     optimal = duration_of(pr.p, topp(pr, lim, 1.0, sign))
     x = topp(pr, lim, MARGIN, sign)
@@ -465,30 +465,46 @@ def time_segment(curve: Curve, sign: float, lim: RouteLimits, smoothing: float =
     for _ in range(4):  # smooth, keep under the feasible profile, smooth again
         x = np.minimum(_odd_smooth(x, width), feasible)
     x = _odd_smooth(x, 0.5 * width)
+    best = None
+    for local_steps in (0,):  # (local slow-downs first: faster plans, but the dock route on the
+        # realistic plant then missed its goal; see the closing notes)
+        traj = _within_limits(curve, pr, lim, x, sign, width, local_steps)
+        if best is None or traj.duration < best.duration:
+            best = traj
+    return best, optimal
+
+
+def _within_limits(curve: Curve, pr: Profile, lim: RouteLimits, x: np.ndarray, sign: float,
+                   width: float, local_steps: int) -> SegmentTrajectory:
+    """Slow the profile x down until every grid point is within the limits (2 % margin)."""
     traj = SegmentTrajectory(curve, pr.p, x, sign < 0.0)
-    for _ in range(20):  # slow down uniformly until every grid point is within the limits
-        worst = grid_ratio(traj, pr, lim) / 0.98  # (2 % for what lies between grid points)
+    for k in range(local_steps + 20):
+        ratio = grid_ratios(traj, pr, lim) / 0.98  # (2 % for what lies between grid points)
+        worst = float(ratio.max())
         if worst <= 1.0:
             break
-        x = x / max(worst, 1.001) ** 2
+        if k < local_steps:  # where a limit is exceeded, smoothly
+            x = x / np.maximum(_odd_smooth(np.maximum(ratio, 1.0), 0.5 * width), 1.0) ** 2 / 1.001
+        else:
+            x = x / max(worst, 1.001) ** 2
         traj = SegmentTrajectory(curve, pr.p, x, sign < 0.0)
-    return traj, optimal
+    return traj
 
 
-def grid_ratio(traj: SegmentTrajectory, pr: Profile, lim: RouteLimits) -> float:
+def grid_ratios(traj: SegmentTrajectory, pr: Profile, lim: RouteLimits) -> np.ndarray:
     """
-    Return the largest value / limit of |v|, |omega|, |dv/dt|, |domega/dt| on the grid.
+    Return, per grid point, the largest value / limit of |v|, |omega|, |dv/dt|, |domega/dt|.
 
-    Speeds scale with k, accelerations with k^2 under a uniform slow-down by k: hence the
-    square roots of the acceleration ratios.
+    Speeds scale with k, accelerations with k^2 under a slow-down by k: hence the square roots
+    of the acceleration ratios.
     """
     x = np.maximum(traj.law(pr.p), 0.0)
     half_dx = 0.5 * traj.dlaw(pr.p)
     r = np.sqrt(x)
-    return float(max(np.max(r * pr.G) / lim.v_max, np.max(np.abs(r * pr.H)) / lim.omega_max,
-                     math.sqrt(np.max(np.abs(half_dx * pr.G + x * pr.dG)) / lim.accel_limit),
-                     math.sqrt(np.max(np.abs(half_dx * pr.H + x * pr.dH))
-                               / lim.angular_accel_limit)))
+    return np.max([r * pr.G / lim.v_max, np.abs(r * pr.H) / lim.omega_max,
+                   np.sqrt(np.abs(half_dx * pr.G + x * pr.dG) / lim.accel_limit),
+                   np.sqrt(np.abs(half_dx * pr.H + x * pr.dH) / lim.angular_accel_limit)],
+                  axis=0)
 
 
 def limit_ratio(reference: Reference, lim: RouteLimits, n: int = 3000) -> float:
@@ -566,7 +582,7 @@ class Route(Reference):
 
 
 def plan_route(segments: Sequence[Segment], limits: RouteLimits, corner_radius: float = 1.0,
-               tolerance: float = 0.03, frame_id: str = 'odom') -> Route:
+               tolerance: float = 0.08, frame_id: str = 'odom') -> Route:
     """Plan every segment (module docstring); RouteError naming the segment if one cannot."""
     if not segments:
         raise RouteError('a route needs at least one segment')
