@@ -89,3 +89,14 @@ def test_a_bad_route_file_is_one_line(tmp_path, capsys):
     err = capsys.readouterr().err.strip()
     assert err.startswith('simulate: error: route file') and 'hairpin' in err
     assert len(err.splitlines()) == 1
+
+
+def test_demo_follows_the_dock_route_over_topics(tmp_path, capsys):
+    """With --route dock --plant realistic: the route file planned by trajectory_publisher."""
+    from tractor_trailer_ros.apps.demo import main as demo
+    assert demo(['--route', 'dock', '--plant', 'realistic', '--seed', '1', '--json',
+                 '--output', str(tmp_path)]) == 0
+    out = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
+    assert out['status'].startswith('goal reached') and out['goal_error'] <= 0.05
+    assert out['final_heading_error'] <= 0.05 and out['max_cross_track'] < 0.3
+    assert [s['direction'] for s in out['segments']] == ['forward', 'reverse']

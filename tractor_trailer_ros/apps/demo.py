@@ -14,6 +14,7 @@ import sys
 import time
 from typing import Any, Dict, List, Optional, Tuple
 
+import numpy as np
 import rclpy
 from rclpy.context import Context
 from rclpy.executors import SingleThreadedExecutor
@@ -76,40 +77,55 @@ class System:
 def build_system(context: Context, scenario: str = 'paper', params: Optional[dict] = None,
                  namespace: str = '', output_dir: Optional[str] = None,
                  publish_clock: bool = True, real_time_factor: float = 0.0,
-                 start_delay: float = 0.5) -> System:
+                 start_delay: float = 0.5, route: Optional[str] = None) -> System:
     """
     Create the nodes for ``scenario``; each takes the ``params`` (ROS values) it declares.
 
     The plant owns the clock when ``publish_clock``; every other node uses sim time.
-    ``output_dir`` None records nothing. The plan starts ``start_delay`` s (sim time) after the
-    first odometry, so that every subscription has matched before it does.
+    ``output_dir`` None records nothing. With ``route`` (a route file) the trajectory publisher
+    plans it and the trailer starts at rest at its start, along its first leg. The plan starts
+    ``start_delay`` s (sim time) after the first odometry, so that every subscription has
+    matched before it does.
     """
-    if scenario not in SCENARIOS:
+    if scenario not in SCENARIOS and route is None:
         raise ValueError(f'scenario must be one of {SCENARIOS}, got {scenario!r}')
     params = dict(params or {})
     d = float(params.get('hitch_length', default('hitch_length', PLANT)))
-    sc = make_scenario(scenario, d)
-    ref = sc.reference
-    assert isinstance(ref, CubicSCurve)
     kw = {'context': context, 'namespace': namespace}
     sim = {'use_sim_time': True}
+    if route is not None:
+        from ..config_file import route_path
+        from ..core.routes import load_route
+        route = route_path(route)
+        segment = load_route(route)[1][0]
+        (x0, y0), (x1, y1) = segment.waypoints[:2]
+        heading = math.atan2(y1 - y0, x1 - x0) + (math.pi if segment.sign < 0 else 0.0)
+        q0 = [float(x0), float(y0), heading, heading]
+        plan = {'route_file': route}
+    else:
+        sc = make_scenario(scenario, d)
+        ref = sc.reference
+        assert isinstance(ref, CubicSCurve)
+        q0 = [float(v) for v in sc.q0]
+        plan = {'start': ref.start.tolist(), 'goal': ref.goal.tolist(),
+                'duration': ref.duration, 'reverse': ref.reverse}
     traj = TrajectoryPublisherNode(**kw, parameter_overrides=_params({
-        **_for(TRAJECTORY, params), **sim, 'start': ref.start.tolist(), 'goal': ref.goal.tolist(),
-        'duration': ref.duration, 'reverse': ref.reverse, 'start_on_odom': True,
+        **_for(TRAJECTORY, params), **sim, **plan, 'start_on_odom': True,
         'start_delay': start_delay}))
     stamped = {'cmd_stamped': True}  # exact lock-step (plant_simulator docstring)
     # lock-step sim time stands still while the optimal plan is solved in the foreground
     ctl = FlatnessControllerNode(**kw, parameter_overrides=_params({
         **_for(CONTROLLER, params), **sim, **stamped, 'plan_in_background': False}))
     plant = PlantSimulatorNode(**kw, parameter_overrides=_params({
-        **_for(PLANT, params), **stamped, 'initial_state': [float(v) for v in sc.q0],
+        **_for(PLANT, params), **stamped, 'initial_state': q0,
         'publish_clock': publish_clock,
         'real_time_factor': real_time_factor, 'use_sim_time': not publish_clock}))
     rec = None
     if output_dir is not None:
         rec = RecorderNode(**kw, parameter_overrides=_params({
             **_for(RECORDER, params), **sim, 'output_dir': output_dir,
-            'prefix': f"{scenario}_{params.get('controller', default('controller'))}"}))
+            'prefix': f"{'route' if route else scenario}_"
+                      f"{params.get('controller', default('controller'))}"}))
     return System(traj, ctl, plant, rec)
 
 
@@ -143,14 +159,15 @@ def spin_until_finished(executor: SingleThreadedExecutor, systems: List[System],
 
 
 def run(scenario: str = 'paper', params: Optional[dict] = None, output_dir: str = 'bags',
-        wall_timeout: float = 300.0) -> Tuple[Dict[str, Any], Analysis]:
-    """Run the scenario in a fresh context; return the report and the analysis of its bag."""
+        wall_timeout: float = 300.0, route: Optional[str] = None
+        ) -> Tuple[Dict[str, Any], Analysis]:
+    """Run the scenario (or ``route``) in a fresh context; return the report and analysis."""
     context = Context()
     rclpy.init(context=context)
     executor = SingleThreadedExecutor(context=context)
     system = None
     try:
-        system = build_system(context, scenario, params, output_dir=output_dir)
+        system = build_system(context, scenario, params, output_dir=output_dir, route=route)
         for n in system.nodes:
             executor.add_node(n)
         t0 = time.monotonic()
@@ -161,14 +178,24 @@ def run(scenario: str = 'paper', params: Optional[dict] = None, output_dir: str 
         executor.spin_once(timeout_sec=0.01)
         bag = str(system.recorder.path)
         cfg = system.controller.config
-        end = system.trajectory.reference.sample(system.trajectory.reference.duration).z
+        plan = system.trajectory.reference
+        end = plan.sample(plan.duration).z
         q = system.plant.q
         outcome = {'goal_error': float(math.hypot(q[0] - end[0], q[1] - end[1])),
                    'status': system.controller.supervisor.status.message}
+        if route is not None:
+            outcome.update(plan.report())
+            outcome['final_heading_error'] = abs(math.remainder(
+                float(q[3]) - plan.rest_heading(plan.duration), 2.0 * math.pi))
+            route_plan = plan
         system.destroy()
         system = None
         a = analyze(bag, hitch_length=cfg.hitch_length)
-        report = report_of(a, scenario, cfg.controller, cfg.control_rate)
+        report = report_of(a, 'route' if route else scenario, cfg.controller, cfg.control_rate)
+        if route is not None:
+            from .simulate import max_cross_track
+            outcome['max_cross_track'] = max_cross_track(
+                route_plan, np.stack([a.series.x, a.series.y], axis=1))
         report.update(outcome)
         report.update({'bag': bag, 'wall_time': wall})
         return report, a
@@ -183,6 +210,8 @@ def build_parser() -> argparse.ArgumentParser:
     """Build the command-line parser."""
     p = argparse.ArgumentParser(prog='demo', description=__doc__.splitlines()[0])
     p.add_argument('--scenario', default='paper', choices=SCENARIOS)
+    p.add_argument('--route', metavar='FILE', default=None,
+                   help="follow a route file (or one of the package's config/routes, e.g. dock)")
     p.add_argument('--controller', choices=CONTROLLERS, default=None)
     p.add_argument('--plant', choices=PRESETS, default=None,
                    help='plant preset: its params files after the default one')
@@ -210,9 +239,9 @@ def main(argv: Optional[List[str]] = None) -> int:
             params['noise_seed'] = args.seed
         if args.controller:
             params['controller'] = args.controller
-        report, analysis = run(args.scenario, params, args.output)
+        report, analysis = run(args.scenario, params, args.output, route=args.route)
     except (ConfigError, ValueError, RuntimeError) as exc:
-        print(f'demo: error: {exc}', file=sys.stderr)
+        print(f'demo: error: {exc}'.splitlines()[0], file=sys.stderr)
         return 1
     plots = args.plots or (str(Path(report['bag']) / 'plots') if args.plots_in_bag else None)
     if plots:

@@ -404,8 +404,11 @@ class SegmentTrajectory(Reference):
     """
     z(t) = C(p(t)) of one segment, rest to rest; ``reverse`` for a reversing segment.
 
-    p'^2 = x(p) is a C2 cubic spline; p(t) inverts t(p) exactly where x is linear between grid
-    points, p' = sqrt(x), p'' = x'/2, p''' = x'' p'/2.
+    The profile p'^2 = x(p) (a C2 cubic spline) gives the times t(p) (exact where x is linear
+    between grid points); p(t) is the quintic spline through them, at rest at both ends, and
+    its derivatives are the speed, acceleration and jerk along the path: positions and
+    derivatives are of one function, so knots sampled from it (the plan over ROS) interpolate
+    consistently.
     """
 
     def __init__(self, curve: Curve, p: np.ndarray, x: np.ndarray, reverse: bool) -> None:
@@ -414,33 +417,36 @@ class SegmentTrajectory(Reference):
         self.x = np.maximum(x, 0.0)
         self.x[0] = self.x[-1] = 0.0
         self.law = CubicSpline(p, self.x)
-        self.dlaw, self.ddlaw = self.law.derivative(1), self.law.derivative(2)
+        self.dlaw = self.law.derivative(1)
         r = np.sqrt(self.x)
         dt = 2.0 * np.diff(p) / np.maximum(r[1:] + r[:-1], 1e-12)
         self.times = np.concatenate([[0.0], np.cumsum(dt)])
         self.duration = float(self.times[-1])
+        self._time_law: Optional[List[Any]] = None
+
+    def _law(self) -> List[Any]:
+        """Return p(t) and its first three derivatives (built on first use)."""
+        if self._time_law is None:
+            a0, a1 = (0.5 * float(self.dlaw(v)) for v in (self.p[0], self.p[-1]))
+            spline = make_interp_spline(self.times, self.p, k=5,
+                                        bc_type=([(1, 0.0), (2, a0)], [(1, 0.0), (2, a1)]))
+            self._time_law = [spline] + [spline.derivative(k) for k in (1, 2, 3)]
+        return self._time_law
 
     def _p_at(self, t: float) -> float:
         if t <= 0.0:
             return 0.0
         if t >= self.duration:
             return float(self.p[-1])
-        i = int(np.searchsorted(self.times, t, side='right')) - 1
-        tau = t - self.times[i]
-        dp = self.p[i + 1] - self.p[i]
-        acc = (self.x[i + 1] - self.x[i]) / (2.0 * dp)
-        return float(min(self.p[i + 1], self.p[i] + math.sqrt(self.x[i]) * tau
-                         + 0.5 * acc * tau * tau))
+        return float(min(max(self._law()[0](t), 0.0), self.p[-1]))
 
     def sample(self, t: float) -> FlatSample:
         """Flat output and its derivatives at t (s), held at the ends."""
         p = self._p_at(t)
         c0, c1, c2, c3 = self.curve.at(p)
         if 0.0 < t < self.duration:
-            x = max(float(self.law(p)), 0.0)
-            v = math.sqrt(x)
-            a = 0.5 * float(self.dlaw(p))
-            j = 0.5 * float(self.ddlaw(p)) * v
+            _, dl, ddl, dddl = self._law()
+            v, a, j = float(dl(t)), float(ddl(t)), float(dddl(t))
         else:
             v = a = j = 0.0
         return FlatSample(t, np.asarray(c0, dtype=float), c1 * v, c2 * v * v + c1 * a,

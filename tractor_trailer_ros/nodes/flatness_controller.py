@@ -47,7 +47,8 @@ from ..core.estimation import HITCH, StateEstimator, TRACTOR, TRAILER
 from ..core.goal import GoalConfig
 from ..core.parameters import CONTROLLER
 from ..core.plant import Drive
-from ..core.supervisor import Decision, Level, SafetyLimits, Status, Supervisor
+from ..core.supervisor import Decision, Level, SafetyLimits, SATURATED, Status, Supervisor
+from ..core.supervisor import TRACKING
 from ..decoding import InputError, joint_position, planar_pose, planar_transform, stamp_ns
 from ..decoding import trajectory_from_msg
 
@@ -286,7 +287,13 @@ class FlatnessControllerNode(Node):
             self._log(level, line)
         st = decision.status
         if st != self._logged:
-            self._log(st.level, f'status: {st.message}')
+            if self._logged is not None and {st, self._logged} <= {TRACKING, SATURATED}:
+                # a law at its limits flips between the two every few periods: throttled
+                self.get_logger().info(f'status: {st.message} (tracking and saturated '
+                                       'alternate; logged at most every 5 s)',
+                                       throttle_duration_sec=5.0)
+            else:
+                self._log(st.level, f'status: {st.message}')
             self._logged = st
 
     def _log(self, level: Level, line: str) -> None:
