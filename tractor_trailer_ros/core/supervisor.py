@@ -127,6 +127,7 @@ class Supervisor:
         self.segment = 0
         self.segment_offset = 0.0
         self.approach_offset = 0.0
+        self.route_law = config.controller
         self.status = WAITING_PLAN
         self.last_decision = -math.inf
         self.events: List[Tuple[Level, str]] = []
@@ -158,8 +159,9 @@ class Supervisor:
         if self.route is not None:
             # a route runs segment by segment, each a plan of its own direction (they meet at
             # rest); it was planned within the limits, so fit_plan does not apply
-            name = law.name if law is not None else self.config.controller
-            law = self.factory(self.config.with_controller(name), self.route.segments[0])
+            self.route_law = law.name if law is not None else self.config.controller
+            law = self.factory(self.config.with_controller(self.route_law),
+                               self.route.segments[0])
         elif self.fit_plan:
             rate = fit_rate(reference, self.config)
             if rate < 1.0:
@@ -183,8 +185,11 @@ class Supervisor:
             self.segment += 1
             self.segment_offset = float(route.offsets[self.segment])
             u = self.controller.u_sent
-            self.controller = self.factory(self.config.with_controller(self.controller.name),
-                                           route.segments[self.segment])
+            seg = route.segments[self.segment]
+            # backing up from a cusp, the exact tracker drives (as in the goal approach): the
+            # paper's law has no lateral correction (erratum 4) and lost a third of the docks
+            name = 'flat' if seg.reverse and self.route_law == 'paper' else self.route_law
+            self.controller = self.factory(self.config.with_controller(name), seg)
             self.controller.start_from(u)
             self.started = False
             seg = route.segments[self.segment]
