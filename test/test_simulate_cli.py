@@ -100,3 +100,13 @@ def test_demo_follows_the_dock_route_over_topics(tmp_path, capsys):
     assert out['status'].startswith('goal reached') and out['goal_error'] <= 0.05
     assert out['final_heading_error'] <= 0.05 and out['max_cross_track'] < 0.3
     assert [s['direction'] for s in out['segments']] == ['forward', 'reverse']
+    # the bag holds the route: its one cusp at (9, 7), drawn by analyze --plots
+    from tractor_trailer_ros.analysis.analyze import analyze
+    from tractor_trailer_ros.analysis.plots import write_plots
+    from tractor_trailer_ros.core.metrics import cusp_indices
+    a = analyze(out['bag'], hitch_length=0.5)
+    cusps = cusp_indices(a.series.v_trailer_ref)
+    assert len(cusps) == 1
+    x, y = a.series.x_ref[cusps[0]], a.series.y_ref[cusps[0]]
+    assert abs(x - 9.0) < 0.05 and abs(y - 7.0) < 0.05
+    assert any(f.endswith('path.png') for f in map(str, write_plots(a, str(tmp_path / 'p'))))

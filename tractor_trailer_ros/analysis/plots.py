@@ -9,6 +9,7 @@ import matplotlib.pyplot as plt  # noqa: E402,I100
 import numpy as np  # noqa: E402
 
 from .analyze import Analysis  # noqa: E402
+from ..core.metrics import cusp_indices  # noqa: E402
 
 
 def write_plots(a: Analysis, out_dir: str, omega_max: Optional[float] = None,
@@ -29,6 +30,11 @@ def write_plots(a: Analysis, out_dir: str, omega_max: Optional[float] = None,
     fig, ax = plt.subplots(figsize=(5, 6))
     ax.plot(s.x_ref, s.y_ref, 'k--', label='reference $(x_r, y_r)$')
     ax.plot(s.x, s.y, 'C0', label='trailer K $(x, y)$')
+    cusps = cusp_indices(s.v_trailer_ref)
+    if cusps:
+        ax.plot(s.x_ref[cusps], s.y_ref[cusps], 'rx', markersize=10, mew=2,
+                label='cusp (forward / reverse)')
+    ax.plot(s.x_ref[-1:], s.y_ref[-1:], 'ks', label='goal')
     ax.set(xlabel='x (m)', ylabel='y (m)', title='Path of the trailer in the plane (Fig. 4)')
     ax.axis('equal')
     ax.legend()

@@ -1,7 +1,7 @@
 """Tracking-error metrics of Table 3: RMS / min / max of |x - x_r|, |y - y_r|, |v - v_r|."""
 
 from dataclasses import dataclass
-from typing import Dict
+from typing import Dict, List
 
 import numpy as np
 
@@ -70,3 +70,16 @@ def tracking_errors(series: TrackingSeries) -> Dict[str, Dict[str, float]]:
         'position': {'rms': float(np.sqrt(np.mean(pos2))), 'max': float(np.sqrt(pos2.max())),
                      'integral_sq': integral},
     }
+
+
+def cusp_indices(v_ref: np.ndarray, rest: float = 1e-3) -> List[int]:
+    """Return the indices where the reference speed of K flips sign (a route's cusps)."""
+    moving = np.flatnonzero(np.abs(v_ref) > rest)
+    if len(moving) < 2:
+        return []
+    sign = np.sign(v_ref[moving])
+    out = []
+    for j in np.flatnonzero(sign[1:] != sign[:-1]):
+        a, b = moving[j], moving[j + 1]
+        out.append(int(a + np.argmin(np.abs(v_ref[a:b + 1]))))
+    return out
