@@ -33,6 +33,7 @@ setup(
             'recorder = tractor_trailer_ros.nodes.recorder:main',
             'demo = tractor_trailer_ros.apps.demo:main',
             'analyze = tractor_trailer_ros.apps.analyze:main',
+            'fleet = tractor_trailer_ros.apps.fleet:main',
         ],
     },
 )

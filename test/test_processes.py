@@ -85,3 +85,17 @@ def test_sigint_under_an_odometry_flood_exits_cleanly_with_a_zero_twist():
     finally:
         node.destroy_node()
         rclpy.try_shutdown(context=ctx)
+
+
+def test_a_fleet_of_three_keeps_its_vehicles_apart_and_each_reaches_its_goal():
+    """``fleet --vehicles 3``: /agv1../agv3 in two processes, each to its own (shifted) goal."""
+    out = subprocess.run([sys.executable, '-m', 'tractor_trailer_ros.apps.fleet',
+                          '--vehicles', '3', '--json', '--timeout', '90'],
+                         capture_output=True, text=True, timeout=150)
+    assert out.returncode == 0, out.stdout[-2000:] + out.stderr[-2000:]
+    result = json.loads(out.stdout.strip().splitlines()[-1])
+    ns = [v['namespace'] for v in result['vehicles']]
+    assert ns == ['/agv1', '/agv2', '/agv3'] and not result['errors']
+    for v in result['vehicles']:
+        # goals 8 m apart: a vehicle driven by another's commands would be metres off
+        assert v['reached'] and v['goal_error'] < 0.02 and v['position_rms'] < 0.05

@@ -77,7 +77,8 @@ class System:
 def build_system(context: Context, scenario: str = 'paper', params: Optional[dict] = None,
                  namespace: str = '', output_dir: Optional[str] = None,
                  publish_clock: bool = True, real_time_factor: float = 0.0,
-                 start_delay: float = 0.5, route: Optional[str] = None) -> System:
+                 start_delay: float = 0.5, route: Optional[str] = None,
+                 offset: Tuple[float, float] = (0.0, 0.0), sim_time: bool = True) -> System:
     """
     Create the nodes for ``scenario``; each takes the ``params`` (ROS values) it declares.
 
@@ -85,14 +86,16 @@ def build_system(context: Context, scenario: str = 'paper', params: Optional[dic
     ``output_dir`` None records nothing. With ``route`` (a route file) the trajectory publisher
     plans it and the trailer starts at rest at its start, along its first leg. The plan starts
     ``start_delay`` s (sim time) after the first odometry, so that every subscription has
-    matched before it does.
+    matched before it does. ``offset`` (m) shifts a scenario's start, goal and initial state (a
+    fleet); ``sim_time`` False runs every node on the wall clock (the plant in real time).
     """
     if scenario not in SCENARIOS and route is None:
         raise ValueError(f'scenario must be one of {SCENARIOS}, got {scenario!r}')
     params = dict(params or {})
     d = float(params.get('hitch_length', default('hitch_length', PLANT)))
     kw = {'context': context, 'namespace': namespace}
-    sim = {'use_sim_time': True}
+    sim = {'use_sim_time': sim_time}
+    dx, dy = (float(v) for v in offset)
     if route is not None:
         from ..config_file import route_path
         from ..core.routes import load_route
@@ -107,7 +110,9 @@ def build_system(context: Context, scenario: str = 'paper', params: Optional[dic
         ref = sc.reference
         assert isinstance(ref, CubicSCurve)
         q0 = [float(v) for v in sc.q0]
-        plan = {'start': ref.start.tolist(), 'goal': ref.goal.tolist(),
+        q0[0] += dx
+        q0[1] += dy
+        plan = {'start': (ref.start + (dx, dy)).tolist(), 'goal': (ref.goal + (dx, dy)).tolist(),
                 'duration': ref.duration, 'reverse': ref.reverse}
     traj = TrajectoryPublisherNode(**kw, parameter_overrides=_params({
         **_for(TRAJECTORY, params), **sim, **plan, 'start_on_odom': True,
@@ -118,8 +123,9 @@ def build_system(context: Context, scenario: str = 'paper', params: Optional[dic
         **_for(CONTROLLER, params), **sim, **stamped, 'plan_in_background': False}))
     plant = PlantSimulatorNode(**kw, parameter_overrides=_params({
         **_for(PLANT, params), **stamped, 'initial_state': q0,
-        'publish_clock': publish_clock,
-        'real_time_factor': real_time_factor, 'use_sim_time': not publish_clock}))
+        'publish_clock': publish_clock and sim_time,
+        'real_time_factor': real_time_factor if sim_time else 1.0,
+        'use_sim_time': sim_time and not publish_clock}))
     rec = None
     if output_dir is not None:
         rec = RecorderNode(**kw, parameter_overrides=_params({

@@ -15,6 +15,7 @@ diagnostics run on the steady clock, so a stalled ``/clock`` still gives a zero 
 """
 
 from collections import deque
+import math
 import threading
 import time
 from typing import Any, Deque, Dict, List, Optional
@@ -81,6 +82,9 @@ class FlatnessControllerNode(Node):
         self._logged: Optional[Status] = None
         self._triggered_stamp = -float('inf')
         self._last_step = -float('inf')
+        #: Control periods missed while tracking: a step more than one period late (steady
+        #: clock; meaningful on the wall clock).
+        self.missed_periods = 0
         self.cmd_pub = self.create_publisher(
             TwistStamped if self.p['cmd_stamped'] else Twist, 'cmd_vel', 10)
         self.diag_pub = self.create_publisher(DiagnosticArray, 'diagnostics', 10)
@@ -268,7 +272,11 @@ class FlatnessControllerNode(Node):
         if not triggered and self.p['trigger'] == 'odometry' and (
                 time.monotonic() - self._last_step < 1.5 * self.config.dt):
             return  # the odometry drives the loop; the timer covers only its silence
-        self._last_step = time.monotonic()
+        now_m = time.monotonic()
+        gap = now_m - self._last_step
+        if self.supervisor.started and math.isfinite(gap) and gap > 2.0 * self.config.dt:
+            self.missed_periods += int(gap / self.config.dt) - 1
+        self._last_step = now_m
         now_ns = self.get_clock().now().nanoseconds
         t = (now_ns - self.start_ns) * 1e-9
         self._prepare(now_ns, t)

@@ -1,0 +1,177 @@
+"""
+``fleet``: N tractor-trailers on one machine, on the wall clock, in namespaces ``/agv<i>``.
+
+Each vehicle is a trajectory publisher, a flatness controller and a plant simulator in its own
+namespace (``/agv3/cmd_vel``, ``/agv3/trailer/odom``, ...), with its own plan: the paper's
+S-curve shifted ``--spacing`` m east per vehicle. The vehicles are shared out over
+``--processes`` worker processes (default: one per CPU, at most N), each spinning its nodes on
+one executor. When every vehicle has reached its goal, or given up, or ``--timeout`` wall
+seconds have passed, it prints one line per vehicle (goal error, position RMS against its plan,
+control periods missed) and exits 0 when all reached their goals; ``--json`` prints one object
+with an entry per vehicle (``namespace``, ``goal_error`` m, ``position_rms`` m,
+``missed_periods``, ``status``) and the workers' CPU time.
+
+Usage: ``ros2 run tractor_trailer_ros fleet --vehicles 5 [--plant realistic] [--json]``
+"""
+
+import argparse
+import json
+import math
+import os
+import resource
+import subprocess
+import sys
+import tempfile
+import time
+from typing import Any, Dict, List, Optional
+
+from ..config_file import ConfigError, default_params_file, load_layers, preset_files, PRESETS
+from ..core.parameters import NODES
+
+
+def _params(args: argparse.Namespace) -> Dict[str, Any]:
+    files = (preset_files(args.plant) if args.plant else []) + (args.params_file or [])
+    params: Dict[str, Any] = {}
+    for node in NODES:
+        params.update(load_layers(files or [str(default_params_file())], node))
+    return params
+
+
+def worker(indices: List[int], params: Dict[str, Any], spacing: float, timeout: float
+           ) -> List[Dict[str, Any]]:
+    """Run the vehicles ``indices`` (1-based) in this process; return one result each."""
+    import numpy as np
+    import rclpy
+    from rclpy.context import Context
+    from rclpy.executors import SingleThreadedExecutor
+    from .demo import _ended, build_system
+    ctx = Context()
+    rclpy.init(context=ctx)
+    ex = SingleThreadedExecutor(context=ctx)
+    systems = []
+    for i in indices:
+        p = dict(params, noise_seed=int(params.get('noise_seed', 0)) + i)
+        systems.append(build_system(ctx, 'paper-consistent', p, namespace=f'agv{i}',
+                                    publish_clock=False, sim_time=False,
+                                    offset=(spacing * (i - 1), 0.0), start_delay=1.0))
+    for s in systems:
+        for n in s.nodes:
+            ex.add_node(n)
+    sq = [0.0] * len(systems)
+    count = [0] * len(systems)
+    deadline = time.monotonic() + timeout
+    next_sample = 0.0
+    try:
+        while time.monotonic() < deadline:
+            ex.spin_once(timeout_sec=0.01)
+            now = time.monotonic()
+            if now >= next_sample:  # the tracking error of each vehicle, at 20 Hz
+                next_sample = now + 0.05
+                for k, s in enumerate(systems):
+                    t = s.trajectory
+                    if t.start_ns is None:
+                        continue
+                    tt = (t.get_clock().now().nanoseconds - t.start_ns) * 1e-9
+                    if 0.0 <= tt <= t.reference.duration:
+                        z = t.reference.sample(tt).z
+                        q = s.plant.q
+                        sq[k] += (q[0] - z[0]) ** 2 + (q[1] - z[1]) ** 2
+                        count[k] += 1
+            if all(_ended(s) for s in systems):
+                break
+        out = []
+        for k, (i, s) in enumerate(zip(indices, systems)):
+            ref = s.trajectory.reference
+            end = ref.sample(ref.duration).z
+            q = s.plant.q
+            out.append({'namespace': f'/agv{i}',
+                        'goal_error': float(math.hypot(q[0] - end[0], q[1] - end[1])),
+                        'position_rms': float(np.sqrt(sq[k] / count[k])) if count[k] else None,
+                        'missed_periods': s.controller.missed_periods,
+                        'status': s.controller.supervisor.status.message,
+                        'reached': s.controller.supervisor.status.message.startswith(
+                            'goal reached')})
+        return out
+    finally:
+        for s in systems:
+            s.controller.stop()
+            s.destroy()
+        ex.shutdown()
+        rclpy.try_shutdown(context=ctx)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """Build the command-line parser."""
+    p = argparse.ArgumentParser(prog='fleet', description=__doc__.splitlines()[1])
+    p.add_argument('--vehicles', type=int, default=3, help='N (namespaces /agv1 ... /agvN)')
+    p.add_argument('--processes', type=int, default=None,
+                   help='worker processes (default: one per CPU, at most N)')
+    p.add_argument('--plant', choices=PRESETS, default=None, help='plant preset of every vehicle')
+    p.add_argument('--params-file', action='append', default=None, help='(repeatable)')
+    p.add_argument('--spacing', type=float, default=8.0, help='east offset per vehicle (m)')
+    p.add_argument('--timeout', type=float, default=120.0, help='wall seconds')
+    p.add_argument('--json', action='store_true')
+    p.add_argument('--worker', default=None, help=argparse.SUPPRESS)
+    return p
+
+
+def main(argv: Optional[List[str]] = None) -> int:
+    """Entry point of ``ros2 run tractor_trailer_ros fleet``."""
+    args = build_parser().parse_args(sys.argv[1:] if argv is None else argv)
+    try:
+        if args.vehicles < 1:
+            raise ValueError('--vehicles must be at least 1')
+        params = _params(args)
+    except (ConfigError, ValueError) as exc:
+        print(f'fleet: error: {exc}', file=sys.stderr)
+        return 1
+    if args.worker is not None:  # one worker process: its vehicles' results as JSON
+        indices = [int(v) for v in args.worker.split(',')]
+        print(json.dumps(worker(indices, params, args.spacing, args.timeout)))
+        return 0
+    n_proc = max(1, min(args.vehicles, args.processes or os.cpu_count() or 1))
+    groups = [list(range(k + 1, args.vehicles + 1, n_proc)) for k in range(n_proc)]
+    base = [sys.executable, '-m', 'tractor_trailer_ros.apps.fleet']
+    passed = list(sys.argv[1:] if argv is None else argv)
+    t0 = time.monotonic()
+    # the workers' output goes to files: a pipe read only at the end fills up with their logs
+    # and stops a worker mid-run
+    logs = [tempfile.TemporaryFile(mode='w+') for _ in groups]
+    procs = [subprocess.Popen(base + passed + ['--worker', ','.join(map(str, g))],
+                              stdout=log, stderr=subprocess.STDOUT, text=True)
+             for g, log in zip(groups, logs)]
+    results: List[Dict[str, Any]] = []
+    failed = []
+    for proc, g, log in zip(procs, groups, logs):
+        proc.wait()
+        log.seek(0)
+        out = log.read()
+        log.close()
+        lines = [ln for ln in out.splitlines() if ln.startswith('[{')]
+        if proc.returncode != 0 or not lines:
+            failed.append(f'worker of vehicles {g}: exit {proc.returncode}: '
+                          f"{(out.strip().splitlines() or [''])[-1]}")
+            continue
+        results += json.loads(lines[-1])
+    wall = time.monotonic() - t0
+    cpu = resource.getrusage(resource.RUSAGE_CHILDREN)
+    results.sort(key=lambda r: int(r['namespace'][4:]))
+    summary = {'vehicles': results, 'processes': n_proc, 'wall_time': wall,
+               'cpu_time': cpu.ru_utime + cpu.ru_stime, 'errors': failed}
+    if args.json:
+        print(json.dumps(summary))
+    else:
+        for r in results:
+            rms = 'n/a' if r['position_rms'] is None else f"{1e3 * r['position_rms']:.1f} mm"
+            print(f"{r['namespace']}: goal error {1e3 * r['goal_error']:.1f} mm, position RMS "
+                  f"{rms}, {r['missed_periods']} control periods missed, {r['status']}")
+        for f in failed:
+            print(f'fleet: error: {f}', file=sys.stderr)
+        print(f'{len(results)} vehicles in {n_proc} processes, {wall:.1f} s wall, '
+              f"{summary['cpu_time']:.1f} s CPU")
+    ok = not failed and len(results) == args.vehicles and all(r['reached'] for r in results)
+    return 0 if ok else 1
+
+
+if __name__ == '__main__':
+    sys.exit(main())
