@@ -135,3 +135,22 @@ def test_a_received_path_is_planned_from_the_trailer_and_started(ctx, executor, 
     end = _turn_path().poses[-1].pose.position
     assert np.hypot(*(plan.sample(plan.duration).z - [end.x, end.y])) < 1e-6
     assert len(got['traj']) == 1
+
+
+def test_a_path_before_the_trailers_pose_is_planned_when_the_pose_comes(ctx, executor, spin):
+    from tractor_trailer_ros.nodes.conversions import make_odometry, ns_to_time
+    node = TrajectoryPublisherNode(context=ctx, parameter_overrides=[
+        Parameter('path_topic', value='plan')])
+    executor.add_node(node)
+    probe, got = _probe(ctx, executor)
+    odom = probe.create_publisher(Odometry, 'trailer/odom', 10)
+    path_pub = probe.create_publisher(Path, 'plan', 10)
+    assert spin(lambda: path_pub.get_subscription_count() > 0)
+    path_pub.publish(_turn_path())
+    assert spin(lambda: node._pending_path is not None)
+    assert not got['traj']
+    assert spin(lambda: odom.get_subscription_count() > 0)
+    odom.publish(make_odometry(ns_to_time(0), 'odom', 'trailer_link', 1.0, 2.0, 0.0, 0, 0))
+    assert spin(lambda: got['traj'])
+    plan, _ = msg_to_trajectory(got['traj'][-1])
+    np.testing.assert_allclose(plan.sample(0.0).z, [1.0, 2.0], atol=1e-9)

@@ -47,6 +47,7 @@ class TrajectoryPublisherNode(Node):
         self.p = declare_parameters(self, TRAJECTORY)
         self.reference: Optional[Reference] = None
         self.pose: Optional[tuple] = None  # the trailer's (x, y, theta), for paths
+        self._pending_path: Optional[Path] = None  # a path that came before the pose
         if self.p['path_topic']:
             what = f"paths on {self.resolve_topic_name(self.p['path_topic'])}"
         elif self.p['route_file']:
@@ -102,6 +103,8 @@ class TrajectoryPublisherNode(Node):
             self.pose = planar_pose(msg)
         except InputError:
             return
+        if self._pending_path is not None:
+            self._on_path(self._pending_path)
         if self.start_ns is None and self.reference is not None:
             self._start(self.get_clock().now().nanoseconds)
 
@@ -111,10 +114,12 @@ class TrajectoryPublisherNode(Node):
             self.get_logger().error(f"path in frame '{msg.header.frame_id}', plans in "
                                     f"'{self.p['frame_id']}': refused")
             return
-        if self.pose is None:
-            self.get_logger().error(f"path received before any {self.p['start_topic']}: "
-                                    'refused (the plan starts where the trailer is)')
+        if self.pose is None:  # the plan starts where the trailer is: at its first odometry
+            self._pending_path = msg
+            self.get_logger().info(f"path received before any {self.p['start_topic']}: "
+                                   "planned as soon as the trailer's pose is known")
             return
+        self._pending_path = None
         x, y, theta = self.pose
         pts = [(float(ps.pose.position.x), float(ps.pose.position.y)) for ps in msg.poses]
         sign = -1.0 if self.p['path_direction'] == 'reverse' else 1.0
