@@ -87,10 +87,11 @@ def test_sigint_under_an_odometry_flood_exits_cleanly_with_a_zero_twist():
         rclpy.try_shutdown(context=ctx)
 
 
-def test_a_fleet_of_three_keeps_its_vehicles_apart_and_each_reaches_its_goal():
-    """``fleet --vehicles 3``: /agv1../agv3 in two processes, each to its own (shifted) goal."""
+def test_a_fleet_of_three_keeps_its_vehicles_apart_and_each_reaches_its_goal(tmp_path):
+    """``fleet --vehicles 3 --record``: /agv1../agv3, each to its own goal, one bag of all."""
     out = subprocess.run([sys.executable, '-m', 'tractor_trailer_ros.apps.fleet',
-                          '--vehicles', '3', '--json', '--timeout', '90'],
+                          '--vehicles', '3', '--json', '--timeout', '90',
+                          '--record', str(tmp_path)],
                          capture_output=True, text=True, timeout=150)
     assert out.returncode == 0, out.stdout[-2000:] + out.stderr[-2000:]
     result = json.loads(out.stdout.strip().splitlines()[-1])
@@ -98,4 +99,16 @@ def test_a_fleet_of_three_keeps_its_vehicles_apart_and_each_reaches_its_goal():
     assert ns == ['/agv1', '/agv2', '/agv3'] and not result['errors']
     for v in result['vehicles']:
         # goals 8 m apart: a vehicle driven by another's commands would be metres off
-        assert v['reached'] and v['goal_error'] < 0.02 and v['position_rms'] < 0.05
+        assert v['reached'] and v['goal_error'] < 0.02 and v['position_rms'] < 0.02
+    # one bag, analysed per vehicle
+    from tractor_trailer_ros.apps.analyze import main as analyze
+    import contextlib
+    import io
+    buf = io.StringIO()
+    with contextlib.redirect_stdout(buf):
+        assert analyze([result['bag'], '--json'] + sum(
+            (['--namespace', f'/agv{i}'] for i in (1, 2, 3)), [])) == 0
+    reports = json.loads(buf.getvalue())
+    assert [r['namespace'] for r in reports] == ['/agv1', '/agv2', '/agv3']
+    for r in reports:
+        assert r['samples'] > 500 and r['errors']['position']['rms'] < 0.02

@@ -3,6 +3,7 @@
 import argparse
 import csv
 import math
+from pathlib import Path
 import sys
 from typing import Any, Dict, List, Optional
 
@@ -31,6 +32,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help='limit drawn in the plots (m/s)')
     for key, default in DEFAULT_TOPICS.items():
         p.add_argument(f'--{key}-topic', default=default, help=f'(default {default})')
+    p.add_argument('--namespace', action='append', default=None,
+                   help="a vehicle's namespace (e.g. /agv2): its topics under it; repeat for a "
+                   "fleet's bag: one report per vehicle ('--json': a list)")
     return p
 
 
@@ -61,20 +65,37 @@ def main(argv: Optional[List[str]] = None) -> int:
               f'{args.hitch_length!r}', file=sys.stderr)
         return 1
     topics = {k: getattr(args, f'{k}_topic') for k in DEFAULT_TOPICS}
+    spaces = args.namespace or ['']
+    reports = []
     try:
-        a = analyze(args.bag, topics, args.t_start, args.t_end, args.hitch_length)
-        report = report_of(a, args.scenario, args.controller, args.control_rate)
-        if args.csv:
-            write_csv(a, args.csv)
-        if args.plots:
-            from ..analysis.plots import write_plots
-            write_plots(a, args.plots, args.omega_max, args.v_max)
+        for ns in spaces:
+            prefix = '/' + ns.strip('/') if ns.strip('/') else ''
+            mine = {k: f'{prefix}/{v}' if prefix and not v.startswith('/') else v
+                    for k, v in topics.items()}
+            a = analyze(args.bag, mine, args.t_start, args.t_end, args.hitch_length)
+            report = report_of(a, args.scenario, args.controller, args.control_rate)
+            if prefix:
+                report['namespace'] = prefix
+            reports.append(report)
+            if args.csv:
+                write_csv(a, args.csv if len(spaces) == 1 else f'{args.csv}.{ns.strip("/")}')
+            if args.plots:
+                from ..analysis.plots import write_plots
+                out = args.plots if len(spaces) == 1 else str(Path(args.plots) / ns.strip('/'))
+                write_plots(a, out, args.omega_max, args.v_max)
+            for note in a.notes:
+                print(f'analyze: note: {prefix or "bag"}: {note}', file=sys.stderr)
     except (BagError, ValueError, OSError) as exc:
         print(f'analyze: error: {exc}', file=sys.stderr)
         return 1
-    for note in a.notes:
-        print(f'analyze: note: {note}', file=sys.stderr)
-    print(to_json(report) if args.json else markdown_table(report))
+    if args.json:
+        print(to_json(reports[0]) if len(reports) == 1 else
+              '[' + ', '.join(to_json(r) for r in reports) + ']')
+    else:
+        for r in reports:
+            if 'namespace' in r:
+                print(f"\n{r['namespace']}:")
+            print(markdown_table(r))
     return 0
 
 

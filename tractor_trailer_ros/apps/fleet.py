@@ -5,7 +5,8 @@ Each vehicle is a trajectory publisher, a flatness controller and a plant simula
 namespace (``/agv3/cmd_vel``, ``/agv3/trailer/odom``, ...), with its own plan: the paper's
 S-curve shifted ``--spacing`` m east per vehicle. The vehicles are shared out over
 ``--processes`` worker processes (default: one per CPU, at most N), each spinning its nodes on
-one executor. When every vehicle has reached its goal, or given up, or ``--timeout`` wall
+one executor; ``--record DIR`` records every vehicle into one bag. When every vehicle has
+reached its goal, or given up, or ``--timeout`` wall
 seconds have passed, it prints one line per vehicle (goal error, position RMS against its plan,
 control periods missed) and exits 0 when all reached their goals; ``--json`` prints one object
 with an entry per vehicle (``namespace``, ``goal_error`` m, ``position_rms`` m,
@@ -19,6 +20,7 @@ import json
 import math
 import os
 import resource
+import signal
 import subprocess
 import sys
 import tempfile
@@ -71,7 +73,7 @@ def worker(indices: List[int], params: Dict[str, Any], spacing: float, timeout: 
                     t = s.trajectory
                     if t.start_ns is None:
                         continue
-                    tt = (t.get_clock().now().nanoseconds - t.start_ns) * 1e-9
+                    tt = (s.plant.sim_ns - t.start_ns) * 1e-9  # the instant of plant.q
                     if 0.0 <= tt <= t.reference.duration:
                         z = t.reference.sample(tt).z
                         q = s.plant.q
@@ -100,6 +102,24 @@ def worker(indices: List[int], params: Dict[str, Any], spacing: float, timeout: 
         rclpy.try_shutdown(context=ctx)
 
 
+#: The topics of each vehicle the fleet's recorder takes (relative to the namespace).
+RECORDED = ('trailer/odom', 'tractor/odom', 'cmd_vel', 'reference/trajectory', 'reference/odom',
+            'diagnostics')
+
+
+def _start_recorder(out_dir: str, n: int) -> subprocess.Popen:
+    """Start one recorder process for every vehicle's topics; wait until it subscribed."""
+    topics = [f'/agv{i}/{t}' for i in range(1, n + 1) for t in RECORDED]
+    proc = subprocess.Popen(
+        [sys.executable, '-m', 'tractor_trailer_ros.nodes.recorder', '--ros-args',
+         '-p', f'output_dir:={out_dir}', '-p', 'bag_name:=fleet',
+         '-p', f"topics:=[{', '.join(topics)}]", '-p', 'discovery_period:=0.2',
+         '-p', 'queue_size:=1000'],
+        stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    time.sleep(1.0)  # (its subscriptions follow the publishers as they appear)
+    return proc
+
+
 def build_parser() -> argparse.ArgumentParser:
     """Build the command-line parser."""
     p = argparse.ArgumentParser(prog='fleet', description=__doc__.splitlines()[1])
@@ -111,6 +131,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument('--spacing', type=float, default=8.0, help='east offset per vehicle (m)')
     p.add_argument('--timeout', type=float, default=120.0, help='wall seconds')
     p.add_argument('--json', action='store_true')
+    p.add_argument('--record', metavar='DIR', default=None,
+                   help="record every vehicle's topics into one bag under DIR (analyze it with "
+                   '--namespace /agv1 --namespace /agv2 ...)')
     p.add_argument('--worker', default=None, help=argparse.SUPPRESS)
     return p
 
@@ -133,6 +156,7 @@ def main(argv: Optional[List[str]] = None) -> int:
     groups = [list(range(k + 1, args.vehicles + 1, n_proc)) for k in range(n_proc)]
     base = [sys.executable, '-m', 'tractor_trailer_ros.apps.fleet']
     passed = list(sys.argv[1:] if argv is None else argv)
+    recorder = _start_recorder(args.record, args.vehicles) if args.record else None
     t0 = time.monotonic()
     # the workers' output goes to files: a pipe read only at the end fills up with their logs
     # and stops a worker mid-run
@@ -154,10 +178,19 @@ def main(argv: Optional[List[str]] = None) -> int:
             continue
         results += json.loads(lines[-1])
     wall = time.monotonic() - t0
+    bag = None
+    if recorder is not None:
+        recorder.send_signal(signal.SIGINT)
+        rec_out, _ = recorder.communicate(timeout=60)
+        found = [ln.split('bag closed: ', 1)[1].strip() for ln in rec_out.splitlines()
+                 if 'bag closed: ' in ln]
+        bag = found[-1] if found else None
+        if bag is None:
+            failed.append(f"recorder: {(rec_out.strip().splitlines() or [''])[-1]}")
     cpu = resource.getrusage(resource.RUSAGE_CHILDREN)
     results.sort(key=lambda r: int(r['namespace'][4:]))
     summary = {'vehicles': results, 'processes': n_proc, 'wall_time': wall,
-               'cpu_time': cpu.ru_utime + cpu.ru_stime, 'errors': failed}
+               'cpu_time': cpu.ru_utime + cpu.ru_stime, 'errors': failed, 'bag': bag}
     if args.json:
         print(json.dumps(summary))
     else:
@@ -168,7 +201,7 @@ def main(argv: Optional[List[str]] = None) -> int:
         for f in failed:
             print(f'fleet: error: {f}', file=sys.stderr)
         print(f'{len(results)} vehicles in {n_proc} processes, {wall:.1f} s wall, '
-              f"{summary['cpu_time']:.1f} s CPU")
+              f"{summary['cpu_time']:.1f} s CPU" + (f', bag: {bag}' if bag else ''))
     ok = not failed and len(results) == args.vehicles and all(r['reached'] for r in results)
     return 0 if ok else 1
 
