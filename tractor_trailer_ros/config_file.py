@@ -93,3 +93,26 @@ def load_layers(paths: Sequence[str], node: Optional[str] = None) -> Dict[str, A
     for path in paths:
         merged.update(load_params(path, node))
     return merged
+
+
+def add_plant_arguments(parser: Any, plant_help: str) -> None:
+    """Add ``--plant``, ``--seed`` and ``--params-file`` (the CLIs' way to the parameters)."""
+    parser.add_argument('--plant', choices=PRESETS, default=None, help=plant_help)
+    parser.add_argument('--seed', type=int, default=None, help='noise seed of the plant')
+    parser.add_argument('--params-file', action='append', default=None,
+                        help='ROS 2 params file (default: config/tractor_trailer.yaml); repeat '
+                        'to overlay (later files win)')
+
+
+def layer_files(plant: Optional[str], params_files: Optional[Sequence[str]]) -> List[str]:
+    """Return the params files of ``--plant`` and ``--params-file`` in order (or the default)."""
+    files = (preset_files(plant) if plant else []) + list(params_files or [])
+    return files or [str(default_params_file())]
+
+
+def node_values(files: Sequence[str], nodes: Sequence[str]) -> Dict[str, Any]:
+    """Merge the values every node in ``nodes`` reads from ``files`` into one mapping."""
+    values: Dict[str, Any] = {}
+    for node in nodes:
+        values.update(load_layers(files, node))
+    return values

@@ -113,8 +113,8 @@ def _turn_path(frame='odom', n=120, seed=0):
     return msg
 
 
-def test_a_received_path_is_planned_from_the_trailer_and_started(ctx, executor, spin):
-    """path_topic: nothing until a path, then a plan from K along the trailer's heading."""
+def _path_node(ctx, executor, spin):
+    """Return a path_topic node, the probe's outputs and publishers (the pose: K at (1, 2))."""
     from tractor_trailer_ros.nodes.conversions import make_odometry, ns_to_time
     node = TrajectoryPublisherNode(context=ctx, parameter_overrides=[
         Parameter('path_topic', value='plan')])
@@ -123,8 +123,17 @@ def test_a_received_path_is_planned_from_the_trailer_and_started(ctx, executor, 
     odom = probe.create_publisher(Odometry, 'trailer/odom', 10)
     path_pub = probe.create_publisher(Path, 'plan', 10)
     assert spin(lambda: path_pub.get_subscription_count() > 0)
-    for _ in range(3):
+
+    def send_pose():
         odom.publish(make_odometry(ns_to_time(0), 'odom', 'trailer_link', 1.0, 2.0, 0.0, 0, 0))
+    return node, got, odom, send_pose, path_pub
+
+
+def test_a_received_path_is_planned_from_the_trailer_and_started(ctx, executor, spin):
+    """path_topic: nothing until a path, then a plan from K along the trailer's heading."""
+    node, got, _, send_pose, path_pub = _path_node(ctx, executor, spin)
+    for _ in range(3):
+        send_pose()
         executor.spin_once(timeout_sec=0.01)
     assert not got['traj'] and node.reference is None  # no plan before a path
     path_pub.publish(_turn_path('map'))  # another frame: refused
@@ -138,19 +147,12 @@ def test_a_received_path_is_planned_from_the_trailer_and_started(ctx, executor, 
 
 
 def test_a_path_before_the_trailers_pose_is_planned_when_the_pose_comes(ctx, executor, spin):
-    from tractor_trailer_ros.nodes.conversions import make_odometry, ns_to_time
-    node = TrajectoryPublisherNode(context=ctx, parameter_overrides=[
-        Parameter('path_topic', value='plan')])
-    executor.add_node(node)
-    probe, got = _probe(ctx, executor)
-    odom = probe.create_publisher(Odometry, 'trailer/odom', 10)
-    path_pub = probe.create_publisher(Path, 'plan', 10)
-    assert spin(lambda: path_pub.get_subscription_count() > 0)
+    node, got, odom, send_pose, path_pub = _path_node(ctx, executor, spin)
     path_pub.publish(_turn_path())
     assert spin(lambda: node._pending_path is not None)
     assert not got['traj']
     assert spin(lambda: odom.get_subscription_count() > 0)
-    odom.publish(make_odometry(ns_to_time(0), 'odom', 'trailer_link', 1.0, 2.0, 0.0, 0, 0))
+    send_pose()
     assert spin(lambda: got['traj'])
     plan, _ = msg_to_trajectory(got['traj'][-1])
     np.testing.assert_allclose(plan.sample(0.0).z, [1.0, 2.0], atol=1e-9)

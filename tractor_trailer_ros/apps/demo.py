@@ -23,7 +23,7 @@ from rclpy.parameter import Parameter
 from .analyze import report_of
 from ..analysis.analyze import Analysis, analyze
 from ..analysis.report import markdown_table, to_json
-from ..config_file import ConfigError, default_params_file, load_layers, preset_files, PRESETS
+from ..config_file import add_plant_arguments, ConfigError, layer_files, node_values
 from ..core.controllers import CONTROLLERS
 from ..core.parameters import CONTROLLER, default, node_params, NODES, PLANT, RECORDER
 from ..core.parameters import TRAJECTORY
@@ -219,12 +219,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument('--route', metavar='FILE', default=None,
                    help="follow a route file (or one of the package's config/routes, e.g. dock)")
     p.add_argument('--controller', choices=CONTROLLERS, default=None)
-    p.add_argument('--plant', choices=PRESETS, default=None,
-                   help='plant preset: its params files after the default one')
-    p.add_argument('--seed', type=int, default=None, help='noise seed of the plant')
-    p.add_argument('--params-file', action='append', default=None,
-                   help='params file (repeatable, later files win; default: '
-                        'config/tractor_trailer.yaml)')
+    add_plant_arguments(p, 'plant preset: its params files after the default one')
     p.add_argument('--output', default='bags', help='directory for the bag (default ./bags)')
     p.add_argument('--json', action='store_true', help='print one JSON object (SI units)')
     p.add_argument('--plots', metavar='DIR', help='also write the figures into DIR')
@@ -237,10 +232,7 @@ def main(argv: Optional[List[str]] = None) -> int:
     """Entry point of ``ros2 run tractor_trailer_ros demo``."""
     args = build_parser().parse_args(sys.argv[1:] if argv is None else argv)
     try:
-        files = (preset_files(args.plant) if args.plant else []) + (args.params_file or [])
-        params: Dict[str, Any] = {}
-        for node in NODES:
-            params.update(load_layers(files or [str(default_params_file())], node))
+        params = node_values(layer_files(args.plant, args.params_file), NODES)
         if args.seed is not None:
             params['noise_seed'] = args.seed
         if args.controller:

@@ -27,16 +27,8 @@ import tempfile
 import time
 from typing import Any, Dict, List, Optional
 
-from ..config_file import ConfigError, default_params_file, load_layers, preset_files, PRESETS
+from ..config_file import add_plant_arguments, ConfigError, layer_files, node_values
 from ..core.parameters import NODES
-
-
-def _params(args: argparse.Namespace) -> Dict[str, Any]:
-    files = (preset_files(args.plant) if args.plant else []) + (args.params_file or [])
-    params: Dict[str, Any] = {}
-    for node in NODES:
-        params.update(load_layers(files or [str(default_params_file())], node))
-    return params
 
 
 def worker(indices: List[int], params: Dict[str, Any], spacing: float, timeout: float
@@ -126,8 +118,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument('--vehicles', type=int, default=3, help='N (namespaces /agv1 ... /agvN)')
     p.add_argument('--processes', type=int, default=None,
                    help='worker processes (default: one per CPU, at most N)')
-    p.add_argument('--plant', choices=PRESETS, default=None, help='plant preset of every vehicle')
-    p.add_argument('--params-file', action='append', default=None, help='(repeatable)')
+    add_plant_arguments(p, 'plant preset of every vehicle (vehicle i: noise seed + i)')
     p.add_argument('--spacing', type=float, default=8.0, help='east offset per vehicle (m)')
     p.add_argument('--timeout', type=float, default=120.0, help='wall seconds')
     p.add_argument('--json', action='store_true')
@@ -144,7 +135,9 @@ def main(argv: Optional[List[str]] = None) -> int:
     try:
         if args.vehicles < 1:
             raise ValueError('--vehicles must be at least 1')
-        params = _params(args)
+        params = node_values(layer_files(args.plant, args.params_file), NODES)
+        if args.seed is not None:
+            params['noise_seed'] = args.seed
     except (ConfigError, ValueError) as exc:
         print(f'fleet: error: {exc}', file=sys.stderr)
         return 1

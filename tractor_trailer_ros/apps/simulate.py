@@ -22,7 +22,7 @@ from typing import Any, Dict, List, Optional, Sequence
 import numpy as np
 
 from ..analysis.report import markdown_table, report_dict, to_json
-from ..config_file import ConfigError, default_params_file, load_layers, preset_files, PRESETS
+from ..config_file import add_plant_arguments, ConfigError, layer_files, load_layers
 from ..config_file import route_path
 from ..core.controllers import ControllerConfig, CONTROLLERS, make_controller
 from ..core.goal import GoalConfig
@@ -44,12 +44,7 @@ def build_parser() -> argparse.ArgumentParser:
                         "the package's config/routes, e.g. dock) instead of a scenario")
     p.add_argument('--controller', choices=CONTROLLERS, default=None,
                    help='tracking law (default: from the params file)')
-    p.add_argument('--plant', choices=PRESETS, default=None,
-                   help='run the supervised loop of a robot on this plant preset')
-    p.add_argument('--seed', type=int, default=None, help='noise seed of the plant')
-    p.add_argument('--params-file', action='append', default=None,
-                   help='ROS 2 params file (default: config/tractor_trailer.yaml); '
-                   'repeat to overlay')
+    add_plant_arguments(p, 'run the supervised loop of a robot on this plant preset')
     p.add_argument('--hitch-length', type=float, default=None, help='d (m)')
     p.add_argument('--control-rate', type=float, default=None, help='Hz')
     p.add_argument('--omega-max', type=float, default=None, help='rad/s')
@@ -117,8 +112,7 @@ def _ideal_outcome(r: SimResult, goal: np.ndarray, ctl: Dict[str, Any]) -> Dict[
 
 def run(args: argparse.Namespace) -> Dict[str, Any]:
     """Run the simulation described by parsed ``args``; return the JSON report."""
-    files: List[str] = preset_files(args.plant) if args.plant else []
-    files += args.params_file or ([] if args.plant else [str(default_params_file())])
+    files = layer_files(args.plant, args.params_file)
     over = {k: v for k, v in (('hitch_length', args.hitch_length),
                               ('control_rate', args.control_rate),
                               ('omega_max', args.omega_max), ('v_max', args.v_max),

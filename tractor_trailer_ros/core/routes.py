@@ -471,30 +471,16 @@ def time_segment(curve: Curve, sign: float, lim: RouteLimits, smoothing: float =
     for _ in range(4):  # smooth, keep under the feasible profile, smooth again
         x = np.minimum(_odd_smooth(x, width), feasible)
     x = _odd_smooth(x, 0.5 * width)
-    best = None
-    for local_steps in (0,):  # (local slow-downs first: faster plans, but the dock route on the
-        # realistic plant then missed its goal; see the closing notes)
-        traj = _within_limits(curve, pr, lim, x, sign, width, local_steps)
-        if best is None or traj.duration < best.duration:
-            best = traj
-    return best, optimal
-
-
-def _within_limits(curve: Curve, pr: Profile, lim: RouteLimits, x: np.ndarray, sign: float,
-                   width: float, local_steps: int) -> SegmentTrajectory:
-    """Slow the profile x down until every grid point is within the limits (2 % margin)."""
+    # slowed uniformly: local slow-downs gave faster plans (1.36-1.40 x the optimum), but the
+    # dock route on the realistic plant then missed its goal (tracking too near the limits)
     traj = SegmentTrajectory(curve, pr.p, x, sign < 0.0)
-    for k in range(local_steps + 20):
-        ratio = grid_ratios(traj, pr, lim) / 0.98  # (2 % for what lies between grid points)
-        worst = float(ratio.max())
+    for _ in range(20):
+        worst = float(grid_ratios(traj, pr, lim).max()) / 0.98  # (2 % between grid points)
         if worst <= 1.0:
             break
-        if k < local_steps:  # where a limit is exceeded, smoothly
-            x = x / np.maximum(_odd_smooth(np.maximum(ratio, 1.0), 0.5 * width), 1.0) ** 2 / 1.001
-        else:
-            x = x / max(worst, 1.001) ** 2
+        x = x / max(worst, 1.001) ** 2
         traj = SegmentTrajectory(curve, pr.p, x, sign < 0.0)
-    return traj
+    return traj, optimal
 
 
 def grid_ratios(traj: SegmentTrajectory, pr: Profile, lim: RouteLimits) -> np.ndarray:

@@ -125,8 +125,6 @@ class Supervisor:
         self.preparing = False
         self.route: Optional[Any] = None  # a core.routes.Route, run segment by segment
         self.segment = 0
-        self.segment_offset = 0.0
-        self.approach_offset = 0.0
         self.route_law = config.controller
         self.status = WAITING_PLAN
         self.last_decision = -math.inf
@@ -154,8 +152,6 @@ class Supervisor:
         """
         self.route = reference if getattr(reference, 'segments', None) else None
         self.segment = 0
-        self.approach_offset = 0.0
-        self.segment_offset = 0.0
         if self.route is not None:
             # a route runs segment by segment, each a plan of its own direction (they meet at
             # rest); it was planned within the limits, so fit_plan does not apply
@@ -177,13 +173,22 @@ class Supervisor:
         self.preparing = False
         return self.controller
 
+    @property
+    def segment_offset(self) -> float:
+        """Start (s, plan time) of the route segment running now; 0 for a plain plan."""
+        return 0.0 if self.route is None else float(self.route.offsets[self.segment])
+
+    @property
+    def approach_offset(self) -> float:
+        """Start (s) of the plan the goal approach continues: a route's last segment."""
+        return 0.0 if self.route is None else float(self.route.offsets[-2])
+
     def _next_segment(self, t: float) -> None:
         """Past the end of a route's segment (at rest): the next segment, with a fresh law."""
         route = self.route
         while (self.segment + 1 < len(route.segments)
                and t > route.offsets[self.segment + 1]):
             self.segment += 1
-            self.segment_offset = float(route.offsets[self.segment])
             u = self.controller.u_sent
             seg = route.segments[self.segment]
             # backing up from a cusp, the exact tracker drives (as in the goal approach): the
@@ -332,7 +337,6 @@ class Supervisor:
         if self.approach is None:
             u = tuple(self.controller.u_sent)
             plan = self.reference if self.route is None else self.route.segments[-1]
-            self.approach_offset = 0.0 if self.route is None else float(self.route.offsets[-2])
             self.approach = GoalApproach(plan, self.config, self.goal, self.factory, u,
                                          t - self.approach_offset)
         cmd, _ = self.approach.step(t - self.approach_offset, q)
