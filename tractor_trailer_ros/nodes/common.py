@@ -85,6 +85,10 @@ def run_node(factory: Callable[..., Node], args: Optional[List[str]] = None,
                 on_shutdown(node)
             node.destroy_node()
         rclpy.try_shutdown()
-        for sig, handler in previous.items():
-            signal.signal(sig, handler)
+        if not _Stop.requested:
+            for sig, handler in previous.items():
+                signal.signal(sig, handler)
+        # else a signal ends the process: further ones (``ros2 launch`` forwards SIGINT to a
+        # process that got it from the terminal's group too) stay ignored, so the interpreter's
+        # shutdown prints no KeyboardInterrupt traceback
     return code
