@@ -72,7 +72,8 @@ def controller_run(name: str, scenario: str, d: float) -> Dict:
     wall = time.perf_counter() - t0
     return {'errors': tracking_errors(r.series()), 'result': r, 'step_times': times,
             'plan_time': getattr(ctl, 'plan_time', 0.0), 'wall': wall,
-            'fallback': getattr(ctl, 'use_fallback', None)}
+            'fallback': getattr(ctl, 'use_fallback', None) if name != 'mpc'
+            else ctl.stats['fallback_steps']}
 
 
 #: The drive limits of the realistic preset (config/realistic.yaml).
@@ -104,9 +105,9 @@ def drive_limited(d: float = 0.5) -> None:
     print(f'bound J*_acc = {j_acc:.6g} m^2 s (solved in {solve:.1f} s)')
     print('| law (knowing the limits) | J (m^2 s) | ratio to J*_acc | position RMS (mm) |')
     print('|---|---:|---:|---:|')
-    for name in ('paper', 'flat', 'optimal'):
+    for name in ('paper', 'flat', 'optimal', 'mpc'):
         for tuning, poles in (('poles as the ideal', None), ('realistic poles -2', -2.0)):
-            if name == 'optimal' and poles is not None:
+            if name in ('optimal', 'mpc') and poles is not None:
                 continue
             kw = {} if poles is None else {'paper_poles': (poles,) * 2,
                                            'flat_poles': (poles,) * 3}
@@ -115,7 +116,7 @@ def drive_limited(d: float = 0.5) -> None:
             r = simulate(make_controller(cfg, sc.reference), sc.q0, t_end=sc.reference.duration,
                          plant=plant)
             e = tracking_errors(r.series())['position']
-            label = name if name == 'optimal' else f'{name} ({tuning})'
+            label = name if name in ('optimal', 'mpc') else f'{name} ({tuning})'
             print(f"| {label} | {e['integral_sq']:.4g} | {e['integral_sq'] / j_acc:.3f} | "
                   f"{e['rms'] * 1e3:.1f} |")
     print()
@@ -149,7 +150,7 @@ def main() -> None:
               'position max | step p50 (us) | step p99 (us) |')
         print('|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|')
         rows = {}
-        for name in ('paper', 'flat', 'optimal'):
+        for name in ('paper', 'flat', 'optimal', 'mpc'):
             rows[name] = controller_run(name, args.scenario, d)
         rows['bound (replayed)'] = {'errors': b['replay'], 'step_times': [],
                                     'result': b['replay_result']}
@@ -172,6 +173,10 @@ def main() -> None:
               f"{np.percentile(np.array(opt['step_times']) * 1e6, 99):.0f} us = "
               f"{np.percentile(opt['step_times'], 99) / 0.01 * 100:.2f} % of the 10 ms period;"
               f" fallback used: {opt['fallback']}")
+        mpc = rows['mpc']
+        print(f"mpc: step p99 {np.percentile(np.array(mpc['step_times']) * 1e3, 99):.1f} ms "
+              '(a solve every 5th step, inline here; the node solves in a thread), fallback '
+              f"steps {mpc['fallback']}")
         print()
         out.append({'hitch_length': d, 'J_opt': b['J_opt'], 'J_by_guess': b['J_by_guess'],
                     'spread': spread, 'replay_J': b['replay']['position']['integral_sq'],

@@ -24,7 +24,7 @@
 
 flatness_controller:
   ros__parameters:
-    controller: flat              # paper | flat | optimal
+    controller: flat              # paper | flat | optimal | mpc
     control_rate: 100.0           # (Hz)
     paper_poles: [-40.0, -40.0]   # * error poles of the paper's law, eq. (4) (1/s)
     flat_poles: [-6.0, -6.0, -6.0]  # * error poles of the exact flat tracker (1/s)
@@ -40,7 +40,11 @@ flatness_controller:
     trailer_pose_source: trailer_odom  # trailer_odom | tractor_and_hitch
     predict_latency: true         # * predict the state from its stamp to now (model (1))
     diagnostics_rate: 2.0         # (Hz)
-    plan_in_background: true      # 'optimal': solve its plan in a thread (zero Twist meanwhile)
+    plan_in_background: true      # 'optimal', 'mpc': solve in a thread (false: lock-step sim time)
+    mpc_horizon: 3.0              # 'mpc': the span it optimises ahead (s)
+    mpc_period: 0.05              # * 'mpc': re-solved this often (s)
+    mpc_step: 0.05                # 'mpc': interval of its decisions (s, whole control periods)
+    mpc_solver: fatrop            # 'mpc': fatrop | ipopt | sqp-qrqp | rti-qrqp (bench/mpc.py)
     base_frame_id: base_link      # the tractor's frame: TwistStamped commands, TF poses
     pose_source: odometry         # odometry | tf (a robot that publishes only /tf)
     trigger: timer                # timer (control_rate) | odometry (a command per fresh odometry set)

@@ -21,7 +21,7 @@ RECORDER = 'recorder'
 NODES = (CONTROLLER, PLANT, TRAJECTORY, RECORDER)
 
 #: The tracking laws (``core.controllers`` registers one class per name).
-LAWS = ('paper', 'flat', 'optimal')
+LAWS = ('paper', 'flat', 'optimal', 'mpc')
 
 
 @dataclass(frozen=True)
@@ -117,7 +117,8 @@ SCHEMA: Tuple[Param, ...] = (
     Param('hitch_length', 0.5, 'm', 'd = |PK|, tractor axle centre P to trailer axle midpoint K',
           _CPT, (1e-3, 100.0), runtime=True),
     Param('controller', 'flat', '', "tracking law: 'paper' (eqs 3-8, corrected), 'flat' (exact "
-          "flat tracker) or 'optimal' (OCP plan from the measured state, then TV-LQR)", _C,
+          "flat tracker), 'optimal' (OCP plan from the measured state, then TV-LQR) or 'mpc' "
+          '(receding-horizon optimal control, re-solved every mpc_period)', _C,
           choices=LAWS),
     Param('control_rate', 100.0, 'Hz', 'controller rate', _C, (0.1, 2000.0)),
     Param('omega_max', 1.0, 'rad/s', 'limit on |omega| of the tractor', _CT, (1e-3, 100.0),
@@ -143,6 +144,17 @@ SCHEMA: Tuple[Param, ...] = (
           runtime=True),
     Param('drive_lag', 0.0, 's', "time constant of the drive's first-order lag; 0 = none",
           (CONTROLLER, PLANT), (0.0, 10.0), runtime=True),
+    # -- controller 'mpc' (core.mpc) ----------------------------------------------------------
+    Param('mpc_horizon', 3.0, 's', "controller 'mpc': the span it optimises ahead", _C,
+          (0.2, 30.0)),
+    Param('mpc_period', 0.05, 's', "controller 'mpc': re-solved this often from the measured "
+          'state (the command runs at control_rate on the latest solution meanwhile)', _C,
+          (0.001, 10.0), runtime=True),
+    Param('mpc_step', 0.05, 's', "controller 'mpc': the interval of its decisions (rounded to "
+          'whole control periods)', _C, (0.001, 1.0)),
+    Param('mpc_solver', 'fatrop', '', "controller 'mpc': the NLP solver (bench/mpc.py measures "
+          "them): 'fatrop', 'ipopt', 'sqp-qrqp' or 'rti-qrqp' (one SQP iteration)", _C,
+          choices=('fatrop', 'ipopt', 'sqp-qrqp', 'rti-qrqp')),
     # -- the controller node -----------------------------------------------------------------
     Param('filter_time_constant', 0.0, 's', 'time constant of the odometry filter (a '
           'model-based observer; 0 = use each measurement as it is)', _C, (0.0, 10.0),
@@ -167,8 +179,9 @@ SCHEMA: Tuple[Param, ...] = (
     Param('predict_latency', True, '', 'predict the state from its stamp to now with model (1) '
           'and the last command', _C, runtime=True),
     Param('diagnostics_rate', 2.0, 'Hz', 'rate of diagnostics', _C, (0.01, 100.0)),
-    Param('plan_in_background', True, '', "controller 'optimal': solve its plan in a thread, zero "
-          'Twist meanwhile (false: in the executor, for lock-step sim time)', _C),
+    Param('plan_in_background', True, '', "controllers 'optimal' and 'mpc': solve in a thread "
+          "('optimal': zero Twist meanwhile; false: in the executor, for lock-step sim time)",
+          _C),
     Param('base_frame_id', 'base_link', '', "the tractor's frame: of TwistStamped commands, and "
           "its pose with pose_source 'tf'", _C),
     Param('trailer_frame_id', 'trailer_link', '', "the trailer's frame (K), for pose_source 'tf'",

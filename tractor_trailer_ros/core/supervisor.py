@@ -223,6 +223,8 @@ class Supervisor:
         if c is None or not c.needs_preparation or c.prepared or self.preparing:
             return False
         if t >= 0.0 and not self.started:
+            if not c.preparation_required:
+                return False  # it runs unprepared
             # too late to prepare before the start: never block the loop, use the fallback
             self._fall_back('the plan arrived after its start: no time to prepare the '
                             f'{c.name} law')
@@ -238,7 +240,7 @@ class Supervisor:
         self.preparing = False
         c = self.controller
         reason = getattr(c, 'reason', '')
-        if t > 0.0:
+        if t > 0.0 and c.preparation_required:
             self._fall_back(f'the {c.name} plan was ready only {t:.2f} s after the start '
                             '(raise start_delay above the planning time)')
         elif reason:
@@ -302,13 +304,16 @@ class Supervisor:
             return self._approach(t, q)
         if self.route is not None:
             self._next_segment(t)
-        if self.controller.needs_preparation and not self.controller.prepared:
+        if (self.controller.needs_preparation and self.controller.preparation_required
+                and not self.controller.prepared):
             self._fall_back(f'the {self.controller.name} law was never prepared')
         tl = t - self.segment_offset  # the law's time: from its segment's start
         if not self.started:
             self.controller.reset(tl, q)
             self.started = True
         cmd = self.controller.step(tl, q, self.controller.reference.sample(tl))
+        for warning, line in self.controller.take_notes():
+            self.events.append((Level.WARN if warning else Level.OK, line))
         if cmd.invalid:
             self.counts['non_finite_commands'] += 1
             return self._zero(NON_FINITE_COMMAND)

@@ -12,6 +12,7 @@ from typing import Dict, Type
 from .base import (char_poly, Command, Controller, ControllerConfig, PARAMETERS,
                    reference_heading_rates)
 from .flat import FlatTracker
+from .mpc import MpcController
 from .optimal import OptimalPlanController
 from .paper import PaperController
 from .replay import CommandReplay
@@ -20,7 +21,8 @@ from ..planner import Reference
 
 #: Law name -> class; the names are the schema's choices for ``controller``.
 REGISTRY: Dict[str, Type[Controller]] = {
-    cls.name: cls for cls in (PaperController, FlatTracker, OptimalPlanController)}
+    cls.name: cls for cls in (PaperController, FlatTracker, OptimalPlanController,
+                              MpcController)}
 CONTROLLERS = tuple(name for name in LAWS if name in REGISTRY)
 
 
@@ -30,5 +32,5 @@ def make_controller(config: ControllerConfig, reference: Reference) -> Controlle
 
 
 __all__ = ['char_poly', 'Command', 'CommandReplay', 'Controller', 'ControllerConfig',
-           'CONTROLLERS', 'FlatTracker', 'make_controller', 'OptimalPlanController',
+           'CONTROLLERS', 'FlatTracker', 'make_controller', 'MpcController', 'OptimalPlanController',
            'PaperController', 'PARAMETERS', 'reference_heading_rates', 'REGISTRY']

@@ -11,7 +11,7 @@ inside ``step``.
 import dataclasses
 from dataclasses import dataclass
 import math
-from typing import Any, Dict, Optional, Sequence, Tuple
+from typing import Any, Dict, List, Optional, Sequence, Tuple
 
 import numpy as np
 
@@ -23,7 +23,8 @@ from ..plant import rate_limit
 #: ControllerConfig fields that are also ROS parameters (same names in config/*.yaml).
 PARAMETERS = ('controller', 'hitch_length', 'control_rate', 'omega_max', 'v_max', 'paper_poles',
               'flat_poles', 'hitch_limit', 'v_eps', 'accel_limit', 'angular_accel_limit',
-              'drive_lag', 'low_speed_fade')
+              'drive_lag', 'low_speed_fade', 'mpc_horizon', 'mpc_period', 'mpc_step',
+              'mpc_solver')
 
 
 def _d(name: str) -> Any:
@@ -44,7 +45,8 @@ class ControllerConfig:
     sequence respects the limits, and its internal states follow what the drive can do.
     ``low_speed_fade``: below v_eps the steering feedback fades out with the speed instead of
     keeping its regularised gain (a tractor at rest does not turn on the spot).
-    ``initial_speed``: the law's initial v (m/s; None: the reference's).
+    ``mpc_*``: the receding-horizon law's horizon, re-solve period, decision interval (s) and
+    solver (``controllers.mpc``). ``initial_speed``: the law's initial v (m/s; None: the reference's).
     """
 
     controller: str = _d('controller')
@@ -60,6 +62,10 @@ class ControllerConfig:
     angular_accel_limit: float = _d('angular_accel_limit')
     drive_lag: float = _d('drive_lag')
     low_speed_fade: bool = _d('low_speed_fade')
+    mpc_horizon: float = _d('mpc_horizon')
+    mpc_period: float = _d('mpc_period')
+    mpc_step: float = _d('mpc_step')
+    mpc_solver: str = _d('mpc_solver')
     initial_speed: Optional[float] = None
 
     def __post_init__(self) -> None:
@@ -201,6 +207,8 @@ class Controller:
     name = ''
     #: True when ``prepare`` does slow work (seconds) that should run before the start.
     needs_preparation = False
+    #: False when the law also runs unprepared (its preparation only gives it a head start).
+    preparation_required = True
 
     def __init__(self, config: ControllerConfig, reference: Reference) -> None:
         self.config = config
@@ -244,6 +252,10 @@ class Controller:
             heading = self.reference.rest_heading(sample.t)
         return flat_to_state(sample.z, sample.dz, sample.ddz, sample.dddz,
                              self.config.hitch_length, self.reference.reverse, heading)
+
+    def take_notes(self) -> List[Tuple[bool, str]]:
+        """Return and clear the law's run-time events, (is a warning, line); none here."""
+        return []
 
     def prepare(self, t: float, q: np.ndarray) -> None:
         """Do the slow work for a start at t (s) from q, e.g. in a thread; then ``reset``."""

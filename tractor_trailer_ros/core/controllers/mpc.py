@@ -1,0 +1,262 @@
+"""
+Receding-horizon optimal tracking (``controller: mpc``): ``core.mpc`` re-solved every period.
+
+Every ``mpc_period`` s the law solves, from the measured state and the command in force, the
+tracking problem over the next ``mpc_horizon`` s with the drive's limits (``core.mpc``),
+warm-started from the previous solution; every control period it sends that solution's command
+sequence (held per period, stepping within the rate limits), through the same clamps and hitch
+guard as the other laws. Synchronous (``asynchronous=False``: the core simulation, lock-step
+sim time) the solve runs inside the step; asynchronous (the node) a worker thread solves (CasADi
+releases the GIL) and the step takes the newest finished solution, never waiting. A failed or
+late solve keeps the last good solution for up to ``MAX_AGE_PERIODS`` periods; then the exact
+flat tracker (kept warm meanwhile) drives until a solve succeeds again; each switch is an event
+for the diagnostics. No preparation is required: ``prepare`` only solves once before the start.
+"""
+
+import dataclasses
+import math
+import threading
+from typing import Any, Dict, List, Optional, Tuple
+import weakref
+
+import numpy as np
+
+from .base import clamp, Command, Controller, ControllerConfig
+from .flat import FlatTracker
+from ..planner import FlatSample, Reference
+from ..plant import Drive
+
+#: A solution older than this many mpc periods is not used; the flat tracker drives instead.
+MAX_AGE_PERIODS = 10
+#: The hitch guard (``limit_omega``) acts this far (rad) beyond hitch_limit, as a backstop.
+GUARD_MARGIN = math.radians(2.0)
+
+
+def settings_of(config: ControllerConfig) -> Any:
+    """Return the ``core.mpc.MpcSettings`` of a configuration."""
+    from ..mpc import MpcSettings
+    step = max(1, round(config.mpc_step / config.dt)) * config.dt
+    return MpcSettings(config.hitch_length, config.v_max, config.omega_max, config.hitch_limit,
+                       config.accel_limit, config.angular_accel_limit, config.drive_lag,
+                       horizon=config.mpc_horizon, step=step, dt=config.dt,
+                       solver=config.mpc_solver)
+
+
+class _Pool:
+    """Built problems by settings (building takes 0.1-1 s); one user at a time each."""
+
+    def __init__(self) -> None:
+        self.lock = threading.Lock()
+        self.free: Dict[Any, List[Any]] = {}
+
+    def acquire(self, settings: Any) -> Any:
+        with self.lock:
+            free = self.free.get(settings)
+            if free:
+                return free.pop()
+        from ..mpc import MpcProblem
+        return MpcProblem(settings)
+
+    def release(self, problem: Any) -> None:
+        with self.lock:
+            self.free.setdefault(problem.settings, []).append(problem)
+
+
+POOL = _Pool()
+
+
+class _Worker:
+    """One solver thread: takes the newest job, leaves its result; stops with its law."""
+
+    def __init__(self, problem: Any) -> None:
+        self.problem = problem
+        self.cond = threading.Condition()
+        self.job: Optional[Tuple] = None
+        self.result: Optional[Any] = None
+        self.busy = False
+        self.stopped = False
+        self.thread = threading.Thread(target=self._run, name='mpc-solver', daemon=True)
+        self.thread.start()
+
+    def submit(self, job: Tuple) -> bool:
+        """Queue a solve (t0, x0, zr, warm); False if one is still running (late)."""
+        with self.cond:
+            if self.busy or self.job is not None:
+                return False
+            self.job = job
+            self.cond.notify()
+            return True
+
+    def take(self) -> Optional[Any]:
+        """Return and clear the newest finished solution."""
+        with self.cond:
+            out, self.result = self.result, None
+            return out
+
+    def stop(self) -> None:
+        """End the thread after the running solve (the problem goes back to the pool)."""
+        with self.cond:
+            self.stopped = True
+            self.cond.notify()
+
+    def _run(self) -> None:
+        while True:
+            with self.cond:
+                while self.job is None and not self.stopped:
+                    self.cond.wait()
+                if self.stopped:
+                    break
+                job, self.job, self.busy = self.job, None, True
+            try:
+                res = self.problem.solve(*job)
+            except Exception as exc:  # noqa: B902 - a solver crash is a failed solve
+                res = exc
+            with self.cond:
+                self.result, self.busy = res, False
+        POOL.release(self.problem)
+
+
+class MpcController(Controller):
+    """Receding-horizon optimal tracker with a flat fallback (module docstring)."""
+
+    name = 'mpc'
+    needs_preparation = True
+    #: The law runs unprepared too (its first solve then comes with its first step).
+    preparation_required = False
+
+    def __init__(self, config: ControllerConfig, reference: Reference,
+                 asynchronous: bool = False) -> None:
+        super().__init__(config, reference)
+        self.fallback = FlatTracker(config.with_controller('flat'), reference)
+        self._gains()
+        self.asynchronous = asynchronous
+        self.settings = settings_of(config)
+        self.problem = POOL.acquire(self.settings)
+        self.worker = _Worker(self.problem) if asynchronous else None
+        if self.worker is not None:
+            weakref.finalize(self, self.worker.stop)
+        else:
+            weakref.finalize(self, POOL.release, self.problem)
+        self.solution: Optional[Any] = None
+        self.last_request = -math.inf
+        self.using_fallback = False
+        self.reason = ''
+        self.drive = Drive(config.accel_limit, config.angular_accel_limit, config.drive_lag)
+        self.stats = {'solves': 0, 'failed': 0, 'late': 0, 'fallback_steps': 0}
+        self.solve_times: List[float] = []
+        self.notes: List[Tuple[bool, str]] = []  # (warning, line) for the supervisor
+
+    def _gains(self) -> None:
+        self.fallback.reconfigure(self.config.with_controller('flat'))
+        self._guard_config = dataclasses.replace(
+            self.config, hitch_limit=min(self.config.hitch_limit + GUARD_MARGIN, 1.5607))
+
+    # -- solving --------------------------------------------------------------------------
+    def _job(self, t: float, q: np.ndarray) -> Tuple:
+        x0 = [float(c) for c in q[:4]] + [float(self.u_sent[0]), float(self.u_sent[1])]
+        if self.settings.drive_lag > 0.0:
+            x0 += [float(c) for c in self.drive.actual]
+        zr = np.array([self.reference.sample(float(tt)).z
+                       for tt in self.problem.reference_times(t)])
+        return (t, np.array(x0), zr, self.solution)
+
+    def _accept(self, res: Any) -> None:
+        if isinstance(res, Exception) or not res.success:
+            self.stats['failed'] += 1
+            if not self.using_fallback:
+                self.notes.append((True, 'mpc solve failed ('
+                                   + (str(res) if isinstance(res, Exception) else res.status)
+                                   + '): keeping the last good solution'))
+            return
+        self.stats['solves'] += 1
+        self.solve_times.append(res.solve_time)
+        self.solution = res
+
+    def prepare(self, t: float, q: np.ndarray) -> None:
+        """Solve once from q at t (s), before the start (cold start: more iterations)."""
+        self.prepared = True
+        self._accept_safely(self._job(t, q))
+
+    def _accept_safely(self, job: Tuple) -> None:
+        try:
+            res = self.problem.solve(*job)
+        except Exception as exc:  # noqa: B902 - a solver crash is a failed solve
+            res = exc
+        self._accept(res)
+
+    def reset(self, t: float, q: np.ndarray) -> None:
+        """Start at t from q: the fallback's state from the reference, the drive model at rest."""
+        self.fallback.reset(t, q)
+        self.drive.reset(self.u_sent)
+        if self.solution is not None and abs(self.solution.t0 - t) > self.config.mpc_period:
+            self.solution = None  # prepared for another start
+        self.last_request = -math.inf if self.solution is None else self.solution.t0
+
+    def _due(self, t: float, q: np.ndarray) -> None:
+        if self.worker is not None:
+            res = self.worker.take()
+            if res is not None:
+                self._accept(res)
+        if t - self.last_request < self.config.mpc_period - 1e-9:
+            return
+        job = self._job(t, q)
+        if self.worker is None:
+            self.last_request = t
+            self._accept_safely(job)
+        elif self.worker.submit(job):
+            self.last_request = t
+        else:
+            self.stats['late'] += 1
+
+    # -- one control period -----------------------------------------------------------------
+    def command(self, q: np.ndarray, sample: FlatSample) -> Command:
+        """Return the current solution's command for this period, or the fallback's."""
+        t = sample.t
+        cfg = self.config
+        self._due(t, q)
+        sol = self.solution
+        fresh = (sol is not None and t - sol.t0 <= MAX_AGE_PERIODS * cfg.mpc_period + 1e-9
+                 and t < sol.t_end)
+        beta = math.remainder(float(q[2] - q[3]), 2 * math.pi)
+        if not fresh:
+            if not self.using_fallback:
+                self.using_fallback = True
+                self.reason = 'no fresh mpc solution'
+                self.notes.append((True, 'mpc: no solution within '
+                                   f'{MAX_AGE_PERIODS * cfg.mpc_period:g} s: the flat tracker '
+                                   'drives'))
+                self.fallback.reset(t, q)
+                self.fallback.follow(float(self.u_sent[0]), beta)
+                self.fallback.u_sent = self.u_sent.copy()
+            self.stats['fallback_steps'] += 1
+            cmd = self.fallback.command(q, sample)
+            self.u_sent = self.fallback.u_sent.copy()
+            self.drive.step(self.u_sent, cfg.dt)
+            return cmd
+        if self.using_fallback:
+            self.using_fallback, self.reason = False, ''
+            self.notes.append((False, 'mpc: solving again, the mpc law drives'))
+        u = sol.command(t, cfg.dt)
+        # the solution keeps hitch_limit itself (no reverse speed guard: the model knows the
+        # hitch); the guard stays as a backstop GUARD_MARGIN beyond it
+        v, v_sat = clamp(float(u[0]), cfg.v_max)
+        w, w_sat = clamp(float(u[1]), cfg.omega_max)
+        w, w_sat2, hitch = self._guard(w, v, beta)
+        v, w, v_lim, w_lim = self.drive_limit(v, w)
+        self.drive.step(self.u_sent, cfg.dt)
+        self.fallback.follow(v, beta)
+        self.fallback.u_sent = self.u_sent.copy()
+        return Command(v, w, v_sat or v_lim, w_sat or w_sat2 or w_lim, hitch)
+
+    def _guard(self, omega: float, v: float, beta: float) -> Tuple[float, bool, bool]:
+        cfg = self.config
+        self.config = self._guard_config
+        try:
+            return self.hitch_guard(omega, v, beta)
+        finally:
+            self.config = cfg
+
+    def take_notes(self) -> List[Tuple[bool, str]]:
+        """Return and clear the law's events: (is a warning, line)."""
+        out, self.notes = self.notes, []
+        return out

@@ -1,0 +1,311 @@
+"""
+The receding-horizon tracking problem of ``controller: mpc``, built once, solved many times.
+
+Stage state s = [x, y, phi, theta, v_c, omega_c] (+ [v_a, omega_a] with a drive lag): model (1)
+with the command (v_c, omega_c) as a state, whose rates (a, alpha) are the decisions. So the
+command ramps linearly over each interval, exactly what a drive with acceleration limits does,
+|a| <= accel_limit and |alpha| <= angular_accel_limit are plain bounds, and the problem keeps
+the banded structure of an optimal-control problem (x_{k+1} = F(x_k, u_k)), which Fatrop and
+the SQP/QP solvers exploit. With ``drive_lag`` tau the wheels follow the command as
+v_a' = (v_c - v_a) / tau, and model (1) runs on (v_a, omega_a).
+
+Cost: integral |p_K - p_r|^2 dt over the horizon (trapezoid on the RK4 sub-steps), a small
+penalty on the rates, and a terminal term on the position error. Constraints: |v_c| <= v_max,
+|omega_c| <= omega_max, |phi - theta| <= hitch_limit at every node after the first. The
+parameters of one solve are the initial stage state and the reference positions at the
+sub-steps. Pure CasADi; imported lazily (only ``controller: mpc`` and the benchmarks need it).
+"""
+
+from dataclasses import dataclass
+import math
+import time
+from typing import Any, Dict, Optional, Sequence, Tuple
+
+import numpy as np
+
+#: The solvers measured side by side in ``bench/mpc.py``; the first is the default.
+SOLVERS = ('fatrop', 'ipopt', 'sqp-qrqp', 'rti-qrqp')
+
+
+@dataclass(frozen=True)
+class MpcSettings:
+    """
+    What one receding-horizon problem is made of (SI units).
+
+    ``step`` (s): the interval of the decisions; ``horizon`` (s): their span; ``substeps``:
+    RK4 steps per interval; ``rate_weight``: the penalty on the command rates (s^3 m^2
+    / m^2 ... relative to the position error); ``terminal_weight`` (s): the end position
+    error's weight. The limits as ``ControllerConfig``'s (0 = no rate limit).
+    """
+
+    hitch_length: float
+    v_max: float
+    omega_max: float
+    hitch_limit: float
+    accel_limit: float = 0.0
+    angular_accel_limit: float = 0.0
+    drive_lag: float = 0.0
+    horizon: float = 2.0
+    step: float = 0.05
+    dt: float = 0.01
+    exact_intervals: int = 2
+    rate_weight: float = 1e-6
+    terminal_weight: float = 0.0
+    solver: str = SOLVERS[0]
+
+    @property
+    def intervals(self) -> int:
+        """Number of decision intervals N."""
+        return max(2, int(round(self.horizon / self.step)))
+
+    @property
+    def holds(self) -> int:
+        """Control periods per interval (``step`` / ``dt``, at least 1)."""
+        return max(1, int(round(self.step / self.dt)))
+
+    @property
+    def nx(self) -> int:
+        """Stage state size: 6, or 8 with a drive lag."""
+        return 8 if self.drive_lag > 0.0 else 6
+
+
+@dataclass(frozen=True)
+class MpcSolution:
+    """One solve: from t0 (s), nodes every ``step``; X (N+1, nx) stages, A (N, 2) rates."""
+
+    t0: float
+    step: float
+    X: np.ndarray
+    A: np.ndarray
+    success: bool
+    status: str
+    solve_time: float
+    iterations: int
+    cost: float
+
+    @property
+    def t_end(self) -> float:
+        """End of the horizon (s)."""
+        return self.t0 + self.step * len(self.A)
+
+    def command(self, t: float, dt: float) -> np.ndarray:
+        """Return the command [v, omega] to hold over the period dt (s) that starts at t (s)."""
+        j = int(math.floor((t - self.t0) / dt + 0.5)) + 1  # periods since t0, this one too
+        per = max(1, int(round(self.step / dt)))
+        k, i = divmod(j, per)
+        n = len(self.A)
+        if k >= n:
+            return self.X[n, 4:6].copy()
+        if j <= 0:
+            return self.X[0, 4:6].copy()
+        return self.X[k, 4:6] + self.A[k] * (dt * i) if i else self.X[k, 4:6].copy()
+
+    def shifted(self, t0: float) -> Tuple[np.ndarray, np.ndarray]:
+        """Return this solution's stages and rates moved to start at t0 (s): a warm start."""
+        n = len(self.A)
+        ts = t0 + self.step * np.arange(n + 1)
+        idx = np.clip((ts - self.t0) / self.step, 0.0, n)
+        xs = np.array([np.interp(idx, np.arange(n + 1), self.X[:, i])
+                       for i in range(self.X.shape[1])]).T
+        ia = np.clip(np.floor(idx[:-1]).astype(int), 0, n - 1)
+        return xs, self.A[ia]
+
+
+class MpcProblem:
+    """The NLP of module doc, built once for ``settings``; ``solve`` many times."""
+
+    def __init__(self, settings: MpcSettings, options: Optional[Dict[str, Any]] = None) -> None:
+        import casadi as ca
+
+        if settings.solver not in SOLVERS:
+            raise ValueError(f'mpc solver {settings.solver!r}: one of {", ".join(SOLVERS)}')
+        self.settings = s = settings
+        n, m, nx = s.intervals, s.holds, s.nx
+        self.n, self.m, self.nx = n, m, nx
+        h = s.dt
+        d = s.hitch_length
+        lag = s.drive_lag
+
+        x = ca.SX.sym('x', nx)
+        a = ca.SX.sym('a', 2)
+        zr = ca.SX.sym('zr', 2, m + 1)
+
+        def f(st: Any, uc: Any) -> Any:
+            # st: [x, y, phi, theta] (+ [v_a, omega_a]); uc: the command held
+            v, w = (st[4], st[5]) if lag > 0.0 else (uc[0], uc[1])
+            c = v * ca.cos(st[2] - st[3])
+            rows = [c * ca.cos(st[3]), c * ca.sin(st[3]), w, v * ca.sin(st[2] - st[3]) / d]
+            if lag > 0.0:
+                rows += [(uc[0] - st[4]) / lag, (uc[1] - st[5]) / lag]
+            return ca.vertcat(*rows)
+
+        # the command is held for each control period dt and steps by a dt between them,
+        # exactly the sequence the law sends (and that a rate limit lets through)
+        q = ca.vertcat(x[0:4], x[6:8]) if lag > 0.0 else x[0:4]
+        e = q[0:2] - zr[:, 0]
+        prev = ca.dot(e, e)
+        cost = 0
+        for j in range(m):
+            uc = x[4:6] + a * (h * (j + 1))
+            k1 = f(q, uc)
+            k2 = f(q + 0.5 * h * k1, uc)
+            k3 = f(q + 0.5 * h * k2, uc)
+            k4 = f(q + h * k3, uc)
+            q = q + (h / 6.0) * (k1 + 2 * k2 + 2 * k3 + k4)
+            e = q[0:2] - zr[:, j + 1]
+            cur = ca.dot(e, e)
+            cost = cost + 0.5 * h * (prev + cur)
+            prev = cur
+        st = ca.vertcat(q[0:4], x[4:6] + a * s.step, q[4:6]) if lag > 0.0 else ca.vertcat(
+            q, x[4:6] + a * s.step)
+        cost = cost + s.rate_weight * s.step * ca.dot(a, a)
+        step_fn = ca.Function('F', [x, a, zr], [st, cost])
+
+        # beyond the first ``exact_intervals``: one RK4 step per interval, the command ramping
+        # linearly (the far horizon only shapes the plan; it is solved again before it counts)
+        H = s.step
+        zr2 = ca.SX.sym('zr2', 2, 2)
+        q = ca.vertcat(x[0:4], x[6:8]) if lag > 0.0 else x[0:4]
+        k1 = f(q, x[4:6])
+        k2 = f(q + 0.5 * H * k1, x[4:6] + 0.5 * H * a)
+        k3 = f(q + 0.5 * H * k2, x[4:6] + 0.5 * H * a)
+        k4 = f(q + H * k3, x[4:6] + H * a)
+        q = q + (H / 6.0) * (k1 + 2 * k2 + 2 * k3 + k4)
+        e0, e1 = x[0:2] - zr2[:, 0], q[0:2] - zr2[:, 1]
+        cost2 = 0.5 * H * (ca.dot(e0, e0) + ca.dot(e1, e1)) + s.rate_weight * H * ca.dot(a, a)
+        st2 = ca.vertcat(q[0:4], x[4:6] + a * H, q[4:6]) if lag > 0.0 else ca.vertcat(
+            q, x[4:6] + a * H)
+        coarse_fn = ca.Function('F2', [x, a, zr2], [st2, cost2])
+        # where each interval's reference columns start: m + 1 for exact, 2 for coarse ones
+        ne = min(n, max(1, int(s.exact_intervals)))
+        offsets = [k * H + j * h for k in range(ne) for j in range(m)]
+        offsets += [k * H for k in range(ne, n + 1)]
+        self._ref_offsets = np.array(offsets)
+        col = [k * m for k in range(ne)] + [ne * m + (k - ne) for k in range(ne, n + 1)]
+
+        # decision vector, stage-interleaved as Fatrop wants it: x0 a0 x1 a1 ... xN
+        xs = [ca.SX.sym(f'x{k}', nx) for k in range(n + 1)]
+        As = [ca.SX.sym(f'a{k}', 2) for k in range(n)]
+        p_x0 = ca.SX.sym('x0', nx)
+        p_zr = ca.SX.sym('zr', 2, len(offsets))
+        w, g, lbw, ubw, lbg, ubg = [], [], [], [], [], []
+        big = 1e3
+        a_lim = [s.accel_limit or big, s.angular_accel_limit or big]
+        beta = s.hitch_limit
+        x_lo = [-ca.inf] * 4 + [-s.v_max, -s.omega_max] + [-ca.inf] * (nx - 6)
+        x_hi = [ca.inf] * 4 + [s.v_max, s.omega_max] + [ca.inf] * (nx - 6)
+        total = 0
+        for k in range(n + 1):
+            # per stage, as Fatrop reads the structure: the dynamics gap, then the path rows
+            w.append(xs[k])
+            lbw += x_lo
+            ubw += x_hi
+            if k < n:
+                w.append(As[k])
+                lbw += [-a_lim[0], -a_lim[1]]
+                ubw += a_lim
+                if k < ne:
+                    nxt, c = step_fn(xs[k], As[k], p_zr[:, col[k]:col[k] + m + 1])
+                else:
+                    nxt, c = coarse_fn(xs[k], As[k], p_zr[:, col[k]:col[k] + 2])
+                total = total + c
+                g.append(xs[k + 1] - nxt)
+                lbg += [0.0] * nx
+                ubg += [0.0] * nx
+            if k == 0:
+                g.append(xs[0] - p_x0)
+                lbg += [0.0] * nx
+                ubg += [0.0] * nx
+            else:
+                g.append(xs[k][2] - xs[k][3])
+                lbg.append(-beta)
+                ubg.append(beta)
+        e_end = xs[n][0:2] - p_zr[:, col[n]]
+        total = total + s.terminal_weight * ca.dot(e_end, e_end)
+        self._lbw, self._ubw = np.array(lbw, float), np.array(ubw, float)
+        self._lbg, self._ubg = np.array(lbg, float), np.array(ubg, float)
+        nlp = {'x': ca.vertcat(*w), 'p': ca.vertcat(p_x0, ca.vec(p_zr)), 'f': total,
+               'g': ca.vertcat(*g)}
+        extra = dict(options or {})
+        if s.solver == 'fatrop':
+            extra.setdefault('equality', [bool(lo == hi) for lo, hi in zip(lbg, ubg)])
+        self.solver = self._make(ca, nlp, s.solver, extra)
+        self._stride = nx + 2
+        self._lam_g: Optional[np.ndarray] = None
+        self._lam_x: Optional[np.ndarray] = None
+
+    @staticmethod
+    def _make(ca: Any, nlp: Dict[str, Any], solver: str, extra: Dict[str, Any]) -> Any:
+        common = {'print_time': False, 'error_on_fail': False}
+        if solver == 'fatrop':
+            opts = dict(common, structure_detection='auto', expand=True,
+                        fatrop={'print_level': 0, 'max_iter': 100, 'tol': 1e-6,
+                                'mu_init': 1e-2})
+            opts['debug'] = False
+            name = 'fatrop'
+        elif solver == 'ipopt':
+            opts = dict(common, expand=True,
+                        ipopt={'print_level': 0, 'sb': 'yes', 'max_iter': 100, 'tol': 1e-6,
+                               'warm_start_init_point': 'yes', 'mu_init': 1e-2,
+                               'warm_start_bound_push': 1e-6, 'warm_start_mult_bound_push': 1e-6})
+            name = 'ipopt'
+        else:
+            rti = solver.startswith('rti')
+            opts = dict(common, expand=True, qpsol='qrqp',
+                        qpsol_options={'print_iter': False, 'print_header': False,
+                                       'error_on_fail': False},
+                        print_header=False, print_iteration=False, print_status=False,
+                        max_iter=1 if rti else 30, hessian_approximation='exact',
+                        convexify_strategy='regularize', convexify_margin=1e-6)
+            name = 'sqpmethod'
+        opts.update(extra)
+        return ca.nlpsol('mpc', name, nlp, opts)
+
+    def reference_times(self, t0: float) -> np.ndarray:
+        """Return the times (s) of the reference positions that a solve from t0 (s) takes."""
+        return t0 + self._ref_offsets
+
+    def solve(self, t0: float, x0: Sequence[float], zr: np.ndarray,
+              warm: Optional[MpcSolution] = None) -> MpcSolution:
+        """
+        Solve from stage state x0 at t0 (s) along reference positions zr (N m + 1, 2).
+
+        ``warm``: the previous solution, shifted to t0 for the initial guess (and its
+        multipliers reused); without it the guess is x0 held, zero rates.
+        """
+        n, nx = self.n, self.nx
+        x0 = np.asarray(x0, dtype=float)
+        if warm is not None and warm.X.shape == (n + 1, nx):
+            xs, As = warm.shifted(t0)
+            xs[0] = x0
+        else:
+            xs, As = np.tile(x0, (n + 1, 1)), np.zeros((n, 2))
+            self._lam_g = self._lam_x = None
+        w0 = np.concatenate([np.concatenate([xs[k], As[k]]) for k in range(n)] + [xs[n]])
+        # (p: x0, then the reference column by column: x_0, y_0, x_1, y_1, ...)
+        args = {'x0': w0, 'p': np.concatenate([x0, np.asarray(zr, float).reshape(-1)]),
+                'lbx': self._lbw, 'ubx': self._ubw, 'lbg': self._lbg, 'ubg': self._ubg}
+        if self._lam_g is not None and warm is not None:
+            args.update(lam_g0=self._lam_g, lam_x0=self._lam_x)
+        t_start = time.perf_counter()
+        out = self.solver(**args)
+        elapsed = time.perf_counter() - t_start
+        stats = self.solver.stats()
+        wopt = np.array(out['x']).ravel()
+        ok = bool(stats.get('success', False)) or (
+            self.settings.solver.startswith('rti') and np.all(np.isfinite(wopt)))
+        ok = ok and bool(np.all(np.isfinite(wopt)))
+        if ok:
+            self._lam_g = np.array(out['lam_g']).ravel()
+            self._lam_x = np.array(out['lam_x']).ravel()
+        st = self._stride
+        X = np.array([wopt[k * st:k * st + nx] for k in range(n + 1)])
+        A = np.array([wopt[k * st + nx:k * st + nx + 2] for k in range(n)])
+        return MpcSolution(t0, self.settings.step, X, A, ok, str(stats.get('return_status', '')),
+                           elapsed, int(stats.get('iter_count', -1)), float(out['f']))
+
+
+def horizon_hitch_ok(sol: MpcSolution, limit: float) -> bool:
+    """Tell whether every node of ``sol`` keeps |phi - theta| within ``limit`` (rad)."""
+    beta = np.array([math.remainder(b, 2 * math.pi) for b in sol.X[:, 2] - sol.X[:, 3]])
+    return bool(np.all(np.abs(beta[1:]) <= limit + 1e-6))
