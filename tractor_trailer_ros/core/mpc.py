@@ -55,7 +55,7 @@ class MpcSettings:
 
     @property
     def intervals(self) -> int:
-        """Number of decision intervals N."""
+        """Count the decision intervals N."""
         return max(2, int(round(self.horizon / self.step)))
 
     @property
