@@ -46,7 +46,8 @@ class ControllerConfig:
     ``low_speed_fade``: below v_eps the steering feedback fades out with the speed instead of
     keeping its regularised gain (a tractor at rest does not turn on the spot).
     ``mpc_*``: the receding-horizon law's horizon, re-solve period, decision interval (s) and
-    solver (``controllers.mpc``). ``initial_speed``: the law's initial v (m/s; None: the reference's).
+    solver (``controllers.mpc``).
+    ``initial_speed``: the law's initial v (m/s; None: the reference's).
     """
 
     controller: str = _d('controller')
