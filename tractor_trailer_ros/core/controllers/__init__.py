@@ -33,4 +33,5 @@ def make_controller(config: ControllerConfig, reference: Reference) -> Controlle
 
 __all__ = ['char_poly', 'Command', 'CommandReplay', 'Controller', 'ControllerConfig',
            'CONTROLLERS', 'FlatTracker', 'make_controller', 'MpcController',
-           'OptimalPlanController', 'PaperController', 'PARAMETERS', 'reference_heading_rates', 'REGISTRY']
+           'OptimalPlanController', 'PaperController', 'PARAMETERS', 'reference_heading_rates',
+           'REGISTRY']
