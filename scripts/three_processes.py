@@ -8,7 +8,10 @@ Each with its defaults (or ``--preset realistic|stress``: the plant preset's par
 diagnostics report the end ("goal reached", "goal not reached", "finished"), lets the trailer
 settle, and checks it is at the goal. Exit code 0 on success. Executables come from the ament
 index (``ros2 run``'s layout) when the package is installed, else from ``python -m``.
-Usage: ``python scripts/three_processes.py [--tolerance M] [--preset realistic]``
+It also reports the delay from the plan's start (the trajectory's stamp) to the first non-zero
+command received, and the controller's last diagnostics values (``missed_periods``, ``mpc_*``).
+Usage: ``python scripts/three_processes.py [--tolerance M] [--preset realistic]
+[--controller mpc]``
 """
 
 import argparse
@@ -83,6 +86,9 @@ def main() -> int:
     ap.add_argument('--goal', type=float, nargs=2, default=(5.0, 15.0))
     ap.add_argument('--duration', type=float, default=10.0)
     ap.add_argument('--preset', default=None, help='plant preset: realistic | stress')
+    ap.add_argument('--controller', default=None, help='tracking law (default: the yaml)')
+    ap.add_argument('--start-delay', type=float, default=None,
+                    help="trajectory_publisher's start_delay (s; default: the yaml's)")
     ap.add_argument('--path', action='store_true',
                     help="publish one dense, noisy nav_msgs/Path with a 90 deg turn on 'plan' "
                     "(trajectory_publisher's path_topic) instead of the S-curve")
@@ -97,6 +103,14 @@ def main() -> int:
                ROS_DOMAIN_ID=os.environ.get('ROS_DOMAIN_ID', str(40 + os.getpid() % 50)))
     os.environ.update(env)
     extra = {n: [] for n in NODES}
+    if args.controller:
+        extra['flatness_controller'] = ((['--ros-args'] if not ros_args else [])
+                                        + ['-p', 'flatness_controller:controller:='
+                                           + args.controller])
+    if args.start_delay is not None:
+        extra['trajectory_publisher'] = ((['--ros-args'] if not ros_args else [])
+                                         + ['-p', 'trajectory_publisher:start_delay:='
+                                            + str(args.start_delay)])
     if args.path:
         extra['trajectory_publisher'] = ((['--ros-args'] if not ros_args else [])
                                          + ['-p', 'trajectory_publisher:path_topic:=plan'])
@@ -109,11 +123,15 @@ def main() -> int:
     from diagnostic_msgs.msg import DiagnosticArray
     from geometry_msgs.msg import Twist
     from nav_msgs.msg import Odometry
-    state = {'odom': None, 'first': None, 'cmds': 0, 'moving': 0, 'end': None, 'status': ''}
+    from trajectory_msgs.msg import MultiDOFJointTrajectory
+    from tractor_trailer_ros.nodes.common import LATCHED_QOS
+    state = {'odom': None, 'first': None, 'cmds': 0, 'moving': 0, 'end': None, 'status': '',
+             'start_ns': None, 'first_move_ns': None, 'values': {}}
 
     def on_diag(msg: DiagnosticArray) -> None:
         for st in msg.status:
             state['status'] = st.message
+            state['values'] = {kv.key: kv.value for kv in st.values}
             ended = st.message.startswith(('goal reached', 'goal not reached', 'finished'))
             if ended and state['end'] is None:
                 state['end'] = time.monotonic()
@@ -126,6 +144,13 @@ def main() -> int:
     def on_cmd(msg: Twist) -> None:
         state['cmds'] += 1
         state['moving'] += msg.linear.x != 0.0
+        if state['first_move_ns'] is None and (msg.linear.x != 0.0 or msg.angular.z != 0.0):
+            state['first_move_ns'] = node.get_clock().now().nanoseconds
+
+    def on_plan(msg: MultiDOFJointTrajectory) -> None:
+        if state['start_ns'] is None:
+            s = msg.header.stamp
+            state['start_ns'] = s.sec * 10 ** 9 + s.nanosec
 
     trail = []
     node.create_subscription(Odometry, 'trailer/odom', on_odom, 10)
@@ -137,6 +162,8 @@ def main() -> int:
         plan_pub = node.create_publisher(PathMsg, 'plan', 10)
     sent = False
     node.create_subscription(Twist, 'cmd_vel', on_cmd, 10)
+    node.create_subscription(MultiDOFJointTrajectory, 'reference/trajectory', on_plan,
+                             LATCHED_QOS)
     node.create_subscription(DiagnosticArray, 'diagnostics', on_diag, 10)
     ex = SingleThreadedExecutor()
     ex.add_node(node)
@@ -162,7 +189,11 @@ def main() -> int:
                           **({'max_cross_track': cross_track(path_xy, trail)}
                              if args.path else {}),
                           'final_error': err, 'cmd_vel_received': state['cmds'],
-                          'cmd_vel_nonzero': state['moving'], 'status': state['status']}
+                          'cmd_vel_nonzero': state['moving'], 'status': state['status'],
+                          'first_command_delay': (
+                              (state['first_move_ns'] - state['start_ns']) * 1e-9
+                              if state['first_move_ns'] and state['start_ns'] else None),
+                          'diagnostics': state['values']}
                 break
         else:
             result['error'] = f'timed out after {args.timeout} s'

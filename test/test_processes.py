@@ -24,6 +24,24 @@ def test_three_processes_reach_the_goal(preset, tolerance):
 
 
 @pytest.mark.parametrize('preset', [None, 'realistic'])
+def test_three_processes_with_the_mpc_law_start_at_once_and_reach_the_goal(preset):
+    """controller: mpc, wall clock, an ordinary 1 s start_delay: prepared, solving in a thread."""
+    cmd = [sys.executable, str(ROOT / 'scripts' / 'three_processes.py'), '--controller', 'mpc',
+           '--start-delay', '1.0', '--tolerance', '0.05'] + (['--preset', preset] if preset
+                                                             else [])
+    out = subprocess.run(cmd, capture_output=True, text=True, timeout=150)
+    assert out.returncode == 0, out.stdout + out.stderr
+    result = json.loads(out.stdout.strip().splitlines()[-1])
+    assert result['ok'] and result['final_error'] < 0.05
+    assert result['status'].startswith('goal reached')
+    diag = result['diagnostics']
+    assert diag['controller'] == 'mpc' and int(diag['mpc_solves']) > 100
+    assert int(diag['mpc_failed']) == 0
+    # moving as soon as the plan starts (the time it takes is measured in bench/mpc.py)
+    assert result['first_command_delay'] is not None and result['first_command_delay'] > 0.0
+
+
+@pytest.mark.parametrize('preset', [None, 'realistic'])
 def test_three_processes_follow_a_planners_path(preset):
     """A dense, noisy nav_msgs/Path with a 90 deg turn, sent once on 'plan', wall clock."""
     cmd = [sys.executable, str(ROOT / 'scripts' / 'three_processes.py'), '--path',

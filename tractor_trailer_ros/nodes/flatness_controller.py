@@ -43,7 +43,8 @@ except ImportError:  # pragma: no cover - depends on the install
 from .common import LATCHED_QOS, run_node
 from .conversions import make_twist, ns_to_time
 from .params import declare_parameters, validated_update
-from ..core.controllers import ControllerConfig
+from ..core.controllers import Controller, ControllerConfig, make_controller, MpcController
+from ..core.controllers.mpc import POOL, settings_of
 from ..core.estimation import HITCH, StateEstimator, TRACTOR, TRAILER
 from ..core.goal import GoalConfig
 from ..core.parameters import CONTROLLER
@@ -74,7 +75,11 @@ class FlatnessControllerNode(Node):
             filter_time_constant=self.p['filter_time_constant'])
         self.supervisor = Supervisor(self.config, limits, self.estimator.required,
                                      goal=GoalConfig.from_params(self.p),
-                                     fit_plan=self.p['fit_plan'])
+                                     fit_plan=self.p['fit_plan'], factory=self._make_law)
+        if self.config.controller == MpcController.name:
+            t0 = time.monotonic()
+            POOL.warm(settings_of(self.config))  # not when the first plan comes
+            self.get_logger().info(f'mpc problem built in {time.monotonic() - t0:.2f} s')
         self.start_ns = 0
         self._planner: Optional[threading.Thread] = None
         self._planner_law: Any = None
@@ -233,6 +238,12 @@ class FlatnessControllerNode(Node):
             f"{'reverse' if reference.reverse else 'forward'}, starts at "
             f'{start_ns * 1e-9:.3f} s')
 
+    def _make_law(self, cfg: ControllerConfig, reference: Any) -> Controller:
+        """Build a law; 'mpc' solves in a thread with plan_in_background (never blocking)."""
+        if cfg.controller == MpcController.name:
+            return MpcController(cfg, reference, asynchronous=self.p['plan_in_background'])
+        return make_controller(cfg, reference)
+
     # -- the law's preparation (slow, once per plan) ----------------------------------------
     def _prepare(self, now_ns: int, t: float) -> None:
         if self._planner is not None and not self._planner.is_alive():
@@ -344,9 +355,12 @@ class FlatnessControllerNode(Node):
                               name=f'{self.get_fully_qualified_name()}: tracking',
                               message=status.message, hardware_id='tractor_trailer')
         st.values = [KeyValue(key=k, value=str(v)) for k, v in self.counts.items()]
+        st.values.append(KeyValue(key='missed_periods', value=str(self.missed_periods)))
         law = self.supervisor.controller
         st.values.append(KeyValue(key='controller',
                                   value=law.name if law else self.config.controller))
+        for k, v in (law.diagnostics() if law is not None else {}).items():
+            st.values.append(KeyValue(key=k, value=v))
         arr = DiagnosticArray(status=[st])
         arr.header.stamp = self.get_clock().now().to_msg()
         self.diag_pub.publish(arr)

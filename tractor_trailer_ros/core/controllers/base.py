@@ -254,6 +254,10 @@ class Controller:
         return flat_to_state(sample.z, sample.dz, sample.ddz, sample.dddz,
                              self.config.hitch_length, self.reference.reverse, heading)
 
+    def diagnostics(self) -> Dict[str, str]:
+        """Return key values of the law for the node's diagnostics; none here."""
+        return {}
+
     def take_notes(self) -> List[Tuple[bool, str]]:
         """Return and clear the law's run-time events, (is a warning, line); none here."""
         return []

@@ -13,10 +13,11 @@ flat tracker (kept warm meanwhile) drives until a solve succeeds again; each swi
 for the diagnostics. No preparation is required: ``prepare`` only solves once before the start.
 """
 
+from collections import deque
 import dataclasses
 import math
 import threading
-from typing import Any, Dict, List, Optional, Tuple
+from typing import Any, Deque, Dict, List, Optional, Tuple
 import weakref
 
 import numpy as np
@@ -61,8 +62,22 @@ class _Pool:
         with self.lock:
             self.free.setdefault(problem.settings, []).append(problem)
 
+    def warm(self, settings: Any) -> None:
+        """Build one problem for ``settings`` now (a node does it at start, not mid-run)."""
+        self.release(self.acquire(settings))
+
 
 POOL = _Pool()
+
+
+def _solve(problem: Any, job: Tuple) -> Any:
+    """Run one solve job (t0, x0, reference, warm); an exception is returned, not raised."""
+    t0, x0, reference, warm = job
+    try:
+        zr = np.array([reference.sample(float(t)).z for t in problem.reference_times(t0)])
+        return problem.solve(t0, x0, zr, warm)
+    except Exception as exc:  # noqa: B902 - a solver crash is a failed solve
+        return exc
 
 
 class _Worker:
@@ -74,12 +89,14 @@ class _Worker:
         self.job: Optional[Tuple] = None
         self.result: Optional[Any] = None
         self.busy = False
+        self.idle = threading.Event()  # set while no solve runs
+        self.idle.set()
         self.stopped = False
         self.thread = threading.Thread(target=self._run, name='mpc-solver', daemon=True)
         self.thread.start()
 
     def submit(self, job: Tuple) -> bool:
-        """Queue a solve (t0, x0, zr, warm); False if one is still running (late)."""
+        """Queue a solve (t0, x0, reference, warm); False if one is still running (late)."""
         with self.cond:
             if self.busy or self.job is not None:
                 return False
@@ -107,12 +124,11 @@ class _Worker:
                 if self.stopped:
                     break
                 job, self.job, self.busy = self.job, None, True
-            try:
-                res = self.problem.solve(*job)
-            except Exception as exc:  # noqa: B902 - a solver crash is a failed solve
-                res = exc
+                self.idle.clear()
+            res = _solve(self.problem, job)
             with self.cond:
                 self.result, self.busy = res, False
+                self.idle.set()
         POOL.release(self.problem)
 
 
@@ -143,7 +159,7 @@ class MpcController(Controller):
         self.reason = ''
         self.drive = Drive(config.accel_limit, config.angular_accel_limit, config.drive_lag)
         self.stats = {'solves': 0, 'failed': 0, 'late': 0, 'fallback_steps': 0}
-        self.solve_times: List[float] = []
+        self.solve_times: Deque[float] = deque(maxlen=2000)  # s, the latest solves
         self.notes: List[Tuple[bool, str]] = []  # (warning, line) for the supervisor
 
     def _gains(self) -> None:
@@ -156,9 +172,7 @@ class MpcController(Controller):
         x0 = [float(c) for c in q[:4]] + [float(self.u_sent[0]), float(self.u_sent[1])]
         if self.settings.drive_lag > 0.0:
             x0 += [float(c) for c in self.drive.actual]
-        zr = np.array([self.reference.sample(float(tt)).z
-                       for tt in self.problem.reference_times(t)])
-        return (t, np.array(x0), zr, self.solution)
+        return (t, np.array(x0), self.reference, self.solution)
 
     def _accept(self, res: Any) -> None:
         if isinstance(res, Exception) or not res.success:
@@ -178,11 +192,7 @@ class MpcController(Controller):
         self._accept_safely(self._job(t, q))
 
     def _accept_safely(self, job: Tuple) -> None:
-        try:
-            res = self.problem.solve(*job)
-        except Exception as exc:  # noqa: B902 - a solver crash is a failed solve
-            res = exc
-        self._accept(res)
+        self._accept(_solve(self.problem, job))
 
     def reset(self, t: float, q: np.ndarray) -> None:
         """Start at t from q: the fallback's state from the reference, the drive model at rest."""
@@ -255,6 +265,16 @@ class MpcController(Controller):
             return self.hitch_guard(omega, v, beta)
         finally:
             self.config = cfg
+
+    def diagnostics(self) -> Dict[str, str]:
+        """Key values for the node's diagnostics: solve counts and times, the fallback."""
+        out = {f'mpc_{k}': str(v) for k, v in self.stats.items()}
+        if self.solve_times:
+            ts = np.array(self.solve_times) * 1e3
+            out['mpc_solve_ms_p50'] = f'{np.percentile(ts, 50):.2f}'
+            out['mpc_solve_ms_p99'] = f'{np.percentile(ts, 99):.2f}'
+        out['mpc_fallback'] = 'flat' if self.using_fallback else 'none'
+        return out
 
     def take_notes(self) -> List[Tuple[bool, str]]:
         """Return and clear the law's events: (is a warning, line)."""

@@ -1,0 +1,157 @@
+"""The receding-horizon law: its model, its bound ratio, exactness, fallback and asynchrony."""
+
+import math
+import threading
+
+import numpy as np
+import pytest
+
+from tractor_trailer_ros.core.controllers import ControllerConfig, make_controller, MpcController
+from tractor_trailer_ros.core.controllers.mpc import MAX_AGE_PERIODS, settings_of
+from tractor_trailer_ros.core.metrics import tracking_errors
+from tractor_trailer_ros.core.model import rk4_step
+from tractor_trailer_ros.core.mpc import MpcProblem
+from tractor_trailer_ros.core.ocp import solve_tracking_ocp
+from tractor_trailer_ros.core.plant import PlantConfig
+from tractor_trailer_ros.core.scenarios import make_scenario
+from tractor_trailer_ros.core.simulation import simulate
+
+LIMITS = {'accel_limit': 1.0, 'angular_accel_limit': 2.0}
+
+
+def _j(law, q0, **kw) -> float:
+    r = simulate(law, q0, t_end=law.reference.duration, **kw)
+    return tracking_errors(r.series())['position']['integral_sq']
+
+
+def test_the_solution_is_the_command_sequence_it_sends_and_keeps_the_rate_limits():
+    """Replayed with the package's RK4 per period, the held commands reach the solved nodes."""
+    sc = make_scenario('paper', 0.5)
+    cfg = ControllerConfig(controller='mpc', **LIMITS)
+    s = settings_of(cfg)
+    problem = MpcProblem(s)
+    zr = np.array([sc.reference.sample(float(t)).z for t in problem.reference_times(0.0)])
+    sol = problem.solve(0.0, np.zeros(6), zr)
+    assert sol.success, sol.status
+    q = np.zeros(4)
+    u_prev = np.zeros(2)
+    for j in range(s.exact_intervals * s.holds):
+        u = sol.command(j * cfg.dt, cfg.dt)
+        assert abs(u[0] - u_prev[0]) <= cfg.accel_limit * cfg.dt + 1e-9
+        assert abs(u[1] - u_prev[1]) <= cfg.angular_accel_limit * cfg.dt + 1e-9
+        q = rk4_step(q, u, 0.5, cfg.dt)
+        u_prev = u
+        if (j + 1) % s.holds == 0:
+            k = (j + 1) // s.holds
+            np.testing.assert_allclose(q, sol.X[k, :4], atol=1e-9)
+            np.testing.assert_allclose(u, sol.X[k, 4:6], atol=1e-9)
+    beta = sol.X[1:, 2] - sol.X[1:, 3]
+    assert np.all(np.abs(beta) <= cfg.hitch_limit + 1e-6)
+    assert np.all(np.abs(sol.X[:, 4]) <= cfg.v_max + 1e-9)
+    assert np.all(np.abs(sol.X[:, 5]) <= cfg.omega_max + 1e-9)
+
+
+def test_with_drive_limits_it_comes_within_1_10_of_the_drive_limited_bound():
+    """Paper scenario from q(0) = 0, d = 0.5 m, 1 m/s^2 and 2 rad/s^2: J <= 1.10 J*_acc."""
+    sc = make_scenario('paper', 0.5)
+    cfg = ControllerConfig(controller='mpc', **LIMITS)
+    j_acc = solve_tracking_ocp(sc.reference, sc.q0, cfg, beta_max=cfg.hitch_limit).J
+    law = make_controller(cfg, sc.reference)
+    j = _j(law, sc.q0, plant=PlantConfig(**LIMITS))
+    assert j <= 1.10 * j_acc, (j, j_acc)
+    assert law.stats['failed'] == 0 and law.stats['fallback_steps'] == 0
+
+
+def test_without_drive_limits_it_comes_within_1_10_of_the_bound():
+    """The same without the rate limits, against J* (|phi - theta| <= 90 deg, as the bound)."""
+    sc = make_scenario('paper', 0.5)
+    cfg = ControllerConfig(controller='mpc')
+    j_star = solve_tracking_ocp(sc.reference, sc.q0, cfg, max_iter=300, tol=1e-8).J
+    j = _j(make_controller(cfg, sc.reference), sc.q0)
+    assert j <= 1.10 * j_star, (j, j_star)
+
+
+def test_a_consistent_start_stays_exact():
+    """paper-consistent: position RMS <= 0.1 mm."""
+    sc = make_scenario('paper-consistent', 0.5)
+    law = make_controller(ControllerConfig(controller='mpc'), sc.reference)
+    r = simulate(law, sc.q0)
+    assert tracking_errors(r.series())['position']['rms'] < 1e-4
+
+
+def test_a_failing_solver_keeps_the_last_solution_then_the_flat_tracker_drives_then_mpc_again():
+    """Solves fail for 1 s from t = 2 s: the law says so, falls back, and comes back."""
+    sc = make_scenario('paper', 0.5)
+    law = make_controller(ControllerConfig(controller='mpc'), sc.reference)
+    real = law.problem.solve
+    seen = []
+
+    def flaky(t0, x0, zr, warm=None):
+        seen.append(t0)
+        if 2.0 <= t0 < 3.0:
+            raise RuntimeError('injected solver failure')
+        return real(t0, x0, zr, warm)
+
+    law.problem.solve = flaky
+    r = simulate(law, sc.q0)  # (no supervisor: the law's notes stay queued)
+    text = ' | '.join(line for _, line in law.take_notes())
+    assert 'injected solver failure' in text and 'keeping the last good solution' in text
+    assert 'the flat tracker drives' in text and 'the mpc law drives' in text
+    assert law.stats['failed'] >= 10 and law.stats['fallback_steps'] > 0
+    held = MAX_AGE_PERIODS * law.config.mpc_period
+    assert law.stats['fallback_steps'] <= round((1.0 - held) / law.config.dt) + 10
+    assert np.all(np.isfinite(r.q)) and np.all(np.isfinite(r.v))
+    assert tracking_errors(r.series())['position']['rms'] < 0.5
+
+
+def test_asynchronous_solves_never_block_the_step():
+    """A solve that hangs: steps return at once (late counted), the result is taken later."""
+    sc = make_scenario('paper', 0.5)
+    cfg = ControllerConfig(controller='mpc')
+    law = MpcController(cfg, sc.reference, asynchronous=True)
+    law.prepare(0.0, sc.q0)
+    law.reset(0.0, sc.q0)
+    gate, started, finished = threading.Event(), threading.Event(), threading.Event()
+    real = law.problem.solve
+
+    def slow(t0, x0, zr, warm=None):
+        started.set()
+        assert gate.wait(30.0)
+        try:
+            return real(t0, x0, zr, warm)
+        finally:
+            finished.set()
+
+    law.problem.solve = slow
+    q = sc.q0.copy()
+    cmds = []
+    for k in range(30):  # 0.3 s: the hanging solve was asked for at t = 0.05 s
+        t = k * cfg.dt
+        cmds.append(law.step(t, q, sc.reference.sample(t)))
+        q = rk4_step(q, np.array([cmds[-1].v, cmds[-1].omega]), 0.5, cfg.dt)
+    assert started.wait(30.0) and not finished.is_set()
+    assert law.stats['late'] >= 4 and law.stats['solves'] == 1  # only the prepared one
+    assert all(math.isfinite(c.v) for c in cmds) and any(c.v != 0.0 for c in cmds)
+    gate.set()
+    assert finished.wait(30.0) and law.worker.idle.wait(30.0)
+    t = 30 * cfg.dt
+    law.step(t, q, sc.reference.sample(t))
+    assert law.stats['solves'] == 2
+    assert law.solution.t0 == pytest.approx(0.05)
+
+
+def test_the_drive_lag_is_in_the_model_and_the_realistic_plant_reaches_the_goal():
+    """With drive_lag the stage state has the wheels' speeds; realistic seed 3 reaches its goal."""
+    from tractor_trailer_ros.config_file import load_layers, preset_files
+    from tractor_trailer_ros.core.goal import GoalConfig
+    files = preset_files('realistic')
+    ctl = load_layers(files, 'flatness_controller')
+    cfg = ControllerConfig.from_params(ctl, controller='mpc')
+    assert cfg.drive_lag > 0.0 and settings_of(cfg).nx == 8
+    sc = make_scenario('offset', 0.5)
+    plant = PlantConfig.from_params(load_layers(files, 'plant_simulator'), noise_seed=3)
+    law = make_controller(cfg, sc.reference)
+    r = simulate(law, sc.q0, plant=plant, goal=GoalConfig(tolerance=0.05),
+                 filter_time_constant=ctl['filter_time_constant'])
+    assert r.outcome.goal_reached and not r.outcome.jackknifed, r.outcome
+    assert law.stats['failed'] == 0
