@@ -126,12 +126,14 @@ def main() -> int:
     from trajectory_msgs.msg import MultiDOFJointTrajectory
     from tractor_trailer_ros.nodes.common import LATCHED_QOS
     state = {'odom': None, 'first': None, 'cmds': 0, 'moving': 0, 'end': None, 'status': '',
-             'start_ns': None, 'first_move_ns': None, 'values': {}}
+             'start_ns': None, 'first_move_ns': None, 'values': {}, 'ready': False}
 
     def on_diag(msg: DiagnosticArray) -> None:
         for st in msg.status:
             state['status'] = st.message
             state['values'] = {kv.key: kv.value for kv in st.values}
+            if st.message == 'waiting for the trajectory start':
+                state['ready'] = True  # plan and inputs there before the start
             ended = st.message.startswith(('goal reached', 'goal not reached', 'finished'))
             if ended and state['end'] is None:
                 state['end'] = time.monotonic()
@@ -193,6 +195,7 @@ def main() -> int:
                           'first_command_delay': (
                               (state['first_move_ns'] - state['start_ns']) * 1e-9
                               if state['first_move_ns'] and state['start_ns'] else None),
+                          'ready_before_start': state['ready'],
                           'diagnostics': state['values']}
                 break
         else:

@@ -16,6 +16,7 @@ for the diagnostics. No preparation is required: ``prepare`` only solves once be
 from collections import deque
 import dataclasses
 import math
+import os
 import threading
 from typing import Any, Deque, Dict, List, Optional, Tuple
 import weakref
@@ -29,6 +30,8 @@ from ..plant import Drive
 
 #: A solution older than this many mpc periods is not used; the flat tracker drives instead.
 MAX_AGE_PERIODS = 10
+#: The solver thread's niceness (Linux: per thread), above the node's own.
+SOLVER_NICENESS = 5
 #: The hitch guard (``limit_omega``) acts this far (rad) beyond hitch_limit, as a backstop.
 GUARD_MARGIN = math.radians(2.0)
 
@@ -117,6 +120,10 @@ class _Worker:
             self.cond.notify()
 
     def _run(self) -> None:
+        try:  # below the executor's thread: on a busy machine the 100 Hz loop goes first
+            os.setpriority(os.PRIO_PROCESS, threading.get_native_id(), SOLVER_NICENESS)
+        except (AttributeError, OSError):  # pragma: no cover - not Linux, or not permitted
+            pass
         while True:
             with self.cond:
                 while self.job is None and not self.stopped:
