@@ -11,7 +11,9 @@ Run: ``python bench/bench_bag.py [--messages 20000] [--hours 1.0]``.
 """
 
 import argparse
+import math
 from pathlib import Path
+import re
 import shutil
 import subprocess
 import tempfile
@@ -100,35 +102,48 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument('--messages', type=int, default=20000)
     ap.add_argument('--hours', type=float, default=1.0)
+    ap.add_argument('--analysis-only', action='store_true', help='only analyze vs evo_ape')
+    ap.add_argument('--rounds', type=int, default=3, help='timed rounds of each (best kept)')
     args = ap.parse_args()
     with tempfile.TemporaryDirectory() as d:
         tmp = Path(d)
-        rec, direct, written = recorder_throughput(args.messages, tmp)
-        print('| writer | messages/s | ratio to rosbags Writer | written / sent |')
-        print('|---|---:|---:|---:|')
-        print(f'| rosbags Writer, direct | {direct:.0f} | 1.00 | |')
-        print(f'| recorder node over DDS | {rec:.0f} | {rec / direct:.3f} | '
-              f'{written} / {args.messages} |')
+        if not args.analysis_only:
+            rec, direct, written = recorder_throughput(args.messages, tmp)
+            print('| writer | messages/s | ratio to rosbags Writer | written / sent |')
+            print('|---|---:|---:|---:|')
+            print(f'| rosbags Writer, direct | {direct:.0f} | 1.00 | |')
+            print(f'| recorder node over DDS | {rec:.0f} | {rec / direct:.3f} | '
+                  f'{written} / {args.messages} |')
         bag = tmp / 'hour'
         n = synthetic_bag(bag, args.hours)
-        t0 = time.perf_counter()
-        a = analyze(str(bag), hitch_length=0.5)
-        ours = time.perf_counter() - t0
+        ours, a = math.inf, None
+        for _ in range(args.rounds):  # alternating with evo below, best of each
+            t0 = time.perf_counter()
+            a = analyze(str(bag), hitch_length=0.5)
+            ours = min(ours, time.perf_counter() - t0)
         print()
-        print(f'| analysis of a {args.hours:g} h, 100 Hz bag ({n} + {n} messages) | wall (s) | '
-              'ratio to evo_ape |')
-        print('|---|---:|---:|')
+        print(f'| analysis of a {args.hours:g} h, 100 Hz bag ({n} + {n} messages) | wall (s, '
+              f'best of {args.rounds}) | position RMS (mm) | ratio to evo_ape |')
+        print('|---|---:|---:|---:|')
+        rms = a.errors['position']['rms']
         evo = shutil.which('evo_ape')
         if evo:
-            t0 = time.perf_counter()
-            subprocess.run([evo, 'bag2', str(bag), '/reference/odom', '/trailer/odom',
-                            '--no_warnings'], check=True, capture_output=True)
-            theirs = time.perf_counter() - t0
-            print(f'| evo_ape bag2 (APE, translation) | {theirs:.1f} | 1.00 |')
-            print(f'| analyze (Table 3 + position norm) | {ours:.1f} | {ours / theirs:.2f} |')
+            theirs, out = math.inf, ''
+            for _ in range(args.rounds):
+                t0 = time.perf_counter()
+                out = subprocess.run([evo, 'bag2', str(bag), '/reference/odom', '/trailer/odom',
+                                      '--no_warnings'], check=True, capture_output=True,
+                                     text=True).stdout
+                theirs = min(theirs, time.perf_counter() - t0)
+            evo_rmse = float(re.search(r'rmse\s+([0-9.eE+-]+)', out).group(1))
+            print(f'| evo_ape bag2 (APE, translation) | {theirs:.2f} | {evo_rmse * 1e3:.4f} | '
+                  '1.00 |')
+            print(f'| analyze (Table 3 + position norm) | {ours:.2f} | {rms * 1e3:.4f} | '
+                  f'{ours / theirs:.2f} (analyze {theirs / ours:.1f} x faster; RMS differs by '
+                  f'{abs(rms / evo_rmse - 1) * 100:.3f} %) |')
         else:
-            print(f'| analyze (Table 3 + position norm) | {ours:.1f} | evo not installed |')
-        print(f"(analyze position RMS {a.errors['position']['rms'] * 1e3:.3f} mm)")
+            print(f'| analyze (Table 3 + position norm) | {ours:.2f} | {rms * 1e3:.4f} | '
+                  'evo not installed (pip install -r bench/requirements.txt) |')
 
 
 if __name__ == '__main__':

@@ -154,3 +154,42 @@ def test_split_by_duration(tmp_path):
     counts = [len(read_bag(str(p), ['/trailer/odom']).messages['/trailer/odom'])
               for p in w.paths]
     assert sum(counts) == 250 and counts[0] == 101
+
+
+def test_the_bulk_reader_gives_what_the_per_message_decoders_give(tmp_path):
+    """Odometry with frame ids of mixed lengths, out of order, Twist and a Path."""
+    from tractor_trailer_ros.bag.columns import OdometryColumns, TwistColumns
+    from tractor_trailer_ros.bag.reader import _scan
+    twist_t = STORE.types['geometry_msgs/msg/Twist']
+    vec = STORE.types['geometry_msgs/msg/Vector3']
+    path = tmp_path / 'bag'
+    w = BagWriter(path)
+    w.add_topic('/trailer/odom', 'nav_msgs/msg/Odometry', [QosSpec(depth=10)])
+    w.add_topic('/cmd_vel', 'geometry_msgs/msg/Twist', [QosSpec(depth=10)])
+    w.add_topic('/reference/path', 'nav_msgs/msg/Path', [QosSpec(depth=1)])
+    for i in range(300):
+        m = _odom(i)
+        m.header.frame_id = 'odom' if i % 3 else 'map_' + 'x' * (i % 7)
+        m.child_frame_id = 'trailer_link' if i % 5 else ''
+        m.pose.pose.orientation.z = 0.001 * i
+        t = 1_000 + (299 - i) * 10_000_000  # written out of order: sorted by receive time
+        w.write('/trailer/odom', t, bytes(STORE.serialize_cdr(m, 'nav_msgs/msg/Odometry')))
+        tw = twist_t(linear=vec(x=0.01 * i, y=0.0, z=0.0), angular=vec(x=0.0, y=0.0, z=-i))
+        w.write('/cmd_vel', t + 5, bytes(STORE.serialize_cdr(tw, 'geometry_msgs/msg/Twist')))
+    path_msg = STORE.types['nav_msgs/msg/Path'](header=_odom(0).header, poses=[])
+    w.write('/reference/path', 7, bytes(STORE.serialize_cdr(path_msg, 'nav_msgs/msg/Path')))
+    w.close()
+    topics = ['/trailer/odom', '/cmd_vel', '/reference/path']
+    bulk = read_bag(str(path), topics)
+    slow = _scan(path, set(topics))
+    assert isinstance(bulk.messages['/trailer/odom'], OdometryColumns)
+    assert isinstance(bulk.messages['/cmd_vel'], TwistColumns)
+    assert bulk.types == slow.types
+    for topic in topics:
+        a, b = list(bulk.messages[topic]), slow.messages[topic]
+        assert [t for t, _ in a] == [t for t, _ in b] and len(a) == len(b) > 0
+    assert [m for _, m in bulk.messages['/trailer/odom']] == [
+        m for _, m in slow.messages['/trailer/odom']]
+    for (_, fa), (_, fb) in zip(bulk.messages['/cmd_vel'], slow.messages['/cmd_vel']):
+        assert (fa.linear.x, fa.angular.z) == (fb.linear.x, fb.angular.z)
+    assert bulk.messages['/reference/path'][0][1].header.frame_id == 'odom'

@@ -155,3 +155,20 @@ def test_the_drive_lag_is_in_the_model_and_the_realistic_plant_reaches_the_goal(
                  filter_time_constant=ctl['filter_time_constant'])
     assert r.outcome.goal_reached and not r.outcome.jackknifed, r.outcome
     assert law.stats['failed'] == 0
+
+
+def test_a_solver_that_cannot_be_built_leaves_the_flat_tracker_driving(monkeypatch):
+    """E.g. a CasADi without Fatrop: one note, the flat fallback, finite commands."""
+    from tractor_trailer_ros.core.controllers import mpc as law_module
+
+    def broken(settings):
+        raise RuntimeError('Plugin fatrop is not available')
+
+    monkeypatch.setattr(law_module.POOL, 'acquire', broken)
+    sc = make_scenario('paper-consistent', 0.5)
+    law = make_controller(ControllerConfig(controller='mpc'), sc.reference)
+    r = simulate(law, sc.q0)
+    lines = [line for _, line in law.take_notes()]
+    assert any('Plugin fatrop is not available' in line for line in lines)
+    assert law.stats['fallback_steps'] > 900
+    assert tracking_errors(r.series())['position']['rms'] < 1e-4

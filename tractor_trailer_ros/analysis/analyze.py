@@ -5,6 +5,7 @@ from typing import Any, Dict, List, Optional
 
 import numpy as np
 
+from ..bag.columns import OdometryColumns, TwistColumns
 from ..bag.reader import BagContents, BagError, Odom, read_bag
 from ..core.metrics import tracking_errors, TrackingSeries
 from ..decoding import stamp_ns, trajectory_from_msg
@@ -32,14 +33,39 @@ def _stamp(msg: Any) -> int:
     return msg.stamp_ns if isinstance(msg, Odom) else stamp_ns(msg)
 
 
+def odometry_arrays(msgs: Any) -> Dict[str, np.ndarray]:
+    """Return stamps (ns), x, y, vx of Odometry messages in bag order (columns or decoded)."""
+    if isinstance(msgs, OdometryColumns):
+        c = msgs.cols
+        return {'stamp': c['stamp_ns'], 'x': c['x'], 'y': c['y'], 'vx': c['vx']}
+    ms = [m for _, m in msgs]
+    return {'stamp': np.array([_stamp(m) for m in ms], dtype=np.int64),
+            'x': np.array([m.x for m in ms], dtype=float),
+            'y': np.array([m.y for m in ms], dtype=float),
+            'vx': np.array([m.vx for m in ms], dtype=float)}
+
+
+def _last_per_stamp(a: Dict[str, np.ndarray]) -> np.ndarray:
+    """Return the indices of the last message of each distinct stamp, sorted by stamp."""
+    rev = a['stamp'][::-1]
+    _, first_rev = np.unique(rev, return_index=True)
+    return len(rev) - 1 - first_rev
+
+
 def hitch_length_from(contents: BagContents, names: Dict[str, str]) -> Optional[float]:
     """Recover d from the distance between tractor and trailer poses at the same stamp."""
-    tr = {_stamp(m): m for _, m in contents.messages.get(names['tractor'], [])}
-    for _, m in contents.messages.get(names['trailer'], []):
-        other = tr.get(_stamp(m))
-        if other is not None:
-            return float(np.hypot(m.x - other.x, m.y - other.y))
-    return None
+    tractor = contents.messages.get(names['tractor'], [])
+    trailer = contents.messages.get(names['trailer'], [])
+    if not len(tractor) or not len(trailer):
+        return None
+    ta, ka = odometry_arrays(tractor), odometry_arrays(trailer)
+    last = _last_per_stamp(ta)
+    hit = np.flatnonzero(np.isin(ka['stamp'], ta['stamp'][last]))
+    if not len(hit):
+        return None
+    i = int(hit[0])
+    j = int(last[np.searchsorted(ta['stamp'][last], ka['stamp'][i])])
+    return float(np.hypot(ka['x'][i] - ta['x'][j], ka['y'][i] - ta['y'][j]))
 
 
 def analyze(path: str, topics: Optional[Dict[str, str]] = None, t_start: Optional[float] = None,
@@ -58,26 +84,24 @@ def analyze(path: str, topics: Optional[Dict[str, str]] = None, t_start: Optiona
     contents = read_bag(path, names.values())
     notes = list(contents.notes)
     trailer = contents.messages[names['trailer']]
-    if not trailer:
+    if not len(trailer):
         raise BagError(f"{path}: no messages on {names['trailer']}"
                        + ('' if contents.complete else ' (the bag is cut off before any)'))
     trajs = contents.messages[names['trajectory']]
     refs = contents.messages[names['reference']]
-    if not trajs and not refs:
+    if not len(trajs) and not len(refs):
         raise BagError(f"{path}: neither {names['trajectory']} nor {names['reference']} "
                        'was recorded')
     d = hitch_length or hitch_length_from(contents, names)
-    stamps = np.array([_stamp(m) for _, m in trailer])
-    order = np.argsort(stamps, kind='stable')
-    trailer = [trailer[i][1] for i in order]
-    stamps = stamps[order]
-    x = np.array([m.x for m in trailer])
-    y = np.array([m.y for m in trailer])
-    v_k = np.array([m.vx for m in trailer])
-    tractor = {m.stamp_ns: m.vx for _, m in contents.messages[names['tractor']]}
-    if tractor:
-        tt = np.array(sorted(tractor))
-        v = np.interp(stamps, tt, np.array([tractor[k] for k in tt]))
+    ka = odometry_arrays(trailer)
+    order = np.argsort(ka['stamp'], kind='stable')
+    stamps = ka['stamp'][order]
+    x, y, v_k = ka['x'][order], ka['y'][order], ka['vx'][order]
+    tractor = contents.messages[names['tractor']]
+    if len(tractor):
+        ta = odometry_arrays(tractor)
+        last = _last_per_stamp(ta)
+        v = np.interp(stamps, ta['stamp'][last], ta['vx'][last])
     else:
         v = np.full(len(stamps), np.nan)
         notes.append(f"no {names['tractor']}: tractor speed error not available")
@@ -102,10 +126,9 @@ def analyze(path: str, topics: Optional[Dict[str, str]] = None, t_start: Optiona
         t_rel = tau[keep]
     else:
         notes.append(f"no {names['trajectory']}: reference interpolated from {names['reference']}")
-        rs = np.array([_stamp(m) for _, m in refs])
-        o = np.argsort(rs)
-        rs = rs[o]
-        rm = [refs[i][1] for i in o]
+        ra = odometry_arrays(refs)
+        o = np.argsort(ra['stamp'])
+        rs = ra['stamp'][o]
         t0 = rs[0]
         tau = (stamps - t0) * 1e-9
         keep = (stamps >= rs[0]) & (stamps <= rs[-1])
@@ -113,8 +136,7 @@ def analyze(path: str, topics: Optional[Dict[str, str]] = None, t_start: Optiona
             keep &= tau >= t_start
         if t_end is not None:
             keep &= tau <= t_end
-        interp = [np.interp(stamps[keep], rs, np.array(vals)) for vals in (
-            [m.x for m in rm], [m.y for m in rm], [m.vx for m in rm])]
+        interp = [np.interp(stamps[keep], rs, ra[k][o]) for k in ('x', 'y', 'vx')]
         xr, yr, vkr = interp
         vr = vkr
         t_rel = tau[keep]
@@ -123,9 +145,14 @@ def analyze(path: str, topics: Optional[Dict[str, str]] = None, t_start: Optiona
     series = TrackingSeries(t_rel, x[keep], y[keep], xr, yr, v_k[keep], vkr, v[keep], vr)
     errors = tracking_errors(series)
     cmds = contents.messages[names['cmd']]
-    cmd_t = np.array([t for t, _ in cmds], dtype=float)
+    if isinstance(cmds, TwistColumns):
+        cmd_t = cmds.times.astype(float)
+        cmd_v, cmd_w = cmds.cols['linear'][:, 0], cmds.cols['angular'][:, 2]
+    else:
+        cmd_t = np.array([t for t, _ in cmds], dtype=float)
+        tw = [m.twist if hasattr(m, 'header') else m for _, m in cmds]
+        cmd_v = np.array([m.linear.x for m in tw])
+        cmd_w = np.array([m.angular.z for m in tw])
     if trajs:
         cmd_t = (cmd_t - start_ns) * 1e-9
-    tw = [m.twist if hasattr(m, 'header') else m for _, m in cmds]
-    return Analysis(series, errors, cmd_t, np.array([m.linear.x for m in tw]),
-                    np.array([m.angular.z for m in tw]), d, notes, contents.complete)
+    return Analysis(series, errors, cmd_t, cmd_v, cmd_w, d, notes, contents.complete)

@@ -9,6 +9,8 @@ from typing import Any, Dict, Iterable, Iterator, List, Tuple
 from rosbags.rosbag2 import Reader
 from rosbags.typesys import get_types_from_msg, get_typestore, Stores
 
+from .columns import ColumnsError, read_columns
+
 
 class BagError(Exception):
     """A bag that cannot be read, with a message meant for the user."""
@@ -96,6 +98,18 @@ def read_bag(path: str, topics: Iterable[str]) -> BagContents:
 
 def _read_rosbags(p: Path, wanted: set) -> BagContents:
     store = get_typestore(Stores.ROS2_JAZZY)
+    files = _mcap_files(p)
+    if files and not list(p.glob('*.db3')):
+        def deserialize(msgtype: str, msgdef: str, raw: bytes) -> Any:
+            if msgtype not in store.fielddefs:
+                store.register(get_types_from_msg(msgdef, msgtype))
+            return store.deserialize_cdr(raw, msgtype)
+
+        try:  # one pass, fixed-layout types in bulk (bag.columns); else rosbags' Reader
+            out, types = read_columns(files, wanted, deserialize, Odom)
+            return BagContents(out, types)
+        except ColumnsError:
+            pass
     out: Dict[str, List[Tuple[int, Any]]] = {t: [] for t in wanted}
     types: Dict[str, str] = {}
     with Reader(p) as reader:

@@ -78,8 +78,12 @@ class FlatnessControllerNode(Node):
                                      fit_plan=self.p['fit_plan'], factory=self._make_law)
         if self.config.controller == MpcController.name:
             t0 = time.monotonic()
-            POOL.warm(settings_of(self.config))  # not when the first plan comes
-            self.get_logger().info(f'mpc problem built in {time.monotonic() - t0:.2f} s')
+            try:
+                POOL.warm(settings_of(self.config))  # not when the first plan comes
+                self.get_logger().info(f'mpc problem built in {time.monotonic() - t0:.2f} s')
+            except Exception as exc:  # noqa: B902 - the law then says so and uses its fallback
+                self.get_logger().error('mpc: cannot build the problem with solver '
+                                        f'{self.config.mpc_solver!r}: {exc}')
         self.start_ns = 0
         self._planner: Optional[threading.Thread] = None
         self._planner_law: Any = None

@@ -154,12 +154,20 @@ class MpcController(Controller):
         self._gains()
         self.asynchronous = asynchronous
         self.settings = settings_of(config)
-        self.problem = POOL.acquire(self.settings)
-        self.worker = _Worker(self.problem) if asynchronous else None
-        if self.worker is not None:
-            weakref.finalize(self, self.worker.stop)
+        self.notes: List[Tuple[bool, str]] = []  # (warning, line) for the supervisor
+        self.problem: Optional[Any] = None
+        self.worker: Optional[_Worker] = None
+        try:
+            self.problem = POOL.acquire(self.settings)
+        except Exception as exc:  # noqa: B902 - e.g. a CasADi build without the solver
+            self.notes.append((True, f'mpc: cannot build the problem with solver '
+                               f'{config.mpc_solver!r} ({exc}): the flat tracker drives'))
         else:
-            weakref.finalize(self, POOL.release, self.problem)
+            self.worker = _Worker(self.problem) if asynchronous else None
+            if self.worker is not None:
+                weakref.finalize(self, self.worker.stop)
+            else:
+                weakref.finalize(self, POOL.release, self.problem)
         self.solution: Optional[Any] = None
         self.last_request = -math.inf
         self.using_fallback = False
@@ -167,7 +175,6 @@ class MpcController(Controller):
         self.drive = Drive(config.accel_limit, config.angular_accel_limit, config.drive_lag)
         self.stats = {'solves': 0, 'failed': 0, 'late': 0, 'fallback_steps': 0}
         self.solve_times: Deque[float] = deque(maxlen=2000)  # s, the latest solves
-        self.notes: List[Tuple[bool, str]] = []  # (warning, line) for the supervisor
 
     def _gains(self) -> None:
         self.fallback.reconfigure(self.config.with_controller('flat'))
@@ -176,6 +183,7 @@ class MpcController(Controller):
 
     # -- solving --------------------------------------------------------------------------
     def _job(self, t: float, q: np.ndarray) -> Tuple:
+        """Return a solve job from state q at t (s): the stage state, the reference, warm."""
         x0 = [float(c) for c in q[:4]] + [float(self.u_sent[0]), float(self.u_sent[1])]
         if self.settings.drive_lag > 0.0:
             x0 += [float(c) for c in self.drive.actual]
@@ -199,7 +207,8 @@ class MpcController(Controller):
         self._accept_safely(self._job(t, q))
 
     def _accept_safely(self, job: Tuple) -> None:
-        self._accept(_solve(self.problem, job))
+        if self.problem is not None:
+            self._accept(_solve(self.problem, job))
 
     def reset(self, t: float, q: np.ndarray) -> None:
         """Start at t from q: the fallback's state from the reference, the drive model at rest."""
@@ -214,7 +223,7 @@ class MpcController(Controller):
             res = self.worker.take()
             if res is not None:
                 self._accept(res)
-        if t - self.last_request < self.config.mpc_period - 1e-9:
+        if t - self.last_request < self.config.mpc_period - 1e-9 or self.problem is None:
             return
         job = self._job(t, q)
         if self.worker is None:
