@@ -144,21 +144,97 @@ def main() -> None:
     latency_table()
 
 
+#: What the demo moves each 10 ms period (topic, subscribers as in the demo: the recorder's
+#: serialized one among them, recorded), counted from its graph: 7 messages, 12 deliveries.
+DEMO_PERIOD = (('/clock', 'clock', 3, False), ('cmd_vel', 'twist', 2, True),
+               ('joint_states', 'joint', 1, True), ('reference/odom', 'odom', 1, True),
+               ('tractor/odom', 'odom', 2, True), ('trailer/odom', 'odom', 3, True),
+               ('/tf', 'tf', 0, False))
+
+
+def _period_messages() -> dict:
+    """One message of each type the demo publishes every period, filled as the nodes fill it."""
+    from geometry_msgs.msg import TransformStamped, TwistStamped
+    from rosgraph_msgs.msg import Clock
+    from sensor_msgs.msg import JointState
+    msgs = {'clock': Clock(), 'odom': make_odometry(ns_to_time(0), 'odom', 'trailer_link', 1.0,
+                                                    2.0, 0.3, 0.5, 0.1),
+            'twist': TwistStamped(), 'joint': JointState(name=['hitch_joint'], position=[0.1])}
+    try:
+        from tf2_msgs.msg import TFMessage
+        msgs['tf'] = TFMessage(transforms=[TransformStamped(), TransformStamped()])
+    except ImportError:  # without tf2_msgs the plant publishes no /tf either
+        pass
+    return msgs
+
+
+def transport_ceiling(periods: int = 2000) -> float:
+    """
+    Return the sim s per wall s of moving the demo's messages alone, in lock-step order.
+
+    One process, one SingleThreadedExecutor, the same topics, types and subscriber counts; each
+    message is published, then the executor spins until every subscriber has it, as the demo's
+    causal chain (clock -> control -> plant -> odometry) must. No computation at all.
+    """
+    msgs = _period_messages()
+    context = Context()
+    rclpy.init(context=context)
+    ex = SingleThreadedExecutor(context=context)
+    pub_node = Node('ceiling_pub', context=context)
+    sub_nodes = [Node(f'ceiling_sub{i}', context=context) for i in range(3)]
+    got = [0]
+
+    def count(_msg: object) -> None:
+        got[0] += 1
+
+    plan = []
+    for topic, kind, subs, reliable in DEMO_PERIOD:
+        if kind not in msgs:
+            continue
+        msg = msgs[kind]
+        pub = pub_node.create_publisher(type(msg), topic, 10)
+        for i in range(subs):
+            raw = reliable and i == subs - 1  # the recorder's subscription is serialized
+            sub_nodes[i].create_subscription(type(msg), topic, count, 10, raw=raw)
+        plan.append((pub, msg, subs))
+    for n in [pub_node] + sub_nodes:
+        ex.add_node(n)
+    for pub, _, subs in plan:  # every subscription matched before counting
+        while pub.get_subscription_count() < subs:
+            ex.spin_once(timeout_sec=0.01)
+    t0 = time.perf_counter()
+    for _ in range(periods):
+        for pub, msg, subs in plan:
+            target = got[0] + subs
+            pub.publish(msg)
+            while got[0] < target:
+                ex.spin_once(timeout_sec=1.0)
+    wall = time.perf_counter() - t0
+    ex.shutdown()
+    for n in [pub_node] + sub_nodes:
+        n.destroy_node()
+    rclpy.try_shutdown(context=context)
+    return periods * 0.01 / wall
+
+
 def demo_speed() -> None:
-    """Print the demo's sim-time speed against the pure core."""
+    """Print the demo's sim-time speed against the transport ceiling and the pure core."""
     sc = make_scenario('paper', 0.5)
     t0 = time.perf_counter()
     simulate(make_controller(ControllerConfig(), sc.reference), sc.q0)
     core = sc.reference.duration / (time.perf_counter() - t0)
+    ceiling = transport_ceiling()
     import tempfile
     with tempfile.TemporaryDirectory() as tmp:
-        report = demo.run('paper', {'controller': 'flat'}, tmp)
-    sim_seconds = sc.reference.duration + 0.5
-    speed = sim_seconds / report['wall_time']
-    print('| run | sim s per wall s | ratio to the pure core |')
-    print('|---|---:|---:|')
-    print(f'| core simulate (1 ms plant) | {core:.1f} | 1.00 |')
-    print(f'| demo over topics, recorded (lock-step) | {speed:.1f} | {speed / core:.2f} |')
+        report, _ = demo.run('paper', {'controller': 'flat'}, tmp)
+    speed = report['sim_time'] / report['wall_time']
+    print('| run | sim s per wall s | ratio to the transport ceiling | ratio to the pure core |')
+    print('|---|---:|---:|---:|')
+    print(f'| core simulate (1 ms plant) | {core:.1f} | | 1.00 |')
+    print("| transport ceiling: the demo's messages alone, lock-step order | "
+          f'{ceiling:.2f} | 1.00 | {ceiling / core:.3f} |')
+    print(f"| demo over topics, recorded (lock-step, {report['sim_time']:.1f} sim s) | "
+          f'{speed:.2f} | {speed / ceiling:.2f} | {speed / core:.3f} |')
     print()
 
 

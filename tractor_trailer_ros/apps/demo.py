@@ -78,7 +78,8 @@ def build_system(context: Context, scenario: str = 'paper', params: Optional[dic
                  namespace: str = '', output_dir: Optional[str] = None,
                  publish_clock: bool = True, real_time_factor: float = 0.0,
                  start_delay: float = 0.5, route: Optional[str] = None,
-                 offset: Tuple[float, float] = (0.0, 0.0), sim_time: bool = True) -> System:
+                 offset: Tuple[float, float] = (0.0, 0.0), sim_time: bool = True,
+                 parameter_services: bool = True) -> System:
     """
     Create the nodes for ``scenario``; each takes the ``params`` (ROS values) it declares.
 
@@ -88,12 +89,15 @@ def build_system(context: Context, scenario: str = 'paper', params: Optional[dic
     ``start_delay`` s (sim time) after the first odometry, so that every subscription has
     matched before it does. ``offset`` (m) shifts a scenario's start, goal and initial state (a
     fleet); ``sim_time`` False runs every node on the wall clock (the plant in real time).
+    ``parameter_services`` False: the nodes serve no parameter services (``ros2 param``), which
+    leaves the executor 24 services fewer to wait on every step (the lock-step demo).
     """
     if scenario not in SCENARIOS and route is None:
         raise ValueError(f'scenario must be one of {SCENARIOS}, got {scenario!r}')
     params = dict(params or {})
     d = float(params.get('hitch_length', default('hitch_length', PLANT)))
-    kw = {'context': context, 'namespace': namespace}
+    kw = {'context': context, 'namespace': namespace,
+          'start_parameter_services': parameter_services}
     sim = {'use_sim_time': sim_time}
     dx, dy = (float(v) for v in offset)
     if route is not None:
@@ -173,7 +177,8 @@ def run(scenario: str = 'paper', params: Optional[dict] = None, output_dir: str 
     executor = SingleThreadedExecutor(context=context)
     system = None
     try:
-        system = build_system(context, scenario, params, output_dir=output_dir, route=route)
+        system = build_system(context, scenario, params, output_dir=output_dir, route=route,
+                              parameter_services=False)
         for n in system.nodes:
             executor.add_node(n)
         t0 = time.monotonic()
@@ -188,7 +193,8 @@ def run(scenario: str = 'paper', params: Optional[dict] = None, output_dir: str 
         end = plan.sample(plan.duration).z
         q = system.plant.q
         outcome = {'goal_error': float(math.hypot(q[0] - end[0], q[1] - end[1])),
-                   'status': system.controller.supervisor.status.message}
+                   'status': system.controller.supervisor.status.message,
+                   'sim_time': system.plant.sim_ns * 1e-9}
         if route is not None:
             outcome.update(plan.report())
             outcome['final_heading_error'] = abs(math.remainder(
