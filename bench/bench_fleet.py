@@ -10,7 +10,7 @@ control step comes more than one period late), CPU seconds per vehicle per secon
 then the largest N with no missed period. Target (issue): 10 vehicles, each within 1 mm of its
 solo position RMS, no missed period.
 
-    python bench/bench_fleet.py [--sizes 1,2,5,10] [--plant realistic]
+    python bench/bench_fleet.py [--sizes 1,2,5,10] [--plant realistic] [--executor single]
 """
 
 import argparse
@@ -20,10 +20,11 @@ import sys
 from typing import Any, Dict
 
 
-def run(n: int, plant: str) -> Dict[str, Any]:
+def run(n: int, plant: str, executor: str = 'events') -> Dict[str, Any]:
     """Run a fleet of n; return its JSON summary."""
     cmd = [sys.executable, '-m', 'tractor_trailer_ros.apps.fleet', '--vehicles', str(n),
-           '--json', '--timeout', '180'] + (['--plant', plant] if plant else [])
+           '--json', '--timeout', '180', '--executor', executor] + (
+               ['--plant', plant] if plant else [])
     out = subprocess.run(cmd, capture_output=True, text=True, timeout=400)
     lines = [ln for ln in out.stdout.splitlines() if ln.startswith('{')]
     if not lines:
@@ -36,6 +37,7 @@ def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[1])
     ap.add_argument('--sizes', default='1,2,5,10')
     ap.add_argument('--plant', default='')
+    ap.add_argument('--executor', default='events', help="workers' executor: events | single")
     args = ap.parse_args()
     sizes = [int(v) for v in args.sizes.split(',')]
     solo = None
@@ -45,7 +47,7 @@ def main() -> int:
     print('|---:|---:|---:|---:|---:|---:|---|---:|')
     largest = 0
     for n in sizes:
-        r = run(n, args.plant)
+        r = run(n, args.plant, args.executor)
         vs = r['vehicles']
         rms = [v['position_rms'] or float('nan') for v in vs]
         if solo is None:

@@ -25,7 +25,7 @@ from tractor_trailer_ros.core.controllers import ControllerConfig, make_controll
 from tractor_trailer_ros.core.planner import paper_reference
 from tractor_trailer_ros.core.scenarios import make_scenario
 from tractor_trailer_ros.core.simulation import simulate
-from tractor_trailer_ros.nodes.common import LATCHED_QOS
+from tractor_trailer_ros.nodes.common import EXECUTORS, LATCHED_QOS, make_executor
 from tractor_trailer_ros.nodes.conversions import make_odometry, ns_to_time, trajectory_to_msg
 from trajectory_msgs.msg import MultiDOFJointTrajectory
 
@@ -168,18 +168,19 @@ def _period_messages() -> dict:
     return msgs
 
 
-def transport_ceiling(periods: int = 2000) -> float:
+def transport_ceiling(periods: int = 2000, kind: str = 'events') -> float:
     """
     Return the sim s per wall s of moving the demo's messages alone, in lock-step order.
 
     One process, one SingleThreadedExecutor, the same topics, types and subscriber counts; each
     message is published, then the executor spins until every subscriber has it, as the demo's
     causal chain (clock -> control -> plant -> odometry) must. No computation at all.
+    ``kind``: the executor ('events' or 'single', ``nodes.common.make_executor``).
     """
     msgs = _period_messages()
     context = Context()
     rclpy.init(context=context)
-    ex = SingleThreadedExecutor(context=context)
+    ex = make_executor(kind, context)
     pub_node = Node('ceiling_pub', context=context)
     sub_nodes = [Node(f'ceiling_sub{i}', context=context) for i in range(3)]
     got = [0]
@@ -223,18 +224,25 @@ def demo_speed() -> None:
     t0 = time.perf_counter()
     simulate(make_controller(ControllerConfig(), sc.reference), sc.q0)
     core = sc.reference.duration / (time.perf_counter() - t0)
-    ceiling = transport_ceiling()
+    ceilings = {kind: transport_ceiling(kind=kind) for kind in EXECUTORS}
+    ceiling = max(ceilings.values())
     import tempfile
-    with tempfile.TemporaryDirectory() as tmp:
-        report, _ = demo.run('paper', {'controller': 'flat'}, tmp)
-    speed = report['sim_time'] / report['wall_time']
+    speeds = {}
+    for kind in EXECUTORS:
+        with tempfile.TemporaryDirectory() as tmp:
+            report, _ = demo.run('paper', {'controller': 'flat'}, tmp, executor_kind=kind)
+        speeds[kind] = (report['sim_time'] / report['wall_time'], report['sim_time'])
     print('| run | sim s per wall s | ratio to the transport ceiling | ratio to the pure core |')
     print('|---|---:|---:|---:|')
     print(f'| core simulate (1 ms plant) | {core:.1f} | | 1.00 |')
-    print("| transport ceiling: the demo's messages alone, lock-step order | "
-          f'{ceiling:.2f} | 1.00 | {ceiling / core:.3f} |')
-    print(f"| demo over topics, recorded (lock-step, {report['sim_time']:.1f} sim s) | "
-          f'{speed:.2f} | {speed / ceiling:.2f} | {speed / core:.3f} |')
+    for kind in EXECUTORS:
+        print(f"| transport ceiling, {kind} executor: the demo's messages alone, lock-step "
+              f'order | {ceilings[kind]:.2f} | {ceilings[kind] / ceiling:.2f} | '
+              f'{ceilings[kind] / core:.3f} |')
+    for kind in EXECUTORS:
+        speed, sim = speeds[kind]
+        print(f'| demo over topics, recorded (lock-step, {sim:.1f} sim s), {kind} executor | '
+              f'{speed:.2f} | {speed / ceiling:.2f} | {speed / core:.3f} |')
     print()
 
 

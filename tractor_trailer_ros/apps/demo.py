@@ -2,7 +2,8 @@
 ``demo``: the whole closed loop in one process on one executor, in sim time, recorded.
 
 Trajectory publisher, flatness controller, plant simulator (owning ``/clock``, lock-step) and
-recorder run on one SingleThreadedExecutor; at the end the bag is analysed offline and the
+recorder run on one executor (rclpy's EventsExecutor; ``--executor single`` for the
+SingleThreadedExecutor); at the end the bag is analysed offline and the
 Table-3 report printed (``--json``: the same JSON as ``simulate --json``).
 """
 
@@ -17,7 +18,6 @@ from typing import Any, Dict, List, Optional, Tuple
 import numpy as np
 import rclpy
 from rclpy.context import Context
-from rclpy.executors import SingleThreadedExecutor
 from rclpy.parameter import Parameter
 
 from .analyze import report_of
@@ -30,6 +30,7 @@ from ..core.parameters import TRAJECTORY
 from ..core.planner import CubicSCurve
 from ..core.scenarios import make_scenario
 from ..core.supervisor import Level
+from ..nodes.common import EXECUTORS, make_executor
 from ..nodes.flatness_controller import FlatnessControllerNode
 from ..nodes.plant_simulator import PlantSimulatorNode
 from ..nodes.recorder import RecorderNode
@@ -146,7 +147,7 @@ def _ended(system: System) -> bool:
         ('goal reached', 'goal not reached', 'finished'))
 
 
-def spin_until_finished(executor: SingleThreadedExecutor, systems: List[System],
+def spin_until_finished(executor: Any, systems: List[System],
                         wall_timeout: float = 120.0, tail: float = 0.05) -> bool:
     """
     Spin until every system's trajectory has ended (plus ``tail`` s of sim time).
@@ -169,12 +170,16 @@ def spin_until_finished(executor: SingleThreadedExecutor, systems: List[System],
 
 
 def run(scenario: str = 'paper', params: Optional[dict] = None, output_dir: str = 'bags',
-        wall_timeout: float = 300.0, route: Optional[str] = None
+        wall_timeout: float = 300.0, route: Optional[str] = None, executor_kind: str = 'events'
         ) -> Tuple[Dict[str, Any], Analysis]:
-    """Run the scenario (or ``route``) in a fresh context; return the report and analysis."""
+    """
+    Run the scenario (or ``route``) in a fresh context; return the report and analysis.
+
+    ``executor_kind``: 'events' (rclpy's EventsExecutor, the default) or 'single'.
+    """
     context = Context()
     rclpy.init(context=context)
-    executor = SingleThreadedExecutor(context=context)
+    executor = make_executor(executor_kind, context)
     system = None
     try:
         system = build_system(context, scenario, params, output_dir=output_dir, route=route,
@@ -228,6 +233,8 @@ def build_parser() -> argparse.ArgumentParser:
     add_plant_arguments(p, 'plant preset: its params files after the default one')
     p.add_argument('--output', default='bags', help='directory for the bag (default ./bags)')
     p.add_argument('--json', action='store_true', help='print one JSON object (SI units)')
+    p.add_argument('--executor', choices=EXECUTORS, default='events',
+                   help="rclpy executor: 'events' (EventsExecutor, default) or 'single'")
     p.add_argument('--plots', metavar='DIR', help='also write the figures into DIR')
     p.add_argument('--plots-in-bag', action='store_true',
                    help='also write the figures into <bag>/plots')
@@ -243,7 +250,8 @@ def main(argv: Optional[List[str]] = None) -> int:
             params['noise_seed'] = args.seed
         if args.controller:
             params['controller'] = args.controller
-        report, analysis = run(args.scenario, params, args.output, route=args.route)
+        report, analysis = run(args.scenario, params, args.output, route=args.route,
+                               executor_kind=args.executor)
     except (ConfigError, ValueError, RuntimeError) as exc:
         print(f'demo: error: {exc}'.splitlines()[0], file=sys.stderr)
         return 1

@@ -29,19 +29,20 @@ from typing import Any, Dict, List, Optional
 
 from ..config_file import add_plant_arguments, ConfigError, layer_files, node_values
 from ..core.parameters import NODES
+from ..nodes.common import EXECUTORS
 
 
-def worker(indices: List[int], params: Dict[str, Any], spacing: float, timeout: float
-           ) -> List[Dict[str, Any]]:
+def worker(indices: List[int], params: Dict[str, Any], spacing: float, timeout: float,
+           executor: str = 'events') -> List[Dict[str, Any]]:
     """Run the vehicles ``indices`` (1-based) in this process; return one result each."""
     import numpy as np
     import rclpy
     from rclpy.context import Context
-    from rclpy.executors import SingleThreadedExecutor
     from .demo import _ended, build_system
+    from ..nodes.common import make_executor
     ctx = Context()
     rclpy.init(context=ctx)
-    ex = SingleThreadedExecutor(context=ctx)
+    ex = make_executor(executor, ctx)
     systems = []
     for i in indices:
         p = dict(params, noise_seed=int(params.get('noise_seed', 0)) + i)
@@ -125,6 +126,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument('--record', metavar='DIR', default=None,
                    help="record every vehicle's topics into one bag under DIR (analyze it with "
                    '--namespace /agv1 --namespace /agv2 ...)')
+    p.add_argument('--executor', choices=EXECUTORS, default='events',
+                   help="rclpy executor of each worker: 'events' (EventsExecutor, default) or "
+                   "'single' (SingleThreadedExecutor)")
     p.add_argument('--worker', default=None, help=argparse.SUPPRESS)
     return p
 
@@ -143,7 +147,7 @@ def main(argv: Optional[List[str]] = None) -> int:
         return 1
     if args.worker is not None:  # one worker process: its vehicles' results as JSON
         indices = [int(v) for v in args.worker.split(',')]
-        print(json.dumps(worker(indices, params, args.spacing, args.timeout)))
+        print(json.dumps(worker(indices, params, args.spacing, args.timeout, args.executor)))
         return 0
     n_proc = max(1, min(args.vehicles, args.processes or os.cpu_count() or 1))
     groups = [list(range(k + 1, args.vehicles + 1, n_proc)) for k in range(n_proc)]

@@ -41,12 +41,30 @@ def dynamics(q: np.ndarray, u: np.ndarray, d: float) -> np.ndarray:
 
 
 def rk4_step(q: np.ndarray, u: np.ndarray, d: float, dt: float) -> np.ndarray:
-    """Advance model (1) by one classical Runge-Kutta step of ``dt`` s with ``u`` held."""
-    k1 = dynamics(q, u, d)
-    k2 = dynamics(q + 0.5 * dt * k1, u, d)
-    k3 = dynamics(q + 0.5 * dt * k2, u, d)
-    k4 = dynamics(q + dt * k3, u, d)
-    return q + (dt / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+    """
+    Advance model (1) by one classical Runge-Kutta step of ``dt`` s with ``u`` held.
+
+    In scalars (the rates depend on phi and theta only), in the same order of operations as
+    ``dynamics`` on arrays, so the result is the same to the bit, at a third of the cost.
+    """
+    x, y, phi, theta = float(q[0]), float(q[1]), float(q[2]), float(q[3])
+    v, omega = float(u[0]), float(u[1])
+    cos, sin = math.cos, math.sin
+
+    def rates(p: float, t: float) -> Tuple[float, float, float]:
+        c = v * cos(p - t)
+        return c * cos(t), c * sin(t), v * sin(p - t) / d
+
+    h = 0.5 * dt
+    x1, y1, t1 = rates(phi, theta)
+    x2, y2, t2 = rates(phi + h * omega, theta + h * t1)
+    x3, y3, t3 = rates(phi + h * omega, theta + h * t2)
+    x4, y4, t4 = rates(phi + dt * omega, theta + dt * t3)
+    s = dt / 6.0
+    return np.array([x + s * (x1 + 2.0 * x2 + 2.0 * x3 + x4),
+                     y + s * (y1 + 2.0 * y2 + 2.0 * y3 + y4),
+                     phi + s * (omega + 2.0 * omega + 2.0 * omega + omega),
+                     theta + s * (t1 + 2.0 * t2 + 2.0 * t3 + t4)])
 
 
 def integrate(q0: np.ndarray, u: np.ndarray, d: float, dt: float, steps: int) -> np.ndarray:

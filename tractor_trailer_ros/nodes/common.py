@@ -2,7 +2,7 @@
 
 import signal
 import sys
-from typing import Callable, List, Optional
+from typing import Any, Callable, List, Optional
 
 import rclpy
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
@@ -16,6 +16,25 @@ from ..config_file import ConfigError, read_params_file
 LATCHED_QOS = QoSProfile(depth=1, history=HistoryPolicy.KEEP_LAST,
                          reliability=ReliabilityPolicy.RELIABLE,
                          durability=DurabilityPolicy.TRANSIENT_LOCAL)
+
+
+#: Executors by name: 'events' is rclpy's EventsExecutor (Jazzy, rclpy.experimental: the wait
+#: set lives in C++, about twice the lock-step demo's speed), 'single' the SingleThreadedExecutor.
+EXECUTORS = ('events', 'single')
+
+
+def make_executor(kind: str = 'events', context: Optional[Any] = None) -> Any:
+    """Return an executor of ``kind`` on ``context``; 'events' falls back to 'single' if absent."""
+    if kind not in EXECUTORS:
+        raise ValueError(f'executor must be one of {EXECUTORS}, got {kind!r}')
+    if kind == 'events':
+        try:
+            from rclpy.experimental import EventsExecutor
+        except ImportError:  # pragma: no cover - an rclpy before Jazzy
+            pass
+        else:
+            return EventsExecutor(context=context)
+    return SingleThreadedExecutor(context=context)
 
 
 def check_params_files(argv: List[str]) -> Optional[str]:

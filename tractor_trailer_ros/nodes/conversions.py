@@ -43,15 +43,25 @@ def duration_to_seconds(d: Duration) -> float:
 
 
 def make_odometry(stamp: Time, frame_id: str, child_frame_id: str, x: float, y: float,
-                  yaw: float, v_forward: float, yaw_rate: float) -> Odometry:
-    """Odometry of a planar body: pose in ``frame_id``, twist in ``child_frame_id`` (REP-105)."""
-    msg = Odometry()
+                  yaw: float, v_forward: float, yaw_rate: float,
+                  out: Optional[Odometry] = None) -> Odometry:
+    """
+    Odometry of a planar body: pose in ``frame_id``, twist in ``child_frame_id`` (REP-105).
+
+    ``out``: a message to fill in place and return (a publisher's own, reused every period:
+    rclpy serialises at ``publish``; building nested messages is most of the cost).
+    """
+    msg = Odometry() if out is None else out
     msg.header.stamp = stamp
     msg.header.frame_id = frame_id
     msg.child_frame_id = child_frame_id
-    msg.pose.pose = Pose(position=Point(x=float(x), y=float(y), z=0.0),
-                         orientation=yaw_to_quaternion(yaw))
-    msg.twist.twist = Twist(linear=Vector3(x=float(v_forward)), angular=Vector3(z=float(yaw_rate)))
+    p = msg.pose.pose
+    p.position.x, p.position.y, p.position.z = float(x), float(y), 0.0
+    o = p.orientation
+    o.x, o.y, o.z, o.w = 0.0, 0.0, math.sin(0.5 * yaw), math.cos(0.5 * yaw)
+    t = msg.twist.twist
+    t.linear.x, t.linear.y, t.linear.z = float(v_forward), 0.0, 0.0
+    t.angular.x, t.angular.y, t.angular.z = 0.0, 0.0, float(yaw_rate)
     return msg
 
 
@@ -62,21 +72,23 @@ def make_transform(stamp: Time, frame_id: str, child_frame_id: str, x: float, y:
     msg.header.stamp = stamp
     msg.header.frame_id = frame_id
     msg.child_frame_id = child_frame_id
-    msg.transform = Transform(translation=Vector3(x=float(x), y=float(y), z=0.0),
-                              rotation=yaw_to_quaternion(yaw))
+    tr, rot = msg.transform.translation, msg.transform.rotation
+    tr.x, tr.y = float(x), float(y)
+    rot.z, rot.w = math.sin(0.5 * yaw), math.cos(0.5 * yaw)
     return msg
 
 
 def make_twist(v: float, omega: float, stamp: Optional[Time] = None,
                frame_id: str = '') -> object:
     """Twist (or TwistStamped when ``stamp`` is given) with linear.x = v, angular.z = omega."""
-    tw = Twist(linear=Vector3(x=float(v)), angular=Vector3(z=float(omega)))
     if stamp is None:
+        tw = Twist()
+        tw.linear.x, tw.angular.z = float(v), float(omega)
         return tw
     msg = TwistStamped()
     msg.header.stamp = stamp
     msg.header.frame_id = frame_id
-    msg.twist = tw
+    msg.twist.linear.x, msg.twist.angular.z = float(v), float(omega)
     return msg
 
 

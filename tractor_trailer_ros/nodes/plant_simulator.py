@@ -164,16 +164,22 @@ class PlantSimulatorNode(Node):
         for m in self.plant.measure(self.sim_ns * 1e-9):
             self._send(m)
 
+    _trailer_msg = None  # (each filled in place every period; set in the first _send)
+    _tractor_msg = None
+
     def _send(self, m: Measurement) -> None:
+        if self._trailer_msg is None:
+            self._trailer_msg, self._tractor_msg = Odometry(), Odometry()
         stamp = ns_to_time(int(round(m.stamp * 1e9)))
         frame = self.p['frame_id']
         x, y, theta = m.trailer
         self.trailer_pub.publish(make_odometry(stamp, frame, self.p['trailer_frame_id'], x, y,
-                                               theta, m.trailer_speed, m.trailer_rate))
+                                               theta, m.trailer_speed, m.trailer_rate,
+                                               self._trailer_msg))
         px, py, phi = m.tractor
         v, w = m.tractor_twist
         self.tractor_pub.publish(make_odometry(stamp, frame, self.p['tractor_frame_id'], px, py,
-                                               phi, v, w))
+                                               phi, v, w, self._tractor_msg))
         js = JointState()
         js.header.stamp = stamp
         js.name = [self.p['hitch_joint']]
