@@ -17,7 +17,6 @@ from nav_msgs.msg import Odometry
 import numpy as np
 import rclpy
 from rclpy.context import Context
-from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 
 from tractor_trailer_ros.apps import demo
@@ -25,20 +24,25 @@ from tractor_trailer_ros.core.controllers import ControllerConfig, make_controll
 from tractor_trailer_ros.core.planner import paper_reference
 from tractor_trailer_ros.core.scenarios import make_scenario
 from tractor_trailer_ros.core.simulation import simulate
-from tractor_trailer_ros.nodes.common import EXECUTORS, LATCHED_QOS, make_executor
+from tractor_trailer_ros.nodes.common import EXECUTOR_ENV, EXECUTORS, LATCHED_QOS
+from tractor_trailer_ros.nodes.common import make_executor
 from tractor_trailer_ros.nodes.conversions import make_odometry, ns_to_time, trajectory_to_msg
 from trajectory_msgs.msg import MultiDOFJointTrajectory
 
 ECHO = """
-import rclpy, sys
+import os, rclpy, sys
 from nav_msgs.msg import Odometry
 from geometry_msgs.msg import Twist
+from tractor_trailer_ros.nodes.common import make_executor
 rclpy.init()
 n = rclpy.create_node("echo")
 pub = n.create_publisher(Twist, "cmd_vel", 10)
 n.create_subscription(Odometry, "trailer/odom", lambda m: pub.publish(Twist()), 10)
+ex = make_executor(os.environ.get("TRACTOR_TRAILER_EXECUTOR", "single"))
+ex.add_node(n)
 try:
-    rclpy.spin(n)
+    while rclpy.ok():
+        ex.spin_once(timeout_sec=0.1)
 except BaseException:
     pass
 """
@@ -80,19 +84,21 @@ class Feeder(Node):
 TRIGGERS = {'controller': 'timer', 'controller-odometry': 'odometry'}
 
 
-def latency(target: str, seconds: float = 5.0) -> tuple:
+def latency(target: str, seconds: float = 5.0, kind: str = 'single') -> tuple:
     """
     Return p50, p99, max (s) and count of odometry-publish to cmd_vel-receipt lags.
 
     ``target``: 'echo', 'controller' (trigger timer) or 'controller-odometry', then '/in' or
-    '/out' (in this process, or as its own process over DDS on loopback).
+    '/out' (in this process, or as its own process over DDS on loopback). ``kind``: the
+    executor of every party (the feeder, the node measured: 'single' or 'events').
     """
     env_domain = str(70 + os.getpid() % 20)
     os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
     os.environ['ROS_DOMAIN_ID'] = env_domain
+    os.environ[EXECUTOR_ENV] = kind
     ctx = Context()
     rclpy.init(context=ctx)
-    ex = SingleThreadedExecutor(context=ctx)
+    ex = make_executor(kind, ctx)
     feeder = Feeder(ctx)
     ex.add_node(feeder)
     proc = None
@@ -127,7 +133,11 @@ def latency(target: str, seconds: float = 5.0) -> tuple:
     finally:
         if proc is not None:
             proc.terminate()
-            proc.wait(timeout=10)
+            try:
+                proc.wait(timeout=10)
+            except subprocess.TimeoutExpired:
+                proc.kill()
+                proc.wait()
         ex.shutdown()
         for n in (feeder, other):
             if n is not None:
@@ -248,18 +258,20 @@ def demo_speed() -> None:
 
 def latency_table() -> None:
     """Print odometry -> cmd_vel latency: the echo node, then the controller's triggers."""
-    print('| odometry -> cmd_vel | p50 (ms) | p99 (ms) | max (ms) | samples | p99 / echo p99 |')
-    print('|---|---:|---:|---:|---:|---:|')
-    for where in ('in', 'out'):
-        echo = latency(f'echo/{where}')
-        label = 'in-process' if where == 'in' else 'across processes'
-        rows = [('echo node', echo)] + [
-            (f'flatness_controller, trigger {TRIGGERS[k]}', latency(f'{k}/{where}'))
-            for k in TRIGGERS]
-        for name, r in rows:
-            print(f'| {name}, {label} | {r[0] * 1e3:.2f} | {r[1] * 1e3:.2f} | '
-                  f'{r[2] * 1e3:.2f} | {r[3]} | {r[1] / echo[1]:.2f} |')
-
+    print('| odometry -> cmd_vel | executor | p50 (ms) | p99 (ms) | max (ms) | samples | '
+          'p99 / echo p99 (same executor) |')
+    print('|---|---|---:|---:|---:|---:|---:|')
+    for kind in EXECUTORS:
+        for where in ('in', 'out'):
+            echo = latency(f'echo/{where}', kind=kind)
+            label = 'in-process' if where == 'in' else 'across processes'
+            rows = [('echo node', echo)] + [
+                (f'flatness_controller, trigger {TRIGGERS[k]}', latency(f'{k}/{where}',
+                                                                        kind=kind))
+                for k in TRIGGERS]
+            for name, r in rows:
+                print(f'| {name}, {label} | {kind} | {r[0] * 1e3:.2f} | {r[1] * 1e3:.2f} | '
+                      f'{r[2] * 1e3:.2f} | {r[3]} | {r[1] / echo[1]:.2f} |', flush=True)
 
 if __name__ == '__main__':
     main()

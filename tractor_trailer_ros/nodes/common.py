@@ -1,5 +1,6 @@
 """Pieces shared by the node modules: QoS profiles and the Jazzy ``main()`` shape."""
 
+import os
 import signal
 import sys
 from typing import Any, Callable, List, Optional
@@ -21,6 +22,8 @@ LATCHED_QOS = QoSProfile(depth=1, history=HistoryPolicy.KEEP_LAST,
 #: Executors by name: 'events' is rclpy's EventsExecutor (Jazzy, rclpy.experimental: the wait
 #: set lives in C++, about twice the lock-step demo's speed), 'single' the SingleThreadedExecutor.
 EXECUTORS = ('events', 'single')
+#: The environment variable that picks the executor of ``ros2 run`` nodes (default 'single').
+EXECUTOR_ENV = 'TRACTOR_TRAILER_EXECUTOR'
 
 
 def make_executor(kind: str = 'events', context: Optional[Any] = None) -> Any:
@@ -86,7 +89,7 @@ def run_node(factory: Callable[..., Node], args: Optional[List[str]] = None,
     code = 0
     try:
         node = factory()
-        executor = SingleThreadedExecutor()
+        executor = make_executor(os.environ.get(EXECUTOR_ENV, 'single'))
         executor.add_node(node)
         while rclpy.ok() and not _Stop.requested:
             executor.spin_once(timeout_sec=0.1)
