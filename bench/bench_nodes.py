@@ -273,5 +273,6 @@ def latency_table() -> None:
                 print(f'| {name}, {label} | {kind} | {r[0] * 1e3:.2f} | {r[1] * 1e3:.2f} | '
                       f'{r[2] * 1e3:.2f} | {r[3]} | {r[1] / echo[1]:.2f} |', flush=True)
 
+
 if __name__ == '__main__':
     main()
