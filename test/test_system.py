@@ -65,3 +65,19 @@ def test_two_namespaced_vehicles_do_not_interfere(ctx):
         a.destroy()
         b.destroy()
         ex.shutdown()
+
+
+@pytest.mark.parametrize('plant', ['ideal', 'realistic'])
+def test_the_lock_step_demo_gives_the_same_run_on_both_executors(tmp_path, capfd, plant):
+    """EventsExecutor (the demo's default, also under a captured stderr) = SingleThreaded."""
+    from tractor_trailer_ros.apps.demo import run
+    from tractor_trailer_ros.config_file import node_values, preset_files
+    from tractor_trailer_ros.core.parameters import NODES
+    params = dict(node_values(preset_files(plant), NODES), controller='flat')
+    a, _ = run('paper', params, str(tmp_path / 'events'), executor_kind='events')
+    b, _ = run('paper', params, str(tmp_path / 'single'), executor_kind='single')
+    assert a['status'].startswith('goal reached') and b['status'].startswith('goal reached')
+    assert a['sim_time'] == pytest.approx(b['sim_time'], abs=1e-9)
+    assert a['goal_error'] == pytest.approx(b['goal_error'], abs=1e-9)
+    assert a['errors']['position']['rms'] == pytest.approx(b['errors']['position']['rms'],
+                                                           abs=1e-9)

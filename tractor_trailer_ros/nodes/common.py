@@ -36,7 +36,19 @@ def make_executor(kind: str = 'events', context: Optional[Any] = None) -> Any:
         except ImportError:  # pragma: no cover - an rclpy before Jazzy
             pass
         else:
-            return EventsExecutor(context=context)
+            # it calls faulthandler.enable(), which needs sys.stderr to be a real file (not so
+            # under a captured stderr, e.g. pytest): lend it the process's own stderr meanwhile
+            err = sys.stderr
+            try:
+                err.fileno()
+            except (AttributeError, OSError, ValueError):
+                sys.stderr = sys.__stderr__
+            try:
+                return EventsExecutor(context=context)
+            except (OSError, ValueError):  # pragma: no cover - no usable stderr at all
+                pass
+            finally:
+                sys.stderr = err
     return SingleThreadedExecutor(context=context)
 
 
