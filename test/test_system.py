@@ -69,7 +69,7 @@ def test_two_namespaced_vehicles_do_not_interfere(ctx):
 
 @pytest.mark.parametrize('plant', ['ideal', 'realistic'])
 def test_the_lock_step_demo_gives_the_same_run_on_both_executors(tmp_path, capfd, plant):
-    """EventsExecutor (the demo's default, also under a captured stderr) = SingleThreaded."""
+    """The EventsExecutor (the demo's default, also under a captured stderr) = SingleThreaded."""
     from tractor_trailer_ros.apps.demo import run
     from tractor_trailer_ros.config_file import node_values, preset_files
     from tractor_trailer_ros.core.parameters import NODES
