@@ -172,3 +172,33 @@ def test_a_solver_that_cannot_be_built_leaves_the_flat_tracker_driving(monkeypat
     assert any('Plugin fatrop is not available' in line for line in lines)
     assert law.stats['fallback_steps'] > 900
     assert tracking_errors(r.series())['position']['rms'] < 1e-4
+
+
+def test_limits_change_at_run_time_in_place_and_the_vehicle_model_rebuilds():
+    """omega_max (a bound) is taken by the same problem; hitch_length builds a new one."""
+    import dataclasses
+    sc = make_scenario('paper', 0.5)
+    cfg = ControllerConfig(controller='mpc')
+    law = make_controller(cfg, sc.reference)
+    first = law.problem
+    q = sc.q0.copy()
+    for k in range(50):
+        t = k * cfg.dt
+        c = law.step(t, q, sc.reference.sample(t))
+        q = rk4_step(q, np.array([c.v, c.omega]), 0.5, cfg.dt)
+    law.reconfigure(dataclasses.replace(cfg, omega_max=0.4))
+    assert law.problem is first and law.settings.omega_max == 0.4
+    for k in range(50, 120):
+        t = k * cfg.dt
+        c = law.step(t, q, sc.reference.sample(t))
+        q = rk4_step(q, np.array([c.v, c.omega]), 0.5, cfg.dt)
+        assert abs(c.omega) <= 0.4 + 1e-9
+    assert np.all(np.abs(law.solution.X[:, 5]) <= 0.4 + 1e-6)  # the plan itself, not a clamp
+    law.reconfigure(dataclasses.replace(cfg, omega_max=0.4, hitch_length=0.6))
+    assert law.problem is not first and law.settings.hitch_length == 0.6
+    lines = [line for _, line in law.take_notes()]
+    assert 'mpc: new limits taken by the problem' in lines
+    assert 'mpc: problem rebuilt for the new vehicle or drive model' in lines
+    t = 120 * cfg.dt
+    assert math.isfinite(law.step(t, q, sc.reference.sample(t)).v)
+    assert law.solution is not None and law.solution.t0 == pytest.approx(t)

@@ -16,6 +16,7 @@ parameters of one solve are the initial stage state and the reference positions 
 sub-steps. Pure CasADi; imported lazily (only ``controller: mpc`` and the benchmarks need it).
 """
 
+import dataclasses
 from dataclasses import dataclass
 import math
 import time
@@ -222,8 +223,8 @@ class MpcProblem:
                 ubg.append(beta)
         e_end = xs[n][0:2] - p_zr[:, col[n]]
         total = total + s.terminal_weight * ca.dot(e_end, e_end)
-        self._lbw, self._ubw = np.array(lbw, float), np.array(ubw, float)
-        self._lbg, self._ubg = np.array(lbg, float), np.array(ubg, float)
+        self._set_bounds(s)
+        assert len(self._lbw) == len(lbw) and len(self._lbg) == len(lbg)
         nlp = {'x': ca.vertcat(*w), 'p': ca.vertcat(p_x0, ca.vec(p_zr)), 'f': total,
                'g': ca.vertcat(*g)}
         extra = dict(options or {})
@@ -260,6 +261,46 @@ class MpcProblem:
             name = 'sqpmethod'
         opts.update(extra)
         return ca.nlpsol('mpc', name, nlp, opts)
+
+    #: The settings that are only bounds: changed in place by ``update_limits``, no rebuild.
+    LIMITS = ('v_max', 'omega_max', 'hitch_limit', 'accel_limit', 'angular_accel_limit')
+
+    def _set_bounds(self, s: MpcSettings) -> None:
+        """Variable and constraint bounds of settings ``s`` (the layout of ``__init__``)."""
+        n, nx, big = self.n, self.nx, 1e3
+        a_lim = [s.accel_limit or big, s.angular_accel_limit or big]
+        x_hi = [np.inf] * 4 + [s.v_max, s.omega_max] + [np.inf] * (nx - 6)
+        lbw, ubw, lbg, ubg = [], [], [], []
+        for k in range(n + 1):
+            lbw += [-v for v in x_hi]
+            ubw += x_hi
+            if k < n:
+                lbw += [-a_lim[0], -a_lim[1]]
+                ubw += a_lim
+                lbg += [0.0] * nx
+                ubg += [0.0] * nx
+            if k == 0:
+                lbg += [0.0] * nx
+                ubg += [0.0] * nx
+            else:
+                lbg.append(-s.hitch_limit)
+                ubg.append(s.hitch_limit)
+        self._lbw, self._ubw = np.array(lbw, float), np.array(ubw, float)
+        self._lbg, self._ubg = np.array(lbg, float), np.array(ubg, float)
+
+    def update_limits(self, settings: MpcSettings) -> bool:
+        """
+        Take ``settings`` that differ from this problem's in ``LIMITS`` only; False otherwise.
+
+        The limits are bounds of the NLP, so a ``ros2 param set omega_max`` needs no rebuild.
+        """
+        same = dataclasses.replace(settings, **{k: getattr(self.settings, k)
+                                                for k in self.LIMITS})
+        if same != self.settings:
+            return False
+        self._set_bounds(settings)
+        self.settings = settings
+        return True
 
     def reference_times(self, t0: float) -> np.ndarray:
         """Return the times (s) of the reference positions that a solve from t0 (s) takes."""

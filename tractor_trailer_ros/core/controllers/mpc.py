@@ -139,6 +139,15 @@ class _Worker:
         POOL.release(self.problem)
 
 
+def _give_back(owned: Dict[str, Any]) -> None:
+    """Return a law's problem to the pool: by its worker thread when it has one."""
+    worker, problem = owned.pop('worker', None), owned.pop('problem', None)
+    if worker is not None:
+        worker.stop()  # (the thread releases the problem after its last solve)
+    elif problem is not None:
+        POOL.release(problem)
+
+
 class MpcController(Controller):
     """Receding-horizon optimal tracker with a flat fallback (module docstring)."""
 
@@ -157,17 +166,13 @@ class MpcController(Controller):
         self.notes: List[Tuple[bool, str]] = []  # (warning, line) for the supervisor
         self.problem: Optional[Any] = None
         self.worker: Optional[_Worker] = None
+        self._owned: Dict[str, Any] = {}  # what goes back to the pool with this law
+        weakref.finalize(self, _give_back, self._owned)
         try:
-            self.problem = POOL.acquire(self.settings)
+            self._replace_problem(POOL.acquire(self.settings), self.settings)
         except Exception as exc:  # noqa: B902 - e.g. a CasADi build without the solver
             self.notes.append((True, f'mpc: cannot build the problem with solver '
                                f'{config.mpc_solver!r} ({exc}): the flat tracker drives'))
-        else:
-            self.worker = _Worker(self.problem) if asynchronous else None
-            if self.worker is not None:
-                weakref.finalize(self, self.worker.stop)
-            else:
-                weakref.finalize(self, POOL.release, self.problem)
         self.solution: Optional[Any] = None
         self.last_request = -math.inf
         self.using_fallback = False
@@ -180,6 +185,31 @@ class MpcController(Controller):
         self.fallback.reconfigure(self.config.with_controller('flat'))
         self._guard_config = dataclasses.replace(
             self.config, hitch_limit=min(self.config.hitch_limit + GUARD_MARGIN, 1.5607))
+        new = settings_of(self.config)
+        problem = getattr(self, 'problem', None)
+        if problem is None or new == self.settings:
+            return
+        # (run time: a ros2 param set) limits are bounds; d, the lag, the horizon: a rebuild
+        if problem.update_limits(new):
+            self.settings = new
+            self.notes.append((False, 'mpc: new limits taken by the problem'))
+            return
+        try:
+            fresh = POOL.acquire(new)
+        except Exception as exc:  # noqa: B902 - keep the old problem and say why
+            self.notes.append((True, f'mpc: cannot rebuild the problem ({exc}): keeping the '
+                               'previous one'))
+            return
+        self.notes.append((False, 'mpc: problem rebuilt for the new vehicle or drive model'))
+        self._replace_problem(fresh, new)
+
+    def _replace_problem(self, problem: Any, settings: Any) -> None:
+        """Use ``problem`` from now on; the previous one (and its thread) go back."""
+        _give_back(self._owned)
+        self.problem, self.settings = problem, settings
+        self.solution = None  # (its stage layout may differ)
+        self.worker = _Worker(problem) if self.asynchronous else None
+        self._owned.update(problem=problem, worker=self.worker)
 
     # -- solving --------------------------------------------------------------------------
     def _job(self, t: float, q: np.ndarray) -> Tuple:
