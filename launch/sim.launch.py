@@ -52,7 +52,7 @@ def generate_launch_description() -> LaunchDescription:
     return LaunchDescription([
         DeclareLaunchArgument('namespace', default_value='', description='e.g. agv1'),
         DeclareLaunchArgument('controller', default_value='flat',
-                              description='tracking law: paper | flat | optimal'),
+                              description='tracking law: paper | flat | optimal | mpc'),
         DeclareLaunchArgument('plant', default_value='ideal',
                               description='plant preset: ideal | realistic | stress'),
         DeclareLaunchArgument('params_file', default_value='',

@@ -123,7 +123,7 @@ def build_system(context: Context, scenario: str = 'paper', params: Optional[dic
         **_for(TRAJECTORY, params), **sim, **plan, 'start_on_odom': True,
         'start_delay': start_delay}))
     stamped = {'cmd_stamped': True}  # exact lock-step (plant_simulator docstring)
-    # lock-step sim time stands still while the optimal plan is solved in the foreground
+    # lock-step sim time stands still while the optimal plan or an mpc solve runs in the foreground
     ctl = FlatnessControllerNode(**kw, parameter_overrides=_params({
         **_for(CONTROLLER, params), **sim, **stamped, 'plan_in_background': False}))
     plant = PlantSimulatorNode(**kw, parameter_overrides=_params({
