@@ -157,6 +157,10 @@ class TrajectoryPublisherNode(Node):
     def _tick(self) -> None:
         if self.start_ns is None:
             return
+        if self.odom_sub is not None and not self.p['path_topic']:
+            # started, and no path will need the pose: stop decoding 100 Hz of odometry
+            self.destroy_subscription(self.odom_sub)
+            self.odom_sub = None
         now = self.get_clock().now().nanoseconds
         t = (now - self.start_ns) * 1e-9
         st = self.sampled.state(t, self.p['hitch_length'])
