@@ -63,6 +63,8 @@ def test_waits_for_odometry_then_restarts_on_service(ctx, executor, spin):
     assert spin(lambda: pub.get_subscription_count() > 0)
     pub.publish(Odometry())
     assert spin(lambda: bool(got['traj']))
+    # started (no path_topic): it stops taking the odometry it no longer needs
+    assert spin(lambda: node.odom_sub is None and pub.get_subscription_count() == 0)
     first = time_to_ns(got['traj'][-1].header.stamp)
     client = probe.create_client(Trigger, 'trajectory_publisher/restart')
     assert client.wait_for_service(timeout_sec=5.0)
