@@ -33,10 +33,12 @@ class MpcSettings:
     """
     What one receding-horizon problem is made of (SI units).
 
-    ``step`` (s): the interval of the decisions; ``horizon`` (s): their span; ``substeps``:
-    RK4 steps per interval; ``rate_weight``: the penalty on the command rates (s^3 m^2
-    / m^2 ... relative to the position error); ``terminal_weight`` (s): the end position
-    error's weight. The limits as ``ControllerConfig``'s (0 = no rate limit).
+    ``step`` (s): the interval of the decisions, a whole number of control periods ``dt`` (s);
+    ``horizon`` (s): their span; ``exact_intervals``: how many first intervals model the
+    command held per period exactly (one RK4 step per period; the rest one RK4 step per
+    interval); ``rate_weight`` (s^4, on the rates in m/s^2 and rad/s^2): the penalty on the
+    command rates beside the position error (m^2 s); ``terminal_weight`` (s): the weight of the final position error.
+    The limits as ``ControllerConfig``'s (0 = no rate limit).
     """
 
     hitch_length: float
