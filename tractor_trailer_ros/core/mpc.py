@@ -37,8 +37,8 @@ class MpcSettings:
     ``horizon`` (s): their span; ``exact_intervals``: how many first intervals model the
     command held per period exactly (one RK4 step per period; the rest one RK4 step per
     interval); ``rate_weight`` (s^4, on the rates in m/s^2 and rad/s^2): the penalty on the
-    command rates beside the position error (m^2 s); ``terminal_weight`` (s): the weight of the final position error.
-    The limits as ``ControllerConfig``'s (0 = no rate limit).
+    command rates beside the position error (m^2 s); ``terminal_weight`` (s): the weight of
+    the final position error. The limits as ``ControllerConfig``'s (0 = no rate limit).
     """
 
     hitch_length: float
