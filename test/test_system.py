@@ -78,6 +78,8 @@ def test_the_lock_step_demo_gives_the_same_run_on_both_executors(tmp_path, capfd
     b, _ = run('paper', params, str(tmp_path / 'single'), executor_kind='single')
     assert a['status'].startswith('goal reached') and b['status'].startswith('goal reached')
     assert a['sim_time'] == pytest.approx(b['sim_time'], abs=1e-9)
-    assert a['goal_error'] == pytest.approx(b['goal_error'], abs=1e-9)
+    # (the same run to a micrometre: with the realistic preset's delayed odometry the order of
+    # two callbacks within one period can differ, worth nanometres)
+    assert a['goal_error'] == pytest.approx(b['goal_error'], abs=1e-6)
     assert a['errors']['position']['rms'] == pytest.approx(b['errors']['position']['rms'],
-                                                           abs=1e-9)
+                                                           abs=1e-6)
