@@ -202,3 +202,21 @@ def test_limits_change_at_run_time_in_place_and_the_vehicle_model_rebuilds():
     t = 120 * cfg.dt
     assert math.isfinite(law.step(t, q, sc.reference.sample(t)).v)
     assert law.solution is not None and law.solution.t0 == pytest.approx(t)
+
+
+def test_unprepared_and_asynchronous_the_flat_tracker_bridges_the_first_solve():
+    """A plan that came after its start: INFO (not a fault), flat until the first solution."""
+    sc = make_scenario('paper', 0.5)
+    cfg = ControllerConfig(controller='mpc')
+    law = MpcController(cfg, sc.reference, asynchronous=True)
+    law.reset(0.0, sc.q0)
+    first = law.step(0.0, sc.q0, sc.reference.sample(0.0))
+    assert math.isfinite(first.v) and law.using_fallback
+    notes = law.take_notes()
+    assert notes == [(False, 'mpc: the first solve is running; the flat tracker drives '
+                      'meanwhile')]
+    while not law.worker.idle.is_set() or law.worker.job is not None:  # the job taken, solved
+        assert law.worker.idle.wait(30.0)
+    law.step(cfg.dt, sc.q0, sc.reference.sample(cfg.dt))
+    assert not law.using_fallback and law.stats['solves'] == 1
+    assert law.take_notes() == [(False, 'mpc: solving again, the mpc law drives')]

@@ -278,9 +278,14 @@ class MpcController(Controller):
             if not self.using_fallback:
                 self.using_fallback = True
                 self.reason = 'no fresh mpc solution'
-                self.notes.append((True, 'mpc: no solution within '
-                                   f'{MAX_AGE_PERIODS * cfg.mpc_period:g} s: the flat tracker '
-                                   'drives'))
+                if self.stats['solves'] == 0 and self.problem is not None:
+                    # unprepared (the plan came after its start): not a fault
+                    self.notes.append((False, 'mpc: the first solve is running; the flat '
+                                       'tracker drives meanwhile'))
+                else:
+                    self.notes.append((True, 'mpc: no solution within '
+                                       f'{MAX_AGE_PERIODS * cfg.mpc_period:g} s: the flat '
+                                       'tracker drives'))
                 self.fallback.reset(t, q)
                 self.fallback.follow(float(self.u_sent[0]), beta)
                 self.fallback.u_sent = self.u_sent.copy()
