@@ -215,8 +215,7 @@ def test_unprepared_and_asynchronous_the_flat_tracker_bridges_the_first_solve():
     notes = law.take_notes()
     assert notes == [(False, 'mpc: the first solve is running; the flat tracker drives '
                       'meanwhile')]
-    while not law.worker.idle.is_set() or law.worker.job is not None:  # the job taken, solved
-        assert law.worker.idle.wait(30.0)
+    assert law.worker.idle.wait(30.0)  # the first solve done
     law.step(cfg.dt, sc.q0, sc.reference.sample(cfg.dt))
     assert not law.using_fallback and law.stats['solves'] == 1
     assert law.take_notes() == [(False, 'mpc: solving again, the mpc law drives')]

@@ -92,7 +92,7 @@ class _Worker:
         self.job: Optional[Tuple] = None
         self.result: Optional[Any] = None
         self.busy = False
-        self.idle = threading.Event()  # set while no solve runs
+        self.idle = threading.Event()  # set while no solve waits or runs
         self.idle.set()
         self.stopped = False
         self.thread = threading.Thread(target=self._run, name='mpc-solver', daemon=True)
@@ -104,6 +104,7 @@ class _Worker:
             if self.busy or self.job is not None:
                 return False
             self.job = job
+            self.idle.clear()  # (idle: no job waiting and none running)
             self.cond.notify()
             return True
 
@@ -131,11 +132,11 @@ class _Worker:
                 if self.stopped:
                     break
                 job, self.job, self.busy = self.job, None, True
-                self.idle.clear()
             res = _solve(self.problem, job)
             with self.cond:
                 self.result, self.busy = res, False
-                self.idle.set()
+                if self.job is None:
+                    self.idle.set()
         POOL.release(self.problem)
 
 
