@@ -182,7 +182,7 @@ def transport_ceiling(periods: int = 2000, kind: str = 'events') -> float:
     """
     Return the sim s per wall s of moving the demo's messages alone, in lock-step order.
 
-    One process, one SingleThreadedExecutor, the same topics, types and subscriber counts; each
+    One process, one executor of ``kind``, the same topics, types and subscriber counts; each
     message is published, then the executor spins until every subscriber has it, as the demo's
     causal chain (clock -> control -> plant -> odometry) must. No computation at all.
     ``kind``: the executor ('events' or 'single', ``nodes.common.make_executor``).

@@ -191,47 +191,28 @@ class MpcProblem:
         As = [ca.SX.sym(f'a{k}', 2) for k in range(n)]
         p_x0 = ca.SX.sym('x0', nx)
         p_zr = ca.SX.sym('zr', 2, len(offsets))
-        w, g, lbw, ubw, lbg, ubg = [], [], [], [], [], []
-        big = 1e3
-        a_lim = [s.accel_limit or big, s.angular_accel_limit or big]
-        beta = s.hitch_limit
-        x_lo = [-ca.inf] * 4 + [-s.v_max, -s.omega_max] + [-ca.inf] * (nx - 6)
-        x_hi = [ca.inf] * 4 + [s.v_max, s.omega_max] + [ca.inf] * (nx - 6)
+        w, g = [], []  # (their bounds: ``_set_bounds``, in the same order)
         total = 0
         for k in range(n + 1):
             # per stage, as Fatrop reads the structure: the dynamics gap, then the path rows
             w.append(xs[k])
-            lbw += x_lo
-            ubw += x_hi
             if k < n:
                 w.append(As[k])
-                lbw += [-a_lim[0], -a_lim[1]]
-                ubw += a_lim
                 if k < ne:
                     nxt, c = step_fn(xs[k], As[k], p_zr[:, col[k]:col[k] + m + 1])
                 else:
                     nxt, c = coarse_fn(xs[k], As[k], p_zr[:, col[k]:col[k] + 2])
                 total = total + c
                 g.append(xs[k + 1] - nxt)
-                lbg += [0.0] * nx
-                ubg += [0.0] * nx
-            if k == 0:
-                g.append(xs[0] - p_x0)
-                lbg += [0.0] * nx
-                ubg += [0.0] * nx
-            else:
-                g.append(xs[k][2] - xs[k][3])
-                lbg.append(-beta)
-                ubg.append(beta)
+            g.append(xs[0] - p_x0 if k == 0 else xs[k][2] - xs[k][3])
         e_end = xs[n][0:2] - p_zr[:, col[n]]
         total = total + s.terminal_weight * ca.dot(e_end, e_end)
         self._set_bounds(s)
-        assert len(self._lbw) == len(lbw) and len(self._lbg) == len(lbg)
         nlp = {'x': ca.vertcat(*w), 'p': ca.vertcat(p_x0, ca.vec(p_zr)), 'f': total,
                'g': ca.vertcat(*g)}
         extra = dict(options or {})
         if s.solver == 'fatrop':
-            extra.setdefault('equality', [bool(lo == hi) for lo, hi in zip(lbg, ubg)])
+            extra.setdefault('equality', [bool(v) for v in self._lbg == self._ubg])
         self.solver = self._make(ca, nlp, s.solver, extra)
         self._stride = nx + 2
         self._lam_g: Optional[np.ndarray] = None
@@ -346,9 +327,3 @@ class MpcProblem:
         A = np.array([wopt[k * st + nx:k * st + nx + 2] for k in range(n)])
         return MpcSolution(t0, self.settings.step, X, A, ok, str(stats.get('return_status', '')),
                            elapsed, int(stats.get('iter_count', -1)), float(out['f']))
-
-
-def horizon_hitch_ok(sol: MpcSolution, limit: float) -> bool:
-    """Tell whether every node of ``sol`` keeps |phi - theta| within ``limit`` (rad)."""
-    beta = np.array([math.remainder(b, 2 * math.pi) for b in sol.X[:, 2] - sol.X[:, 3]])
-    return bool(np.all(np.abs(beta[1:]) <= limit + 1e-6))

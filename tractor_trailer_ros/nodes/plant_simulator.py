@@ -61,6 +61,7 @@ class PlantSimulatorNode(Node):
         msg_type = TwistStamped if self.p['cmd_stamped'] else Twist
         self.create_subscription(msg_type, 'cmd_vel', self._on_cmd, 10)
         self.trailer_pub = self.create_publisher(Odometry, 'trailer/odom', 10)
+        self._trailer_msg, self._tractor_msg = Odometry(), Odometry()  # filled every period
         self.tractor_pub = self.create_publisher(Odometry, 'tractor/odom', 10)
         self.joint_pub = self.create_publisher(JointState, 'joint_states', 10)
         self.tf_pub = None
@@ -164,12 +165,7 @@ class PlantSimulatorNode(Node):
         for m in self.plant.measure(self.sim_ns * 1e-9):
             self._send(m)
 
-    _trailer_msg = None  # (each filled in place every period; set in the first _send)
-    _tractor_msg = None
-
     def _send(self, m: Measurement) -> None:
-        if self._trailer_msg is None:
-            self._trailer_msg, self._tractor_msg = Odometry(), Odometry()
         stamp = ns_to_time(int(round(m.stamp * 1e9)))
         frame = self.p['frame_id']
         x, y, theta = m.trailer

@@ -72,6 +72,7 @@ class TrajectoryPublisherNode(Node):
                                               LATCHED_QOS)
         self.path_pub = self.create_publisher(Path, 'reference/path', LATCHED_QOS)
         self.odom_pub = self.create_publisher(Odometry, 'reference/odom', 10)
+        self._odom_msg = Odometry()  # filled in place every period
         self.start_ns: Optional[int] = None
         self.sampled = None
         self.odom_sub = None
@@ -152,8 +153,6 @@ class TrajectoryPublisherNode(Node):
         response.message = f'restarted at t = {self.start_ns * 1e-9:.3f} s'
         return response
 
-    _odom_msg = None
-
     def _tick(self) -> None:
         if self.start_ns is None:
             return
@@ -164,8 +163,6 @@ class TrajectoryPublisherNode(Node):
         now = self.get_clock().now().nanoseconds
         t = (now - self.start_ns) * 1e-9
         st = self.sampled.state(t, self.p['hitch_length'])
-        if self._odom_msg is None:
-            self._odom_msg = Odometry()  # filled in place every period
         self.odom_pub.publish(make_odometry(ns_to_time(now), self.p['frame_id'],
                                             self.p['child_frame_id'], st.x, st.y, st.theta,
                                             st.v_trailer, st.theta_dot, self._odom_msg))

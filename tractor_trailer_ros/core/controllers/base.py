@@ -234,14 +234,16 @@ class Controller:
         self.u_sent = np.array([v_out, w_out])
         return v_out, w_out, v_out != v, w_out != omega
 
-    def hitch_guard(self, omega: float, v: float, beta: float) -> Tuple[float, bool, bool]:
+    def hitch_guard(self, omega: float, v: float, beta: float,
+                    config: Optional[ControllerConfig] = None) -> Tuple[float, bool, bool]:
         """
         ``limit_omega`` with the trailer's rate under the speed the drive will really run.
 
         That is v (m/s) after the drive's rate limit, not the law's internal speed state, which
         after the clamps can differ from it (near the limit, 1 / cos(beta) amplifies that).
+        ``config``: the limits to guard (default the law's own).
         """
-        cfg = self.config
+        cfg = self.config if config is None else config
         v_real = rate_limit(v, float(self.u_sent[0]), cfg.accel_limit, cfg.dt)
         return limit_omega(omega, beta, v_real * math.sin(beta) / cfg.hitch_length, cfg,
                            float(self.u_sent[1]))

@@ -25,6 +25,7 @@ import numpy as np
 
 from .base import clamp, Command, Controller, ControllerConfig
 from .flat import FlatTracker
+from ..model import hitch_angle
 from ..planner import FlatSample, Reference
 from ..plant import Drive
 
@@ -177,7 +178,6 @@ class MpcController(Controller):
         self.solution: Optional[Any] = None
         self.last_request = -math.inf
         self.using_fallback = False
-        self.reason = ''
         self.drive = Drive(config.accel_limit, config.angular_accel_limit, config.drive_lag)
         self.stats = {'solves': 0, 'failed': 0, 'late': 0, 'fallback_steps': 0}
         self.solve_times: Deque[float] = deque(maxlen=2000)  # s, the latest solves
@@ -274,11 +274,10 @@ class MpcController(Controller):
         sol = self.solution
         fresh = (sol is not None and t - sol.t0 <= MAX_AGE_PERIODS * cfg.mpc_period + 1e-9
                  and t < sol.t_end)
-        beta = math.remainder(float(q[2] - q[3]), 2 * math.pi)
+        beta = hitch_angle(float(q[2]), float(q[3]))
         if not fresh:
             if not self.using_fallback:
                 self.using_fallback = True
-                self.reason = 'no fresh mpc solution'
                 if self.stats['solves'] == 0 and self.problem is not None:
                     # unprepared (the plan came after its start): not a fault
                     self.notes.append((False, 'mpc: the first solve is running; the flat '
@@ -296,27 +295,19 @@ class MpcController(Controller):
             self.drive.step(self.u_sent, cfg.dt)
             return cmd
         if self.using_fallback:
-            self.using_fallback, self.reason = False, ''
+            self.using_fallback = False
             self.notes.append((False, 'mpc: solving again, the mpc law drives'))
         u = sol.command(t, cfg.dt)
         # the solution keeps hitch_limit itself (no reverse speed guard: the model knows the
         # hitch); the guard stays as a backstop GUARD_MARGIN beyond it
         v, v_sat = clamp(float(u[0]), cfg.v_max)
         w, w_sat = clamp(float(u[1]), cfg.omega_max)
-        w, w_sat2, hitch = self._guard(w, v, beta)
+        w, w_sat2, hitch = self.hitch_guard(w, v, beta, self._guard_config)
         v, w, v_lim, w_lim = self.drive_limit(v, w)
         self.drive.step(self.u_sent, cfg.dt)
         self.fallback.follow(v, beta)
         self.fallback.u_sent = self.u_sent.copy()
         return Command(v, w, v_sat or v_lim, w_sat or w_sat2 or w_lim, hitch)
-
-    def _guard(self, omega: float, v: float, beta: float) -> Tuple[float, bool, bool]:
-        cfg = self.config
-        self.config = self._guard_config
-        try:
-            return self.hitch_guard(omega, v, beta)
-        finally:
-            self.config = cfg
 
     def diagnostics(self) -> Dict[str, str]:
         """Key values for the node's diagnostics: solve counts and times, the fallback."""
