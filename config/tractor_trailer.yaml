@@ -32,6 +32,7 @@ flatness_controller:
     low_speed_fade: false         # * below v_eps fade the steering out (no turning on the spot)
     filter_time_constant: 0.0     # * odometry observer (s); 0 = each measurement as it is
     fit_plan: false               # slow a plan beyond the limits until it fits
+    late_start_tolerance: 0.5     # a plan this late (s) for its start, at rest: starts on arrival
     goal_tolerance: 0.05          # * after the plan, drive on until this close to the goal (m)
     finish_timeout: 30.0          # * ... or stop with an ERROR this long after the plan (s)
     input_timeout: 0.2            # * inputs older than this (steady clock) give zero (s)
@@ -90,7 +91,7 @@ trajectory_publisher:
 recorder:
   ros__parameters:
     topics: [trailer/odom, tractor/odom, joint_states, cmd_vel, reference/trajectory,
-             reference/odom, reference/path, diagnostics]  # relative: resolve in the namespace
+             reference/active, reference/odom, reference/path, diagnostics]  # relative: resolve in the namespace
     topic_types: ['']             # optional 'topic:pkg/msg/Type'; others from the graph
     output_dir: bags              # each run gets a new bag directory under it
     bag_name: ''                  # '' = <prefix>_<date>_<time>

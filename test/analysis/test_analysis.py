@@ -162,3 +162,34 @@ def test_recover_refuses_garbage_and_writes_nothing(tmp_path, capsys):
     assert recover_main([str(src), str(tmp_path / 'out')]) == 1
     assert 'no readable message' in capsys.readouterr().err
     assert not (tmp_path / 'out').exists()
+
+
+def test_the_plan_as_tracked_on_reference_active_is_what_the_run_is_measured_against(tmp_path):
+    """A plan started 2.5 s late (reference/active): measured from it, not from its stamp."""
+    from rclpy.serialization import serialize_message
+    from tractor_trailer_ros.bag.writer import QosSpec
+    from tractor_trailer_ros.core.planner import paper_reference
+    from tractor_trailer_ros.nodes.conversions import make_odometry, ns_to_time
+    from tractor_trailer_ros.nodes.conversions import retimed_trajectory, trajectory_to_msg
+    ref, d = paper_reference(), 0.5
+    pub_ns, run_ns = 1_000_000_000, 3_500_000_000
+    traj_type = 'trajectory_msgs/msg/MultiDOFJointTrajectory'
+    w = BagWriter(tmp_path / 'bag')
+    w.add_topic('/trailer/odom', 'nav_msgs/msg/Odometry', [QosSpec(depth=10)])
+    for topic in ('/reference/trajectory', '/reference/active'):
+        w.add_topic(topic, traj_type, [QosSpec(transient_local=True, depth=1)])
+    plan = trajectory_to_msg(ref, ns_to_time(pub_ns), 'odom', 'trailer', 100.0, d)
+    w.write('/reference/trajectory', pub_ns, bytes(serialize_message(plan)))
+    w.write('/reference/active', run_ns, bytes(serialize_message(retimed_trajectory(plan,
+                                                                                    run_ns))))
+    for k in range(1001):  # the trailer exactly on the plan as started on arrival
+        st, stamp = ref.state(0.01 * k, d), run_ns + k * 10_000_000
+        w.write('/trailer/odom', stamp, bytes(serialize_message(make_odometry(
+            ns_to_time(stamp), 'odom', 'trailer_link', st.x, st.y, st.theta, st.v_trailer,
+            st.theta_dot))))
+    w.close()
+    a = analyze(str(tmp_path / 'bag'), hitch_length=d)
+    assert a.errors['position']['max'] < 1e-6 and len(a.series.t) == 1001
+    assert any('started the plan 2.50 s after its published start' in n for n in a.notes)
+    stale = analyze(str(tmp_path / 'bag'), topics={'active': 'not_recorded'}, hitch_length=d)
+    assert stale.errors['position']['max'] > 1.0  # against the published clock: metres off

@@ -241,3 +241,44 @@ def test_a_plan_behind_the_moving_vehicle_never_drives_the_hitch_past_its_limit(
         worst = max(worst, abs(hitch_angle(plant.q[2], plant.q[3])))
     assert worst <= cfg.hitch_limit + 1e-3
     assert sup.counts['jackknifes'] == 0
+
+
+def test_a_late_plan_starts_on_arrival_only_at_rest_and_beyond_the_tolerance():
+    """late_start: shift = lateness at rest beyond late_start_tolerance, else 0 (with a line)."""
+    sup = _sup(late_start_tolerance=0.5)
+    assert sup.late_start(0.4) == 0.0 and not sup.take_events()  # within the tolerance
+    assert sup.late_start(2.3) == 2.3
+    (level, line), = sup.take_events()
+    assert level == Level.WARN and 'arrived 2.30 s after its start' in line and 'now' in line
+    sup.set_plan(REF)
+    _feed(sup, 0.0)
+    d = sup.decide(0.0, 1.0, _state(1.0))
+    assert d.active and abs(d.v) > 0.1  # under way: a late replan keeps its own clock
+    assert sup.late_start(2.3) == 0.0
+    assert 'while the tractor moves' in sup.take_events()[0][1]
+    assert _sup(late_start_tolerance=0.0).late_start(30.0) == 0.0  # 0: never shift
+    assert _sup().late_start(float('nan')) == 0.0
+
+
+@pytest.mark.parametrize('controller', ['flat', 'mpc'])
+def test_a_plan_that_reaches_the_robot_seconds_late_still_reaches_its_goal(controller):
+    """The paper's scenario, realistic preset: 2.3 s late (chased, it overshot) or 30 s."""
+    from tractor_trailer_ros.config_file import load_layers, preset_files
+    from tractor_trailer_ros.core.goal import GoalConfig
+    from tractor_trailer_ros.core.parameters import CONTROLLER, PLANT
+    from tractor_trailer_ros.core.plant import PlantConfig
+    from tractor_trailer_ros.core.simulation import simulate
+    files = preset_files('realistic')
+    ctl = load_layers(files, CONTROLLER)
+    cfg = ControllerConfig.from_params(ctl, controller=controller)
+    kw = {'plant': PlantConfig.from_params(load_layers(files, PLANT), noise_seed=0),
+          'goal': GoalConfig.from_params(ctl), 'fit_plan': True,
+          'filter_time_constant': ctl['filter_time_constant']}
+    for late in (2.3, 30.0):
+        r = simulate(make_controller(cfg, REF), np.zeros(4), plan_late=late, **kw)
+        assert r.outcome.goal_reached, (late, r.outcome.status)
+        assert r.outcome.goal_error < 0.05 and not r.outcome.jackknifed
+    if controller == 'flat':  # the rule is what makes the difference: chased, it overshoots
+        r = simulate(make_controller(cfg, REF), np.zeros(4), plan_late=2.3,
+                     late_start_tolerance=0.0, **kw)
+        assert not r.outcome.goal_reached and 'overshot' in r.outcome.status

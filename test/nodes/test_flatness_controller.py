@@ -15,6 +15,7 @@ from sensor_msgs.msg import JointState
 from tractor_trailer_ros.core.planner import paper_reference
 from tractor_trailer_ros.nodes.common import LATCHED_QOS
 from tractor_trailer_ros.nodes.conversions import make_odometry, make_transform, ns_to_time
+from tractor_trailer_ros.nodes.conversions import time_to_ns
 from tractor_trailer_ros.nodes.conversions import trajectory_to_msg
 from tractor_trailer_ros.nodes.flatness_controller import FlatnessControllerNode
 from trajectory_msgs.msg import MultiDOFJointTrajectory
@@ -351,3 +352,51 @@ def test_poses_from_tf_only(ctx, executor, spin):
     assert v == pytest.approx(REF.state((t - START_NS) * 1e-9, D).v, abs=0.02)
     feed.tf = False
     assert spin(lambda: node.status[0] == DiagnosticStatus.WARN and 'stale' in node.status[1])
+
+
+@pytest.mark.parametrize('late', [False, True])
+def test_a_late_plan_at_rest_starts_on_arrival_as_reference_active_shows(ctx, executor, spin,
+                                                                         late):
+    """A plan 2 s late for its start (a latched plan, a stalled link) starts when it arrives."""
+    node = _controller(ctx, executor)
+    feed = Feeder(ctx, executor)
+    feed.start_ns = 10 ** 15  # the odometry stays at the plan's start, at rest
+    active = []
+    feed.node.create_subscription(MultiDOFJointTrajectory, 'reference/active', active.append,
+                                  LATCHED_QOS)
+    assert spin(lambda: node.estimator.complete and feed.t_ns > START_NS + 2_000_000_000)
+    stamp = START_NS if late else feed.t_ns + 1_000_000_000
+    sent_at = feed.t_ns
+    plan = trajectory_to_msg(REF, ns_to_time(stamp), 'odom', 'trailer', 100.0, D)
+    feed.traj_pub.publish(plan)
+    assert spin(lambda: active)
+    got = time_to_ns(active[-1].header.stamp)
+    assert len(active[-1].points) == len(plan.points)
+    assert node.start_ns == got
+    if not late:
+        assert got == stamp
+        return
+    assert sent_at <= got <= sent_at + 200_000_000  # started on arrival
+    n0 = len(feed.cmds)
+    assert spin(lambda: len(feed.cmds) > n0 + 10)
+    # from rest along the plan's start, not chasing a reference 2 m ahead
+    assert max(abs(v) for _, v, _ in feed.cmds[n0:n0 + 10]) < 0.3
+
+
+def test_a_slowed_plan_is_published_as_tracked_on_reference_active(ctx, executor, spin):
+    """fit_plan: reference/active carries the stretched times, speeds and accelerations."""
+    from tractor_trailer_ros.decoding import trajectory_from_msg
+    node = _controller(ctx, executor, fit_plan=True, accel_limit=0.5, angular_accel_limit=2.0)
+    feed = Feeder(ctx, executor)
+    active = []
+    feed.node.create_subscription(MultiDOFJointTrajectory, 'reference/active', active.append,
+                                  LATCHED_QOS)
+    feed.send_plan()
+    assert spin(lambda: active)
+    tracked = node.supervisor.reference
+    assert tracked.duration > REF.duration * 1.2  # slowed
+    got, start_ns = trajectory_from_msg(active[-1])
+    assert start_ns == START_NS and got.duration == pytest.approx(tracked.duration, abs=1e-6)
+    for t in (0.3, 2.0, 7.5, 11.0):
+        a, b = got.sample(t), tracked.sample(t)
+        assert a.z == pytest.approx(b.z, abs=1e-4) and a.dz == pytest.approx(b.dz, abs=1e-4)

@@ -11,8 +11,8 @@ from ..core.metrics import tracking_errors, TrackingSeries
 from ..decoding import stamp_ns, trajectory_from_msg
 
 DEFAULT_TOPICS = {'trailer': 'trailer/odom', 'tractor': 'tractor/odom',
-                  'trajectory': 'reference/trajectory', 'reference': 'reference/odom',
-                  'cmd': 'cmd_vel'}
+                  'trajectory': 'reference/trajectory', 'active': 'reference/active',
+                  'reference': 'reference/odom', 'cmd': 'cmd_vel'}
 
 
 @dataclass
@@ -68,12 +68,29 @@ def hitch_length_from(contents: BagContents, names: Dict[str, str]) -> Optional[
     return float(np.hypot(ka['x'][i] - ta['x'][j], ka['y'][i] - ta['y'][j]))
 
 
+def _retimed_note(published: Any, tracked: Any, start_ns: int) -> List[str]:
+    """Say how the tracked plan's timing differs from the published one (late start, slowed)."""
+    try:
+        ref, pub_ns = trajectory_from_msg(published)
+    except ValueError:
+        return []
+    out = []
+    if abs(start_ns - pub_ns) > 1e6:
+        out.append(f'the controller started the plan {(start_ns - pub_ns) * 1e-9:.2f} s after '
+                   'its published start (it arrived late)')
+    if tracked.duration > ref.duration * (1.0 + 1e-6):
+        out.append(f'the controller ran the plan {tracked.duration / ref.duration:.2f} times '
+                   'slower (fit_plan)')
+    return out
+
+
 def analyze(path: str, topics: Optional[Dict[str, str]] = None, t_start: Optional[float] = None,
             t_end: Optional[float] = None, hitch_length: Optional[float] = None) -> Analysis:
     """
     Read the bag at ``path`` and compute the Table-3 metrics.
 
-    Samples are the trailer/odom messages; the reference is evaluated at their stamps from
+    Samples are the trailer/odom messages; the reference is evaluated at their stamps from the
+    plan the controller tracked, reference/active (its start and times as tracked), else from
     reference/trajectory (exact), or interpolated from reference/odom when the bag has no plan.
     The default window is the trajectory's [start, start + duration]; ``t_start``/``t_end`` (s
     from the trajectory start) narrow it. ``hitch_length`` (m) defaults to the one in the bag.
@@ -88,6 +105,7 @@ def analyze(path: str, topics: Optional[Dict[str, str]] = None, t_start: Optiona
         raise BagError(f"{path}: no messages on {names['trailer']}"
                        + ('' if contents.complete else ' (the bag is cut off before any)'))
     trajs = contents.messages[names['trajectory']]
+    active = contents.messages.get(names['active'], [])
     refs = contents.messages[names['reference']]
     if not len(trajs) and not len(refs):
         raise BagError(f"{path}: neither {names['trajectory']} nor {names['reference']} "
@@ -105,13 +123,16 @@ def analyze(path: str, topics: Optional[Dict[str, str]] = None, t_start: Optiona
     else:
         v = np.full(len(stamps), np.nan)
         notes.append(f"no {names['tractor']}: tractor speed error not available")
-    if trajs:
-        if len(trajs) > 1:
-            notes.append(f'{len(trajs)} trajectories recorded (restarts): using the last')
+    if trajs or active:
+        plans, topic = (active, names['active']) if active else (trajs, names['trajectory'])
+        if len(plans) > 1:
+            notes.append(f'{len(plans)} plans on {topic} (restarts): using the last')
         try:
-            ref, start_ns = trajectory_from_msg(trajs[-1][1])
+            ref, start_ns = trajectory_from_msg(plans[-1][1])
         except ValueError as exc:
-            raise BagError(f"{names['trajectory']}: {exc}") from None
+            raise BagError(f'{topic}: {exc}') from None
+        if active and trajs:
+            notes.extend(_retimed_note(trajs[-1][1], ref, start_ns))
         if d is None:
             raise BagError('hitch length unknown: pass --hitch-length')
         tau = (stamps - start_ns) * 1e-9

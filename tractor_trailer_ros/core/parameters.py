@@ -110,7 +110,7 @@ _C, _P, _T, _R = (CONTROLLER,), (PLANT,), (TRAJECTORY,), (RECORDER,)
 _CPT = (CONTROLLER, PLANT, TRAJECTORY)
 _CT = (CONTROLLER, TRAJECTORY)
 _RECORDED = ['trailer/odom', 'tractor/odom', 'joint_states', 'cmd_vel', 'reference/trajectory',
-             'reference/odom', 'reference/path', 'diagnostics']
+             'reference/active', 'reference/odom', 'reference/path', 'diagnostics']
 
 SCHEMA: Tuple[Param, ...] = (
     # -- the vehicle and the tracking law (ControllerConfig) ---------------------------------
@@ -161,6 +161,10 @@ SCHEMA: Tuple[Param, ...] = (
           runtime=True),
     Param('fit_plan', False, '', 'slow a plan that asks more than v_max, omega_max or the '
           "drive's limits allow, uniformly, until it fits", _C),
+    Param('late_start_tolerance', 0.5, 's', 'a plan that reaches the controller more than '
+          'this after its start, with the tractor at rest, starts when it arrives instead (its '
+          "times shift; 'reference/active' shows the plan tracked); 0 = never shift", _C,
+          (0.0, 1e6)),
     Param('goal_tolerance', 0.05, 'm', 'after the plan, keep driving along its end until the '
           'trailer is this close to the goal (0 = stop where the plan ends)', _C, (0.0, 10.0),
           runtime=True),

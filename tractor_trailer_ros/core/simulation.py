@@ -18,6 +18,7 @@ from .estimation import StateEstimator, TRACTOR, TRAILER
 from .goal import GoalConfig
 from .metrics import TrackingSeries
 from .model import check_positive, dynamics, hitch_angle, rk4_step
+from .parameters import CONTROLLER, default
 from .planner import Reference
 from .plant import Drive, Plant, PlantConfig
 from .supervisor import SafetyLimits, Supervisor
@@ -82,7 +83,10 @@ def _substeps(control_dt: float, control_rate: float, plant_dt: float) -> int:
 def simulate(controller: Controller, q0: np.ndarray, t_end: Optional[float] = None,
              plant_dt: float = 1e-3, plant: Optional[PlantConfig] = None,
              goal: Optional[GoalConfig] = None, filter_time_constant: float = 0.0,
-             limits: SafetyLimits = SafetyLimits(), fit_plan: bool = False) -> SimResult:
+             limits: SafetyLimits = SafetyLimits(), fit_plan: bool = False,
+             plan_late: float = 0.0,
+             late_start_tolerance: float = default('late_start_tolerance', CONTROLLER)
+             ) -> SimResult:
     """
     Run ``controller`` against model (1) from ``q0`` over [0, t_end] s.
 
@@ -91,6 +95,9 @@ def simulate(controller: Controller, q0: np.ndarray, t_end: Optional[float] = No
     ``t_end`` defaults to the reference's duration. With ``plant`` or ``goal`` the run is
     supervised (module docstring; ``filter_time_constant``, ``limits`` and ``fit_plan`` as the
     node's parameters), ``t_end`` defaults to the end of the goal approach, and ``outcome`` is set.
+    ``plan_late`` (s, supervised only) hands the plan over that long after its start, as a plan
+    that reached the node late; the supervisor then starts it on arrival or not
+    (``late_start_tolerance``, the node's parameter). ``t`` is always the run's own clock.
     A ``core.routes.Route`` as the controller's reference always runs supervised: segment by
     segment, each with its own direction.
     """
@@ -101,7 +108,8 @@ def simulate(controller: Controller, q0: np.ndarray, t_end: Optional[float] = No
         # (a route runs segment by segment: in the supervisor)
         return _supervised(controller, q0, t_end, plant_dt, sub, plant or PlantConfig(),
                            goal or GoalConfig(tolerance=0.0), filter_time_constant, limits,
-                           fit_plan)
+                           fit_plan, _non_negative('plan_late', plan_late),
+                           late_start_tolerance)
     reference = controller.reference
     t_end = reference.duration if t_end is None else check_positive('t_end', t_end)
     n = int(math.floor(t_end / plant_dt + 1e-9)) + 1
@@ -133,10 +141,17 @@ def simulate(controller: Controller, q0: np.ndarray, t_end: Optional[float] = No
     return SimResult(t, q, v, omega, ref_z, ref_vk, ref_v, sat)
 
 
+def _non_negative(name: str, value: float) -> float:
+    value = float(value)
+    if not (math.isfinite(value) and value >= 0.0):
+        raise ValueError(f'{name} must be a finite number >= 0, got {value!r}')
+    return value
+
+
 def _supervised(controller: Controller, q0: np.ndarray, t_end: Optional[float],
                 plant_dt: float, sub: int, plant_cfg: PlantConfig, goal: GoalConfig,
-                filter_time_constant: float, limits: SafetyLimits, fit_plan: bool
-                ) -> SimResult:
+                filter_time_constant: float, limits: SafetyLimits, fit_plan: bool,
+                plan_late: float, late_start_tolerance: float) -> SimResult:
     """Run the loop of a robot: plant, sensors, estimator, supervisor (see ``simulate``)."""
     cfg = controller.config
     reference = controller.reference
@@ -144,9 +159,11 @@ def _supervised(controller: Controller, q0: np.ndarray, t_end: Optional[float],
     est = StateEstimator(cfg.hitch_length, max_prediction=limits.input_timeout,
                          drive=Drive(cfg.accel_limit, cfg.angular_accel_limit, cfg.drive_lag),
                          filter_time_constant=filter_time_constant)
-    sup = Supervisor(cfg, limits, est.required, goal=goal, fit_plan=fit_plan)
+    sup = Supervisor(cfg, limits, est.required, goal=goal, fit_plan=fit_plan,
+                     late_start_tolerance=late_start_tolerance)
     sup.set_plan(reference, controller)
     reference = sup.reference  # (stretched to fit the limits with fit_plan)
+    offset = plan_late - sup.late_start(plan_late)  # plan time - the run's time (s)
     settle = 1.0
     if t_end is None:
         t_end = reference.duration + (goal.timeout + settle if goal.tolerance > 0 else 0.0)
@@ -164,6 +181,7 @@ def _supervised(controller: Controller, q0: np.ndarray, t_end: Optional[float],
     k = 0
     for k in range(n):
         tk = float(t[k])
+        tp = tk + offset  # plan time
         if k % sub == 0:
             for m in plant.measure(tk):
                 est.update(TRAILER, m.trailer, m.stamp)
@@ -174,17 +192,17 @@ def _supervised(controller: Controller, q0: np.ndarray, t_end: Optional[float],
             if controller.needs_preparation and not controller.prepared and qm is not None:
                 # from the first measurement (with odom_delay it comes after the start): sim
                 # time stands still while the law prepares, as if it had been ready
-                controller.prepare(tk, qm)
-            decision = sup.decide(tk, tk, qm)
+                controller.prepare(tp, qm)
+            decision = sup.decide(tk, tp, qm)
             u = np.array([decision.v, decision.omega])
             est.applied(u[0], u[1], tk)
             limited = decision.command is not None and decision.command.limited
             st = decision.status.message
-            if stop_at == math.inf and tk > reference.duration and (
+            if stop_at == math.inf and tp > reference.duration and (
                     st.startswith('goal') or st == 'finished'):
                 stop_at = tk + settle
-        sample = reference.sample(tk)
-        rs = (reference.state(tk, cfg.hitch_length) if sup.route is not None
+        sample = reference.sample(tp)
+        rs = (reference.state(tp, cfg.hitch_length) if sup.route is not None
               else controller.reference_state(sample))
         q[k], cmd[k], ref_z[k] = plant.q, plant.drive.actual, sample.z
         ref_vk[k], ref_v[k], sat[k] = rs.v_trailer, rs.v, limited

@@ -23,6 +23,12 @@ time, simulated or not). The rules, in order (README, "Safety behaviour"):
 
 ``watchdog(now)`` covers a control loop that stopped being called (a stalled ROS clock: the
 timer that calls ``decide`` never fires): zero, WARN, once ``input_timeout`` has passed.
+
+``late_start(late)`` covers a plan that reaches the controller ``late`` s after its start (a
+controller started after a latched plan, a process stalled, a slow link): chased from rest, the
+reference is already metres ahead, the law saturates and overshoots the goal. When the last
+decision was a zero command (the tractor at rest) and ``late`` exceeds ``late_start_tolerance``,
+the plan starts on arrival instead: the caller shifts its clock by the returned time, WARN.
 """
 
 from dataclasses import dataclass
@@ -35,6 +41,7 @@ import numpy as np
 from .controllers import Command, Controller, ControllerConfig, make_controller
 from .goal import FAILED, GoalApproach, GoalConfig, REACHED
 from .model import hitch_angle
+from .parameters import CONTROLLER, default
 from .planner import Reference
 from .timescale import fit_rate, TimeScaled
 
@@ -110,8 +117,12 @@ class Supervisor:
     def __init__(self, config: ControllerConfig, limits: SafetyLimits, inputs: Sequence[str],
                  factory: Callable[[ControllerConfig, Reference], Controller] = make_controller,
                  fallback_law: str = 'flat', goal: GoalConfig = GoalConfig(tolerance=0.0),
-                 fit_plan: bool = False) -> None:
+                 fit_plan: bool = False,
+                 late_start_tolerance: float = default('late_start_tolerance', CONTROLLER)
+                 ) -> None:
         self.config = config
+        self.late_start_tolerance = float(late_start_tolerance)
+        self.u_last = (0.0, 0.0)  # the last decision's (v, omega): zero = at rest
         self.goal = goal
         self.fit_plan = fit_plan
         self.approach: Optional[GoalApproach] = None
@@ -172,6 +183,24 @@ class Supervisor:
         self.started = False
         self.preparing = False
         return self.controller
+
+    def late_start(self, late: float) -> float:
+        """
+        Return how far (s) to shift the start of a plan that arrived ``late`` s after it.
+
+        ``late`` if it starts on arrival, else 0 (tracked on its own clock); module docstring.
+        """
+        tol = self.late_start_tolerance
+        if not (tol > 0.0 and late > tol and math.isfinite(late)):
+            return 0.0
+        if max(abs(self.u_last[0]), abs(self.u_last[1])) > 1e-3:
+            self.events.append((Level.WARN, f'the plan arrived {late:.2f} s after its start '
+                                'while the tractor moves: tracked on its own clock'))
+            return 0.0
+        self.events.append((Level.WARN, f'the plan arrived {late:.2f} s after its start (more '
+                            f'than late_start_tolerance {tol:g} s), with the tractor at rest: '
+                            'it starts now'))
+        return float(late)
 
     @property
     def segment_offset(self) -> float:
@@ -271,6 +300,11 @@ class Supervisor:
         ``q`` is None while an input has never arrived.
         """
         self.last_decision = now
+        decision = self._decide(now, t, q)
+        self.u_last = (decision.v, decision.omega)
+        return decision
+
+    def _decide(self, now: float, t: float, q: Optional[np.ndarray]) -> Decision:
         if self.reference is None or self.controller is None:
             return self._zero(WAITING_PLAN)
         timeout = self.limits.input_timeout
@@ -366,5 +400,6 @@ class Supervisor:
         if now - self.last_decision <= self.limits.input_timeout:
             return None
         self.counts['watchdog'] += 1
+        self.u_last = (0.0, 0.0)
         return self._zero(Status(Level.WARN, 'no control step for more than '
                                  f'{self.limits.input_timeout} s (ROS clock stalled?)'))

@@ -119,6 +119,34 @@ def trajectory_to_msg(reference: Reference, start: Time, frame_id: str, joint: s
     return msg
 
 
+def retimed_trajectory(msg: MultiDOFJointTrajectory, start_ns: int,
+                       rate: float = 1.0) -> MultiDOFJointTrajectory:
+    """
+    Return the plan started at ``start_ns`` and run ``1 / rate`` times slower (0 < rate <= 1).
+
+    Knot times scale by 1 / rate, velocities by rate and accelerations by rate^2: the plan a
+    controller tracks after it shifted a late plan or slowed one to fit its limits.
+    """
+    out = MultiDOFJointTrajectory()
+    out.header.frame_id = msg.header.frame_id
+    out.header.stamp = ns_to_time(start_ns)
+    out.joint_names = list(msg.joint_names)
+    if rate == 1.0:
+        out.points = list(msg.points)
+        return out
+    for pt in msg.points:
+        new = MultiDOFJointTrajectoryPoint()
+        new.transforms = list(pt.transforms)
+        new.velocities = [Twist(linear=Vector3(x=w.linear.x * rate, y=w.linear.y * rate))
+                          for w in pt.velocities]
+        r2 = rate * rate
+        new.accelerations = [Twist(linear=Vector3(x=a.linear.x * r2, y=a.linear.y * r2))
+                             for a in pt.accelerations]
+        new.time_from_start = seconds_to_duration(duration_to_seconds(pt.time_from_start) / rate)
+        out.points.append(new)
+    return out
+
+
 def trajectory_to_path(msg: MultiDOFJointTrajectory) -> Path:
     """nav_msgs/Path of the trajectory's poses (stamped at their planned times)."""
     path = Path()

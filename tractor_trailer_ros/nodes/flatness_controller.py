@@ -7,8 +7,10 @@ Inputs: ``trailer/odom`` (K and theta), the tractor heading phi from ``tractor/o
 hitch angle from ``joint_states`` (``heading_source``), or without trailer odometry the tractor
 pose and the hitch angle (``trailer_pose_source: tractor_and_hitch``); the plan on
 ``reference/trajectory``. Output: ``cmd_vel`` (Twist; TwistStamped with ``cmd_stamped``, as
-ros2_control's diff_drive_controller takes in Jazzy) at ``control_rate``, ``diagnostics``, and
-``visualization`` (MarkerArray: tractor, trailer, hitch, plan, trail of K; ``nodes/markers``).
+ros2_control's diff_drive_controller takes in Jazzy) at ``control_rate``, ``diagnostics``,
+``reference/active`` (latched: the plan as tracked, started on arrival when it came later than
+``late_start_tolerance``, slowed by ``fit_plan``; ``analyze`` prefers it), and ``visualization``
+(MarkerArray: tractor, trailer, hitch, plan, trail of K; ``nodes/markers``).
 
 The control step runs on the ROS clock (sim time if ``use_sim_time``); a watchdog and the
 diagnostics run on the steady clock, so a stalled ``/clock`` still gives a zero Twist and a WARN.
@@ -41,7 +43,7 @@ except ImportError:  # pragma: no cover - depends on the install
     MarkerArray = None
 
 from .common import LATCHED_QOS, run_node
-from .conversions import make_twist, ns_to_time
+from .conversions import make_twist, ns_to_time, retimed_trajectory
 from .params import declare_parameters, validated_update
 from ..core.controllers import Controller, ControllerConfig, make_controller, MpcController
 from ..core.controllers.mpc import POOL, settings_of
@@ -51,6 +53,7 @@ from ..core.parameters import CONTROLLER
 from ..core.plant import Drive
 from ..core.supervisor import Decision, Level, SafetyLimits, SATURATED, Status, Supervisor
 from ..core.supervisor import TRACKING
+from ..core.timescale import TimeScaled
 from ..decoding import InputError, joint_position, planar_pose, planar_transform, stamp_ns
 from ..decoding import trajectory_from_msg
 
@@ -75,7 +78,8 @@ class FlatnessControllerNode(Node):
             filter_time_constant=self.p['filter_time_constant'])
         self.supervisor = Supervisor(self.config, limits, self.estimator.required,
                                      goal=GoalConfig.from_params(self.p),
-                                     fit_plan=self.p['fit_plan'], factory=self._make_law)
+                                     fit_plan=self.p['fit_plan'], factory=self._make_law,
+                                     late_start_tolerance=self.p['late_start_tolerance'])
         if self.config.controller == MpcController.name:
             t0 = time.monotonic()
             try:
@@ -97,6 +101,9 @@ class FlatnessControllerNode(Node):
         self.cmd_pub = self.create_publisher(
             TwistStamped if self.p['cmd_stamped'] else Twist, 'cmd_vel', 10)
         self.diag_pub = self.create_publisher(DiagnosticArray, 'diagnostics', 10)
+        #: The plan as tracked: its start after a late arrival, its times after fit_plan.
+        self.active_pub = self.create_publisher(MultiDOFJointTrajectory, 'reference/active',
+                                                LATCHED_QOS)
         callbacks = {TRAILER: (Odometry, self._on_trailer), TRACTOR: (Odometry, self._on_tractor),
                      HITCH: (JointState, self._on_joints)}
         from_tf = self.p['pose_source'] == 'tf'
@@ -232,8 +239,15 @@ class FlatnessControllerNode(Node):
         except InputError as exc:
             self._reject('reference/trajectory', f'{exc}; keeping the previous plan')
             return
+        now_ns = self.get_clock().now().nanoseconds
+        shift = self.supervisor.late_start((now_ns - start_ns) * 1e-9)  # (before set_plan)
         self.supervisor.set_plan(reference)
+        if shift > 0.0:
+            start_ns = now_ns
         self.start_ns = start_ns
+        tracked = self.supervisor.reference
+        self.active_pub.publish(retimed_trajectory(
+            msg, start_ns, tracked.rate if isinstance(tracked, TimeScaled) else 1.0))
         n = int(min(400, max(2, reference.duration * 20)))
         self.plan_points = [tuple(reference.sample(float(t)).z)
                             for t in np.linspace(0.0, reference.duration, n)]
