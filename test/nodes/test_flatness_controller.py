@@ -290,7 +290,7 @@ def test_odometry_trigger_commands_once_per_complete_set(ctx, executor, spin, tr
     """With trigger odometry: a command as soon as both odometries of one instant are in."""
     node = _controller(ctx, executor, trigger=trigger)
     sent = []
-    node.publish = lambda v, w: sent.append((v, w))
+    node.publish = lambda v, w, now_ns=None: sent.append((v, w))
     st = REF.state(0.0, D)
     for k in range(1, 4):
         stamp = ns_to_time(k * 10_000_000)

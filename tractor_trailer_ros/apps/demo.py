@@ -30,7 +30,7 @@ from ..core.parameters import TRAJECTORY
 from ..core.planner import CubicSCurve
 from ..core.scenarios import make_scenario
 from ..core.supervisor import Level
-from ..nodes.common import EXECUTORS, make_executor
+from ..nodes.common import EXECUTORS, frozen_heap, make_executor
 from ..nodes.flatness_controller import FlatnessControllerNode
 from ..nodes.plant_simulator import PlantSimulatorNode
 from ..nodes.recorder import RecorderNode
@@ -187,7 +187,9 @@ def run(scenario: str = 'paper', params: Optional[dict] = None, output_dir: str 
         for n in system.nodes:
             executor.add_node(n)
         t0 = time.monotonic()
-        if not spin_until_finished(executor, [system], wall_timeout):
+        with frozen_heap():  # no full collection walks the nodes mid-run
+            finished = spin_until_finished(executor, [system], wall_timeout)
+        if not finished:
             raise RuntimeError(f'scenario did not finish within {wall_timeout} s wall time')
         wall = time.monotonic() - t0
         system.controller.stop()

@@ -39,7 +39,7 @@ def worker(indices: List[int], params: Dict[str, Any], spacing: float, timeout: 
     import rclpy
     from rclpy.context import Context
     from .demo import _ended, build_system
-    from ..nodes.common import make_executor
+    from ..nodes.common import frozen_heap, make_executor
     ctx = Context()
     rclpy.init(context=ctx)
     ex = make_executor(executor, ctx)
@@ -57,23 +57,24 @@ def worker(indices: List[int], params: Dict[str, Any], spacing: float, timeout: 
     deadline = time.monotonic() + timeout
     next_sample = 0.0
     try:
-        while time.monotonic() < deadline:
-            ex.spin_once(timeout_sec=0.01)
-            now = time.monotonic()
-            if now >= next_sample:  # the tracking error of each vehicle, at 20 Hz
-                next_sample = now + 0.05
-                for k, s in enumerate(systems):
-                    t = s.trajectory
-                    if t.start_ns is None:
-                        continue
-                    tt = (s.plant.sim_ns - t.start_ns) * 1e-9  # the instant of plant.q
-                    if 0.0 <= tt <= t.reference.duration:
-                        z = t.reference.sample(tt).z
-                        q = s.plant.q
-                        sq[k] += (q[0] - z[0]) ** 2 + (q[1] - z[1]) ** 2
-                        count[k] += 1
-            if all(_ended(s) for s in systems):
-                break
+        with frozen_heap():  # no full collection walks the vehicles mid-run
+            while time.monotonic() < deadline:
+                ex.spin_once(timeout_sec=0.01)
+                now = time.monotonic()
+                if now >= next_sample:  # the tracking error of each vehicle, at 20 Hz
+                    next_sample = now + 0.05
+                    for k, s in enumerate(systems):
+                        ref = s.controller.supervisor.reference  # the plan as tracked
+                        if ref is None:
+                            continue
+                        tt = (s.plant.sim_ns - s.controller.start_ns) * 1e-9  # plant.q's instant
+                        if 0.0 <= tt <= ref.duration:
+                            z = ref.sample(tt).z
+                            q = s.plant.q
+                            sq[k] += (q[0] - z[0]) ** 2 + (q[1] - z[1]) ** 2
+                            count[k] += 1
+                if all(_ended(s) for s in systems):
+                    break
         out = []
         for k, (i, s) in enumerate(zip(indices, systems)):
             ref = s.trajectory.reference

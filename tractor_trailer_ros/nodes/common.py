@@ -1,9 +1,11 @@
 """Pieces shared by the node modules: QoS profiles and the Jazzy ``main()`` shape."""
 
+import contextlib
+import gc
 import os
 import signal
 import sys
-from typing import Any, Callable, List, Optional
+from typing import Any, Callable, Iterator, List, Optional
 
 import rclpy
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
@@ -50,6 +52,23 @@ def make_executor(kind: str = 'events', context: Optional[Any] = None) -> Any:
             finally:
                 sys.stderr = err
     return SingleThreadedExecutor(context=context)
+
+
+@contextlib.contextmanager
+def frozen_heap() -> Iterator[None]:
+    """
+    Collect once, then keep the heap built so far out of the collector's walks meanwhile.
+
+    A full collection walks every live object: 12 ms in a controller process (46 000 objects
+    after its imports), a missed 100 Hz period each time it comes. Frozen objects (modules,
+    nodes, a built MPC problem) are not walked again, so what remains is the loop's own garbage.
+    """
+    gc.collect()
+    gc.freeze()
+    try:
+        yield
+    finally:
+        gc.unfreeze()
 
 
 def check_params_files(argv: List[str]) -> Optional[str]:
@@ -103,8 +122,9 @@ def run_node(factory: Callable[..., Node], args: Optional[List[str]] = None,
         node = factory()
         executor = make_executor(os.environ.get(EXECUTOR_ENV, 'single'))
         executor.add_node(node)
-        while rclpy.ok() and not _Stop.requested:
-            executor.spin_once(timeout_sec=0.1)
+        with frozen_heap():
+            while rclpy.ok() and not _Stop.requested:
+                executor.spin_once(timeout_sec=0.1)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except (ValueError, TypeError, rclpy.exceptions.InvalidParameterValueException,

@@ -43,7 +43,7 @@ except ImportError:  # pragma: no cover - depends on the install
     MarkerArray = None
 
 from .common import LATCHED_QOS, run_node
-from .conversions import make_twist, ns_to_time, retimed_trajectory
+from .conversions import make_twist, ns_to_time, retimed_trajectory, warm_up_plan_messages
 from .params import declare_parameters, validated_update
 from ..core.controllers import Controller, ControllerConfig, make_controller, MpcController
 from ..core.controllers.mpc import POOL, settings_of
@@ -100,10 +100,13 @@ class FlatnessControllerNode(Node):
         self.missed_periods = 0
         self.cmd_pub = self.create_publisher(
             TwistStamped if self.p['cmd_stamped'] else Twist, 'cmd_vel', 10)
+        self._cmd_msg = make_twist(0.0, 0.0, ns_to_time(0) if self.p['cmd_stamped'] else None,
+                                   self.p['base_frame_id'])
         self.diag_pub = self.create_publisher(DiagnosticArray, 'diagnostics', 10)
         #: The plan as tracked: its start after a late arrival, its times after fit_plan.
         self.active_pub = self.create_publisher(MultiDOFJointTrajectory, 'reference/active',
                                                 LATCHED_QOS)
+        warm_up_plan_messages()
         callbacks = {TRAILER: (Odometry, self._on_trailer), TRACTOR: (Odometry, self._on_tractor),
                      HITCH: (JointState, self._on_joints)}
         from_tf = self.p['pose_source'] == 'tf'
@@ -309,8 +312,8 @@ class FlatnessControllerNode(Node):
         now_ns = self.get_clock().now().nanoseconds
         t = (now_ns - self.start_ns) * 1e-9
         self._prepare(now_ns, t)
-        decision = self.supervisor.decide(time.monotonic(), t, self.measured_state(now_ns))
-        self._apply(decision)
+        decision = self.supervisor.decide(now_m, t, self.measured_state(now_ns))
+        self._apply(decision, now_ns)
 
     def _watch(self) -> None:
         decision = self.supervisor.watchdog(time.monotonic())
@@ -318,8 +321,8 @@ class FlatnessControllerNode(Node):
             self._apply(decision)
             self._diagnose()
 
-    def _apply(self, decision: Decision) -> None:
-        self.publish(decision.v, decision.omega)
+    def _apply(self, decision: Decision, now_ns: Optional[int] = None) -> None:
+        self.publish(decision.v, decision.omega, now_ns)
         for level, line in self.supervisor.take_events():
             self._log(level, line)
         st = decision.status
@@ -342,12 +345,19 @@ class FlatnessControllerNode(Node):
         else:
             self.get_logger().info(line)
 
-    def publish(self, v: float, omega: float) -> None:
-        """Publish a command on cmd_vel and remember it for the latency prediction."""
-        now_ns = self.get_clock().now().nanoseconds
+    def publish(self, v: float, omega: float, now_ns: Optional[int] = None) -> None:
+        """Publish a command on cmd_vel (at ``now_ns``, default now) for the prediction too."""
+        if now_ns is None:
+            now_ns = self.get_clock().now().nanoseconds
         self.estimator.applied(v, omega, now_ns * 1e-9)
-        stamp = ns_to_time(now_ns) if self.p['cmd_stamped'] else None
-        self.cmd_pub.publish(make_twist(v, omega, stamp, self.p['base_frame_id']))
+        msg = self._cmd_msg  # (filled in place: the step's path to cmd_vel stays short)
+        if self.p['cmd_stamped']:
+            msg.header.stamp = ns_to_time(now_ns)
+            tw = msg.twist
+        else:
+            tw = msg
+        tw.linear.x, tw.angular.z = float(v), float(omega)
+        self.cmd_pub.publish(msg)
 
     def stop(self, wait: float = 0.0) -> None:
         """Publish a zero command; with ``wait`` (s), wait that long for every reader's ack."""

@@ -23,7 +23,8 @@ from std_srvs.srv import Trigger
 from trajectory_msgs.msg import MultiDOFJointTrajectory
 
 from .common import LATCHED_QOS, run_node
-from .conversions import make_odometry, ns_to_time, trajectory_to_msg, trajectory_to_path
+from .conversions import duration_to_seconds, make_odometry, ns_to_time, trajectory_to_msg
+from .conversions import trajectory_to_path, warm_up_plan_messages
 from .params import declare_parameters
 from ..config_file import route_path
 from ..core.parameters import TRAJECTORY
@@ -75,6 +76,10 @@ class TrajectoryPublisherNode(Node):
         self._odom_msg = Odometry()  # filled in place every period
         self.start_ns: Optional[int] = None
         self.sampled = None
+        self._encoded: Optional[tuple] = None  # (reference, its plan and path messages)
+        warm_up_plan_messages()
+        if self.reference is not None:
+            self._encode()  # before the executor runs: a fleet's other vehicles are not held up
         self.odom_sub = None
         if self.p['start_on_odom'] or self.p['path_topic']:
             self.odom_sub = self.create_subscription(Odometry, self.p['start_topic'],
@@ -90,13 +95,24 @@ class TrajectoryPublisherNode(Node):
                            f"waiting for {self.p['start_topic']}" if self.odom_sub
                            else 'started'))
 
+    def _encode(self) -> None:
+        """Build the plan's messages now (about 0.1 s for 1001 knots), so the start only stamps."""
+        msg = trajectory_to_msg(self.reference, ns_to_time(0), self.p['frame_id'], 'trailer',
+                                self.p['sample_rate'], self.p['hitch_length'])
+        self.sampled, _ = trajectory_from_msg(msg)
+        self._encoded = (self.reference, msg, trajectory_to_path(msg))
+
     def _start(self, now_ns: int) -> None:
         self.start_ns = now_ns + int(round(self.p['start_delay'] * 1e9))
-        msg = trajectory_to_msg(self.reference, ns_to_time(self.start_ns), self.p['frame_id'],
-                                'trailer', self.p['sample_rate'], self.p['hitch_length'])
-        self.sampled, _ = trajectory_from_msg(msg)
+        if self._encoded is None or self._encoded[0] is not self.reference:
+            self._encode()  # (a new path's plan)
+        _, msg, path = self._encoded
+        msg.header.stamp = path.header.stamp = ns_to_time(self.start_ns)
         self.traj_pub.publish(msg)
-        self.path_pub.publish(trajectory_to_path(msg))
+        for ps, pt in zip(path.poses, msg.points):
+            ps.header.stamp = ns_to_time(self.start_ns + int(round(
+                duration_to_seconds(pt.time_from_start) * 1e9)))
+        self.path_pub.publish(path)
         self.get_logger().info(f'trajectory starts at t = {self.start_ns * 1e-9:.3f} s')
 
     def _on_odom(self, msg: Odometry) -> None:
