@@ -163,15 +163,21 @@ def retimed_trajectory(msg: MultiDOFJointTrajectory, start_ns: int,
 def trajectory_to_path(msg: MultiDOFJointTrajectory) -> Path:
     """nav_msgs/Path of the trajectory's poses (stamped at their planned times)."""
     path = Path()
-    path.header = msg.header
-    start = time_to_ns(msg.header.stamp)
     for pt in msg.points:
         ps = PoseStamped()
         ps.header.frame_id = msg.header.frame_id
-        ps.header.stamp = ns_to_time(start + int(round(duration_to_seconds(pt.time_from_start)
-                                                       * 1e9)))
         tr = pt.transforms[0]
         ps.pose = Pose(position=Point(x=tr.translation.x, y=tr.translation.y, z=0.0),
                        orientation=tr.rotation)
         path.poses.append(ps)
+    return stamp_path(path, msg)
+
+
+def stamp_path(path: Path, msg: MultiDOFJointTrajectory) -> Path:
+    """Stamp the poses of ``path`` (those of ``msg``) at their times from its start; return it."""
+    path.header = msg.header
+    start = time_to_ns(msg.header.stamp)
+    for ps, pt in zip(path.poses, msg.points):
+        ps.header.stamp = ns_to_time(start + int(round(duration_to_seconds(pt.time_from_start)
+                                                       * 1e9)))
     return path

@@ -23,7 +23,7 @@ from std_srvs.srv import Trigger
 from trajectory_msgs.msg import MultiDOFJointTrajectory
 
 from .common import LATCHED_QOS, run_node
-from .conversions import duration_to_seconds, make_odometry, ns_to_time, trajectory_to_msg
+from .conversions import make_odometry, ns_to_time, stamp_path, trajectory_to_msg
 from .conversions import trajectory_to_path, warm_up_plan_messages
 from .params import declare_parameters
 from ..config_file import route_path
@@ -107,12 +107,9 @@ class TrajectoryPublisherNode(Node):
         if self._encoded is None or self._encoded[0] is not self.reference:
             self._encode()  # (a new path's plan)
         _, msg, path = self._encoded
-        msg.header.stamp = path.header.stamp = ns_to_time(self.start_ns)
+        msg.header.stamp = ns_to_time(self.start_ns)
         self.traj_pub.publish(msg)
-        for ps, pt in zip(path.poses, msg.points):
-            ps.header.stamp = ns_to_time(self.start_ns + int(round(
-                duration_to_seconds(pt.time_from_start) * 1e9)))
-        self.path_pub.publish(path)
+        self.path_pub.publish(stamp_path(path, msg))
         self.get_logger().info(f'trajectory starts at t = {self.start_ns * 1e-9:.3f} s')
 
     def _on_odom(self, msg: Odometry) -> None:
