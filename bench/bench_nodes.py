@@ -154,12 +154,14 @@ def main() -> None:
     latency_table()
 
 
-#: What the demo moves each 10 ms period (topic, subscribers as in the demo: the recorder's
-#: serialized one among them, recorded), counted from its graph: 7 messages, 12 deliveries.
-DEMO_PERIOD = (('/clock', 'clock', 3, False), ('cmd_vel', 'twist', 2, True),
-               ('joint_states', 'joint', 1, True), ('reference/odom', 'odom', 1, True),
-               ('tractor/odom', 'odom', 2, True), ('trailer/odom', 'odom', 3, True),
-               ('/tf', 'tf', 0, False))
+#: What the demo moves each 10 ms period, counted from its graph: 7 messages, 12 deliveries.
+#: (topic, message, subscribers, of them taking bytes, published as bytes): the recorder takes
+#: bytes; so do the plant (cmd_vel) and the controller (odometry), and the plant publishes its
+#: odometry, joint_states and /tf as bytes packed in place (cdr.py, nodes/packed.py).
+DEMO_PERIOD = (('/clock', 'clock', 3, 0, False), ('cmd_vel', 'twist', 2, 2, False),
+               ('joint_states', 'joint', 1, 1, True), ('reference/odom', 'odom', 1, 1, False),
+               ('tractor/odom', 'odom', 2, 2, True), ('trailer/odom', 'odom', 3, 2, True),
+               ('/tf', 'tf', 0, 0, True))
 
 
 def _period_messages() -> dict:
@@ -178,7 +180,8 @@ def _period_messages() -> dict:
     return msgs
 
 
-def transport_ceiling(periods: int = 2000, kind: str = 'events') -> float:
+def transport_ceiling(periods: int = 2000, kind: str = 'events',
+                      as_sent: bool = True) -> float:
     """
     Return the sim s per wall s of moving the demo's messages alone, in lock-step order.
 
@@ -186,7 +189,10 @@ def transport_ceiling(periods: int = 2000, kind: str = 'events') -> float:
     message is published, then the executor spins until every subscriber has it, as the demo's
     causal chain (clock -> control -> plant -> odometry) must. No computation at all.
     ``kind``: the executor ('events' or 'single', ``nodes.common.make_executor``).
+    ``as_sent``: bytes where the demo sends and takes bytes (``DEMO_PERIOD``); else messages
+    everywhere but the recorder (what plain rclpy nodes do).
     """
+    from rclpy.serialization import serialize_message
     msgs = _period_messages()
     context = Context()
     rclpy.init(context=context)
@@ -199,15 +205,16 @@ def transport_ceiling(periods: int = 2000, kind: str = 'events') -> float:
         got[0] += 1
 
     plan = []
-    for topic, kind, subs, reliable in DEMO_PERIOD:
-        if kind not in msgs:
+    for topic, name, subs, raw_subs, packed in DEMO_PERIOD:
+        if name not in msgs:
             continue
-        msg = msgs[kind]
+        msg = msgs[name]
         pub = pub_node.create_publisher(type(msg), topic, 10)
+        if not as_sent:  # the recorder alone takes bytes; every message published as one
+            raw_subs, packed = min(raw_subs, 1 if topic != '/clock' else 0), False
         for i in range(subs):
-            raw = reliable and i == subs - 1  # the recorder's subscription is serialized
-            sub_nodes[i].create_subscription(type(msg), topic, count, 10, raw=raw)
-        plan.append((pub, msg, subs))
+            sub_nodes[i].create_subscription(type(msg), topic, count, 10, raw=i < raw_subs)
+        plan.append((pub, serialize_message(msg) if packed else msg, subs))
     for n in [pub_node] + sub_nodes:
         ex.add_node(n)
     for pub, _, subs in plan:  # every subscription matched before counting
@@ -235,6 +242,7 @@ def demo_speed() -> None:
     simulate(make_controller(ControllerConfig(), sc.reference), sc.q0)
     core = sc.reference.duration / (time.perf_counter() - t0)
     ceilings = {kind: transport_ceiling(kind=kind) for kind in EXECUTORS}
+    plain = {kind: transport_ceiling(kind=kind, as_sent=False) for kind in EXECUTORS}
     ceiling = max(ceilings.values())
     import tempfile
     speeds = {}
@@ -247,8 +255,12 @@ def demo_speed() -> None:
     print(f'| core simulate (1 ms plant) | {core:.1f} | | 1.00 |')
     for kind in EXECUTORS:
         print(f"| transport ceiling, {kind} executor: the demo's messages alone, lock-step "
-              f'order | {ceilings[kind]:.2f} | {ceilings[kind] / ceiling:.2f} | '
+              f'order, as the demo sends them (bytes where it sends bytes) | '
+              f'{ceilings[kind]:.2f} | {ceilings[kind] / ceiling:.2f} | '
               f'{ceilings[kind] / core:.3f} |')
+        print(f'| transport ceiling, {kind} executor, as plain rclpy nodes send them (message '
+              f'objects but for the recorder) | {plain[kind]:.2f} | {plain[kind] / ceiling:.2f} '
+              f'| {plain[kind] / core:.3f} |')
     for kind in EXECUTORS:
         speed, sim = speeds[kind]
         print(f'| demo over topics, recorded (lock-step, {sim:.1f} sim s), {kind} executor | '

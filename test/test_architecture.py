@@ -75,9 +75,9 @@ def test_core_imports_no_ros_and_nothing_of_ours_outside_core():
 
 
 def test_layers_import_one_way():
-    """Layers: apps -> nodes -> analysis -> bag -> decoding, config_file -> core."""
-    rank = {'core': 0, 'decoding': 1, 'config_file': 1, 'bag': 2, 'analysis': 3, 'nodes': 4,
-            'apps': 5}
+    """Layers: apps -> nodes -> analysis -> bag -> decoding, cdr, config_file -> core."""
+    rank = {'core': 0, 'decoding': 1, 'cdr': 1, 'config_file': 1, 'bag': 2, 'analysis': 3,
+            'nodes': 4, 'apps': 5}
     graph, _ = _graph()
     for mod, deps in graph.items():
         layer = mod.split('.')[1] if mod.count('.') else None

@@ -51,11 +51,12 @@ def test_the_config_file_lists_every_parameter_at_its_default_and_nothing_else()
             assert _same(value, p.default), f'{node}: {name} = {value!r}, schema {p.default!r}'
 
 
-@pytest.mark.parametrize('name', ['realistic.yaml', 'stress.yaml'])
+@pytest.mark.parametrize('name', ['realistic.yaml', 'stress.yaml', 'fleet.yaml'])
 def test_the_presets_set_only_parameters_of_their_sections(name):
     data = read_params_file(str(CONFIG.parent / name))
     for section, body in data.items():
-        nodes = NODES if section == '/**' else (section,)
+        node = section.rsplit('/', 1)[-1]  # (/agv2/** or /agv2/<node>: one vehicle's)
+        nodes = NODES if node == '**' else (node,)
         for key, value in body['ros__parameters'].items():
             owners = [n for n in nodes if key in node_params(n)]
             assert owners, f'{name}: {section}: {key} is no parameter of {nodes}'

@@ -26,12 +26,28 @@ def read_params_file(path: str) -> Dict[str, Any]:
     return data
 
 
-def load_params(path: str, node: Optional[str] = None) -> Dict[str, Any]:
-    """Return the ``ros__parameters`` of the ``/**`` section merged with ``node``'s."""
+def section_keys(node: Optional[str] = None, namespace: str = '') -> List[str]:
+    """
+    Return the section names of a params file that apply to ``node`` in ``namespace``.
+
+    In increasing precedence: ``/**``, then (with a namespace) ``/<ns>/**``, then the node's
+    own ``<node>``, ``/**/<node>`` and (with a namespace) ``/<ns>/<node>``. A bare ``<node>``
+    section applies in every namespace (one file for a whole fleet); the namespaced ones give a
+    vehicle its own values.
+    """
+    ns = namespace.strip('/')
+    keys = ['/**'] + ([f'/{ns}/**'] if ns else [])
+    if node is not None:
+        keys += [node, f'/**/{node}'] + ([f'/{ns}/{node}'] if ns else [])
+    return keys
+
+
+def load_params(path: str, node: Optional[str] = None, namespace: str = '') -> Dict[str, Any]:
+    """Return the ``ros__parameters`` of the sections that apply (``section_keys``), merged."""
     data = read_params_file(path)
     merged: Dict[str, Any] = {}
-    for key in ('/**', node):
-        if key is None or key not in data:
+    for key in section_keys(node, namespace):
+        if key not in data:
             continue
         section = data[key]
         if not isinstance(section, dict) or not isinstance(section.get('ros__parameters'), dict):
@@ -87,17 +103,36 @@ def preset_files(preset: str) -> List[str]:
     return files
 
 
-def load_layers(paths: Sequence[str], node: Optional[str] = None) -> Dict[str, Any]:
+def load_layers(paths: Sequence[str], node: Optional[str] = None,
+                namespace: str = '') -> Dict[str, Any]:
     """Merge ``load_params`` of several files in order (later files win, as in ROS)."""
     merged: Dict[str, Any] = {}
     for path in paths:
-        merged.update(load_params(path, node))
+        merged.update(load_params(path, node, namespace))
     return merged
 
 
-def add_plant_arguments(parser: Any, plant_help: str) -> None:
-    """Add ``--plant``, ``--seed`` and ``--params-file`` (the CLIs' way to the parameters)."""
-    parser.add_argument('--plant', choices=PRESETS, default=None, help=plant_help)
+def preset_list(text: str) -> List[str]:
+    """Parse ``realistic,stress,...`` (a fleet's presets, cycled over its vehicles)."""
+    presets = [v.strip() for v in text.split(',')]
+    bad = [v for v in presets if v not in PRESETS]
+    if bad:
+        import argparse
+        raise argparse.ArgumentTypeError(
+            f'plant presets must be among {PRESETS}, got {", ".join(map(repr, bad))}')
+    return presets
+
+
+def add_plant_arguments(parser: Any, plant_help: str, several: bool = False) -> None:
+    """
+    Add ``--plant``, ``--seed`` and ``--params-file`` (the CLIs' way to the parameters).
+
+    ``several``: ``--plant`` takes a comma-separated list of presets (a list, else one name).
+    """
+    if several:
+        parser.add_argument('--plant', type=preset_list, default=None, help=plant_help)
+    else:
+        parser.add_argument('--plant', choices=PRESETS, default=None, help=plant_help)
     parser.add_argument('--seed', type=int, default=None, help='noise seed of the plant')
     parser.add_argument('--params-file', action='append', default=None,
                         help='ROS 2 params file (default: config/tractor_trailer.yaml); repeat '
@@ -110,9 +145,10 @@ def layer_files(plant: Optional[str], params_files: Optional[Sequence[str]]) -> 
     return files or [str(default_params_file())]
 
 
-def node_values(files: Sequence[str], nodes: Sequence[str]) -> Dict[str, Any]:
-    """Merge the values every node in ``nodes`` reads from ``files`` into one mapping."""
+def node_values(files: Sequence[str], nodes: Sequence[str],
+                namespace: str = '') -> Dict[str, Any]:
+    """Merge the values every node in ``nodes`` (in ``namespace``) reads from ``files``."""
     values: Dict[str, Any] = {}
     for node in nodes:
-        values.update(load_layers(files, node))
+        values.update(load_layers(files, node, namespace))
     return values

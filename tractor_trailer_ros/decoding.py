@@ -34,7 +34,11 @@ def yaw(q: Any) -> float:
 
     InputError if a component is not finite or the norm is not within QUATERNION_TOLERANCE of 1.
     """
-    w, x, y, z = float(q.w), float(q.x), float(q.y), float(q.z)
+    return yaw_of(float(q.w), float(q.x), float(q.y), float(q.z))
+
+
+def yaw_of(w: float, x: float, y: float, z: float) -> float:
+    """:func:`yaw` of the quaternion (w, x, y, z)."""
     norm = math.sqrt(w * w + x * x + y * y + z * z) if all(
         math.isfinite(c) for c in (w, x, y, z)) else math.nan
     if not math.isfinite(norm) or abs(norm - 1.0) > QUATERNION_TOLERANCE:
@@ -57,6 +61,12 @@ def planar_pose(msg: Any) -> Tuple[float, float, float]:
     p = msg.pose.pose.position
     _finite('position', (p.x, p.y), MAX_POSITION)
     return float(p.x), float(p.y), yaw(msg.pose.pose.orientation)
+
+
+def odometry_pose(odom: Any) -> Tuple[float, float, float]:
+    """:func:`planar_pose` of a decoded ``cdr.Odom`` (m, m, rad); InputError if untrustworthy."""
+    _finite('position', (odom.x, odom.y), MAX_POSITION)
+    return float(odom.x), float(odom.y), yaw_of(odom.qw, odom.qx, odom.qy, odom.qz)
 
 
 def planar_transform(msg: Any) -> Tuple[float, float, float]:

@@ -10,6 +10,7 @@ import pytest
 import rclpy
 from rclpy.clock import Clock, ClockType
 from rclpy.parameter import Parameter
+from rclpy.serialization import serialize_message
 from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import JointState
 from tractor_trailer_ros.core.planner import paper_reference
@@ -294,15 +295,15 @@ def test_odometry_trigger_commands_once_per_complete_set(ctx, executor, spin, tr
     st = REF.state(0.0, D)
     for k in range(1, 4):
         stamp = ns_to_time(k * 10_000_000)
-        node._on_trailer(make_odometry(stamp, 'odom', 'trailer_link', st.x, st.y, st.theta,
-                                       0.0, 0.0))
+        node._on_trailer(serialize_message(make_odometry(  # (the node takes odometry as CDR)
+            stamp, 'odom', 'trailer_link', st.x, st.y, st.theta, 0.0, 0.0)))
         n_after_trailer = len(sent)
-        node._on_tractor(make_odometry(stamp, 'odom', 'base_link', st.x + D, st.y, st.phi,
-                                       0.0, 0.0))
+        node._on_tractor(serialize_message(make_odometry(
+            stamp, 'odom', 'base_link', st.x + D, st.y, st.phi, 0.0, 0.0)))
         assert n_after_trailer == (k - 1 if trigger == 'odometry' else 0)
         assert len(sent) == (k if trigger == 'odometry' else 0)
-    node._on_tractor(make_odometry(ns_to_time(30_000_000), 'odom', 'base_link', st.x + D, st.y,
-                                   st.phi, 0.0, 0.0))
+    node._on_tractor(serialize_message(make_odometry(
+        ns_to_time(30_000_000), 'odom', 'base_link', st.x + D, st.y, st.phi, 0.0, 0.0)))
     assert len(sent) == (3 if trigger == 'odometry' else 0)  # the same instant again: no step
     feed = Feeder(ctx, executor)  # the timer still runs the loop (here: zero, no plan)
     feed.odom = False
@@ -400,3 +401,21 @@ def test_a_slowed_plan_is_published_as_tracked_on_reference_active(ctx, executor
     for t in (0.3, 2.0, 7.5, 11.0):
         a, b = got.sample(t), tracked.sample(t)
         assert a.z == pytest.approx(b.z, abs=1e-4) and a.dz == pytest.approx(b.dz, abs=1e-4)
+
+
+def test_undecodable_odometry_bytes_are_rejected_and_counted(ctx, executor):
+    """Odometry arrives as CDR bytes: garbage is a rejected input with its reason, no step."""
+    node = _controller(ctx, executor, trigger='odometry')
+    sent = []
+    node.publish = lambda v, w, now_ns=None: sent.append((v, w))
+    lines = []
+    node._reject = lambda name, reason: (lines.append((name, reason)),
+                                         node.supervisor.rejected_input(name, reason))
+    good = serialize_message(make_odometry(ns_to_time(10_000_000), 'odom', 'trailer_link',
+                                           0.0, 0.0, 0.0, 0.0, 0.0))
+    node._on_trailer(good[:40])
+    node._on_tractor(b'\x00\x00\x00\x00' + good[4:])
+    assert [n for n, _ in lines] == ['trailer/odom', 'tractor/odom']
+    assert all(r.startswith('undecodable Odometry: ') for _, r in lines)
+    assert 'big-endian' in lines[1][1]
+    assert node.counts['rejected_inputs'] == 2 and sent == []

@@ -3,14 +3,17 @@
 
 Each vehicle is a trajectory publisher, a flatness controller and a plant simulator in its own
 namespace (``/agv3/cmd_vel``, ``/agv3/trailer/odom``, ...), with its own plan: the paper's
-S-curve shifted ``--spacing`` m east per vehicle. The vehicles are shared out over
-``--processes`` worker processes (default: one per CPU, at most N), each spinning its nodes on
-one executor; ``--record DIR`` records every vehicle into one bag. When every vehicle has
-reached its goal, or given up, or ``--timeout`` wall
-seconds have passed, it prints one line per vehicle (goal error, position RMS against its plan,
-control periods missed) and exits 0 when all reached their goals; ``--json`` prints one object
-with an entry per vehicle (``namespace``, ``goal_error`` m, ``position_rms`` m,
-``missed_periods``, ``status``) and the workers' CPU time.
+S-curve shifted ``--spacing`` m east per vehicle, or a ``route_file`` set for it. Its parameters
+are layered by ``vehicle_params``: a plant preset per vehicle (``--plant realistic,stress``,
+cycled), ``config/fleet.yaml`` (controllers on ``trigger: odometry``), then ``--params-file``,
+whose ``/agv<i>/**`` sections set one vehicle. The vehicles are shared out over ``--processes``
+worker processes (default: one per CPU, at most N), each spinning its nodes on one executor;
+``--record DIR`` records every vehicle into one bag. When every vehicle has reached its goal, or
+given up, or ``--timeout`` wall seconds have passed, it prints one line per vehicle (goal error,
+position RMS against its plan, control periods missed) and exits 0 when all reached their
+goals; ``--json`` prints one object with an entry per vehicle (``namespace``, ``goal_error`` m,
+``position_rms`` m, ``missed_periods``, ``missed_at`` [steady s, gap s], ``status``, ``plant``,
+``trigger``) and the workers' CPU time.
 
 Usage: ``ros2 run tractor_trailer_ros fleet --vehicles 5 [--plant realistic] [--json]``
 """
@@ -27,14 +30,36 @@ import tempfile
 import time
 from typing import Any, Dict, List, Optional
 
-from ..config_file import add_plant_arguments, ConfigError, layer_files, node_values
+from ..config_file import (add_plant_arguments, config_file, ConfigError, default_params_file,
+                           node_values, preset_files)
 from ..core.parameters import NODES
 from ..nodes.common import EXECUTORS
 
 
-def worker(indices: List[int], params: Dict[str, Any], spacing: float, timeout: float,
-           executor: str = 'events') -> List[Dict[str, Any]]:
-    """Run the vehicles ``indices`` (1-based) in this process; return one result each."""
+def vehicle_params(i: int, presets: Optional[List[str]] = None,
+                   params_files: Optional[List[str]] = None,
+                   seed: Optional[int] = None) -> Dict[str, Any]:
+    """
+    Return the parameter values of vehicle ``i`` (1-based, namespace ``/agv<i>``).
+
+    Layers, later winning: the default params file, the vehicle's plant preset (``presets``
+    cycled over the vehicles), ``config/fleet.yaml``, then ``params_files``; in each file the
+    sections ``/**``, ``/agv<i>/**``, the node's and ``/agv<i>/<node>`` (``section_keys``). The
+    plant's noise seed is ``seed`` (or the files' ``noise_seed``) + i.
+    """
+    preset = presets[(i - 1) % len(presets)] if presets else None
+    files = (preset_files(preset) if preset else [str(default_params_file())]) + [
+        str(config_file('fleet.yaml'))] + list(params_files or [])
+    values = node_values(files, NODES, namespace=f'agv{i}')
+    base = int(values.get('noise_seed', 0)) if seed is None else seed
+    values['noise_seed'] = base + i
+    values['plant_preset'] = preset or 'ideal'
+    return values
+
+
+def worker(indices: List[int], params_of: Dict[int, Dict[str, Any]], spacing: float,
+           timeout: float, executor: str = 'events') -> List[Dict[str, Any]]:
+    """Run the vehicles ``indices`` (1-based), with ``params_of[i]`` each; one result each."""
     import numpy as np
     import rclpy
     from rclpy.context import Context
@@ -45,10 +70,11 @@ def worker(indices: List[int], params: Dict[str, Any], spacing: float, timeout: 
     ex = make_executor(executor, ctx)
     systems = []
     for i in indices:
-        p = dict(params, noise_seed=int(params.get('noise_seed', 0)) + i)
+        p = params_of[i]
         systems.append(build_system(ctx, 'paper-consistent', p, namespace=f'agv{i}',
                                     publish_clock=False, sim_time=False,
-                                    offset=(spacing * (i - 1), 0.0), start_delay=1.0))
+                                    offset=(spacing * (i - 1), 0.0), start_delay=1.0,
+                                    route=p.get('route_file') or None))
     for s in systems:
         for n in s.nodes:
             ex.add_node(n)
@@ -80,10 +106,12 @@ def worker(indices: List[int], params: Dict[str, Any], spacing: float, timeout: 
             ref = s.trajectory.reference
             end = ref.sample(ref.duration).z
             q = s.plant.q
-            out.append({'namespace': f'/agv{i}',
+            out.append({'namespace': f'/agv{i}', 'plant': params_of[i]['plant_preset'],
+                        'trigger': params_of[i].get('trigger', 'timer'),
                         'goal_error': float(math.hypot(q[0] - end[0], q[1] - end[1])),
                         'position_rms': float(np.sqrt(sq[k] / count[k])) if count[k] else None,
                         'missed_periods': s.controller.missed_periods,
+                        'missed_at': [list(m) for m in s.controller.missed_log],
                         'status': s.controller.supervisor.status.message,
                         'reached': s.controller.supervisor.status.message.startswith(
                             'goal reached')})
@@ -120,7 +148,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument('--vehicles', type=int, default=3, help='N (namespaces /agv1 ... /agvN)')
     p.add_argument('--processes', type=int, default=None,
                    help='worker processes (default: one per CPU, at most N)')
-    add_plant_arguments(p, 'plant preset of every vehicle (vehicle i: noise seed + i)')
+    add_plant_arguments(p, 'plant presets, comma-separated, cycled over the vehicles '
+                        '(e.g. realistic,stress; vehicle i: noise seed + i)', several=True)
     p.add_argument('--spacing', type=float, default=8.0, help='east offset per vehicle (m)')
     p.add_argument('--timeout', type=float, default=120.0, help='wall seconds')
     p.add_argument('--json', action='store_true')
@@ -140,15 +169,15 @@ def main(argv: Optional[List[str]] = None) -> int:
     try:
         if args.vehicles < 1:
             raise ValueError('--vehicles must be at least 1')
-        params = node_values(layer_files(args.plant, args.params_file), NODES)
-        if args.seed is not None:
-            params['noise_seed'] = args.seed
+        indices = ([int(v) for v in args.worker.split(',')] if args.worker is not None
+                   else list(range(1, args.vehicles + 1)))
+        params_of = {i: vehicle_params(i, args.plant, args.params_file, args.seed)
+                     for i in indices}  # (every file read and checked before a worker starts)
     except (ConfigError, ValueError) as exc:
         print(f'fleet: error: {exc}', file=sys.stderr)
         return 1
     if args.worker is not None:  # one worker process: its vehicles' results as JSON
-        indices = [int(v) for v in args.worker.split(',')]
-        print(json.dumps(worker(indices, params, args.spacing, args.timeout, args.executor)))
+        print(json.dumps(worker(indices, params_of, args.spacing, args.timeout, args.executor)))
         return 0
     n_proc = max(1, min(args.vehicles, args.processes or os.cpu_count() or 1))
     groups = [list(range(k + 1, args.vehicles + 1, n_proc)) for k in range(n_proc)]

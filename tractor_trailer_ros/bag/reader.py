@@ -1,6 +1,5 @@
 """Read rosbag2 bags with rosbags; scan the records of cut-off or unclosed MCAP files."""
 
-from collections import namedtuple
 from dataclasses import dataclass, field
 from pathlib import Path
 import struct
@@ -10,6 +9,7 @@ from rosbags.rosbag2 import Reader
 from rosbags.typesys import get_types_from_msg, get_typestore, Stores
 
 from .columns import ColumnsError, read_columns
+from ..cdr import decode_odometry, Odom  # noqa: F401 - Odom: re-exported for callers
 
 
 class BagError(Exception):
@@ -24,38 +24,6 @@ class BagContents:
     types: Dict[str, str]
     complete: bool = True
     notes: List[str] = field(default_factory=list)
-
-
-_TIME = struct.Struct('<iI')
-_U32 = struct.Struct('<I')
-_POSE = struct.Struct('<7d')
-_TWIST = struct.Struct('<6d')
-
-
-#: The fields of a nav_msgs/Odometry that the analysis uses (SI units, stamp in ns).
-Odom = namedtuple('Odom', 'stamp_ns frame_id child_frame_id x y z qx qy qz qw vx vy vz wx wy wz')
-
-
-def decode_odometry(raw: bytes) -> Odom:
-    """
-    Decode a CDR (little-endian) nav_msgs/Odometry into an Odom, skipping the covariances.
-
-    Many times faster than a full deserialisation, which also builds both 6 x 6 covariances.
-    Raises ValueError for big-endian data.
-    """
-    if raw[1] != 1:
-        raise ValueError('big-endian CDR')
-    b = memoryview(raw)[4:]
-    sec, nsec = _TIME.unpack_from(b, 0)
-    (n1,) = _U32.unpack_from(b, 8)
-    frame = bytes(b[12:12 + n1 - 1]).decode()
-    pos = (12 + n1 + 3) & ~3
-    (n2,) = _U32.unpack_from(b, pos)
-    child = bytes(b[pos + 4:pos + 4 + n2 - 1]).decode()
-    pos = (pos + 4 + n2 + 7) & ~7
-    pose = _POSE.unpack_from(b, pos)
-    twist = _TWIST.unpack_from(b, pos + 8 * (7 + 36))
-    return Odom(sec * 1_000_000_000 + nsec, frame, child, *pose, *twist)
 
 
 def _decoder(store: Any, msgtype: str) -> Any:

@@ -45,6 +45,7 @@ except ImportError:  # pragma: no cover - depends on the install
 from .common import LATCHED_QOS, run_node
 from .conversions import make_twist, ns_to_time, retimed_trajectory, warm_up_plan_messages
 from .params import declare_parameters, validated_update
+from ..cdr import CdrError, decode_odometry
 from ..core.controllers import Controller, ControllerConfig, make_controller, MpcController
 from ..core.controllers.mpc import POOL, settings_of
 from ..core.estimation import HITCH, StateEstimator, TRACTOR, TRAILER
@@ -54,7 +55,7 @@ from ..core.plant import Drive
 from ..core.supervisor import Decision, Level, SafetyLimits, SATURATED, Status, Supervisor
 from ..core.supervisor import TRACKING
 from ..core.timescale import TimeScaled
-from ..decoding import InputError, joint_position, planar_pose, planar_transform, stamp_ns
+from ..decoding import InputError, joint_position, odometry_pose, planar_transform, stamp_ns
 from ..decoding import trajectory_from_msg
 
 
@@ -98,6 +99,9 @@ class FlatnessControllerNode(Node):
         #: Control periods missed while tracking: a step more than one period late (steady
         #: clock; meaningful on the wall clock).
         self.missed_periods = 0
+        #: The latest misses: (steady time the late step came, its gap since the last step),
+        #: both in s, CLOCK_MONOTONIC (so they line up with other processes' stalls).
+        self.missed_log: Deque[tuple] = deque(maxlen=1000)
         self.cmd_pub = self.create_publisher(
             TwistStamped if self.p['cmd_stamped'] else Twist, 'cmd_vel', 10)
         self._cmd_msg = make_twist(0.0, 0.0, ns_to_time(0) if self.p['cmd_stamped'] else None,
@@ -119,8 +123,8 @@ class FlatnessControllerNode(Node):
             self.create_subscription(TFMessage, '/tf', self._on_tf, 100)
         for name in self.estimator.required:
             msg_type, cb = callbacks[name]
-            if not (from_tf and name in (TRAILER, TRACTOR)):
-                self.create_subscription(msg_type, name, cb, 10)
+            if not (from_tf and name in (TRAILER, TRACTOR)):  # odometry as bytes (_on_odometry)
+                self.create_subscription(msg_type, name, cb, 10, raw=msg_type is Odometry)
         self.create_subscription(MultiDOFJointTrajectory, 'reference/trajectory',
                                  self._on_trajectory, LATCHED_QOS)
         self.add_on_set_parameters_callback(self._on_set_parameters)
@@ -191,8 +195,9 @@ class FlatnessControllerNode(Node):
         line = self.supervisor.rejected_input(name, reason)
         self.get_logger().error(line, throttle_duration_sec=1.0)
 
-    def _take(self, name: str, values: tuple, msg: Any) -> None:
-        self.estimator.update(name, values, stamp_ns(msg) * 1e-9)
+    def _take(self, name: str, values: tuple, stamp: int) -> None:
+        """Take a measurement ``values`` of input ``name`` stamped ``stamp`` (ns)."""
+        self.estimator.update(name, values, stamp * 1e-9)
         self.supervisor.received_input(name, time.monotonic())
         if self.p['trigger'] == 'odometry':
             stamp = self.estimator.complete_set()
@@ -200,17 +205,23 @@ class FlatnessControllerNode(Node):
                 self._triggered_stamp = stamp
                 self._tick(triggered=True)
 
-    def _on_trailer(self, msg: Odometry) -> None:
+    def _on_odometry(self, name: str, raw: bytes) -> None:
+        """Take an Odometry as bytes (cdr.py: no message objects on the control path)."""
         try:
-            self._take(TRAILER, planar_pose(msg), msg)
+            odom = decode_odometry(raw)
+        except CdrError as exc:
+            self._reject(name, f'undecodable Odometry: {exc}')
+            return
+        try:
+            self._take(name, odometry_pose(odom), odom.stamp_ns)
         except InputError as exc:
-            self._reject(TRAILER, str(exc))
+            self._reject(name, str(exc))
 
-    def _on_tractor(self, msg: Odometry) -> None:
-        try:
-            self._take(TRACTOR, planar_pose(msg), msg)
-        except InputError as exc:
-            self._reject(TRACTOR, str(exc))
+    def _on_trailer(self, raw: bytes) -> None:
+        self._on_odometry(TRAILER, raw)
+
+    def _on_tractor(self, raw: bytes) -> None:
+        self._on_odometry(TRACTOR, raw)
 
     def _on_tf(self, msg: Any) -> None:
         frames = {self.p['trailer_frame_id']: TRAILER, self.p['base_frame_id']: TRACTOR}
@@ -219,13 +230,13 @@ class FlatnessControllerNode(Node):
             if name is None or tr.header.frame_id != self.p['frame_id']:
                 continue
             try:
-                self._take(name, planar_transform(tr), tr)
+                self._take(name, planar_transform(tr), stamp_ns(tr))
             except InputError as exc:
                 self._reject(f'/tf {tr.child_frame_id}', str(exc))
 
     def _on_joints(self, msg: JointState) -> None:
         try:
-            self._take(HITCH, (joint_position(msg, self.p['hitch_joint']),), msg)
+            self._take(HITCH, (joint_position(msg, self.p['hitch_joint']),), stamp_ns(msg))
         except KeyError:
             return  # another joint's message
         except InputError as exc:
@@ -308,6 +319,7 @@ class FlatnessControllerNode(Node):
         gap = now_m - self._last_step
         if self.supervisor.started and math.isfinite(gap) and gap > 2.0 * self.config.dt:
             self.missed_periods += int(gap / self.config.dt) - 1
+            self.missed_log.append((now_m, gap))
         self._last_step = now_m
         now_ns = self.get_clock().now().nanoseconds
         t = (now_ns - self.start_ns) * 1e-9

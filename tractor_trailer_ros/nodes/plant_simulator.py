@@ -29,11 +29,12 @@ except ImportError:  # pragma: no cover - depends on the install
 
 from .common import run_node
 from .conversions import make_odometry, make_transform, ns_to_time
+from .packed import odometry_packer, PackedMessage
 from .params import declare_parameters
+from ..cdr import CdrError, decode_twist
 from ..core.model import check_positive
 from ..core.parameters import PLANT
 from ..core.plant import Measurement, Plant, PlantConfig
-from ..decoding import twist_command
 
 #: The simulated drive saturates |v| (m/s) and |omega| (rad/s) here, as a real one would.
 INPUT_LIMIT = 100.0
@@ -59,17 +60,33 @@ class PlantSimulatorNode(Node):
         self._cmd_since_step = False
         self._stopped_for_timeout = False
         msg_type = TwistStamped if self.p['cmd_stamped'] else Twist
-        self.create_subscription(msg_type, 'cmd_vel', self._on_cmd, 10)
+        # cmd_vel as bytes: two numbers (and the stamp) read straight from the CDR (cdr.py)
+        self.create_subscription(msg_type, 'cmd_vel', self._on_cmd_raw, 10, raw=True)
+        # every period's messages keep their layout: packed in place (packed.py)
+        frame, trailer, tractor = (self.p['frame_id'], self.p['trailer_frame_id'],
+                                   self.p['tractor_frame_id'])
         self.trailer_pub = self.create_publisher(Odometry, 'trailer/odom', 10)
-        self._trailer_msg, self._tractor_msg = Odometry(), Odometry()  # filled every period
+        self._trailer_bytes = odometry_packer(
+            make_odometry(ns_to_time(0), frame, trailer, 0.0, 0.0, 0.0, 0.0, 0.0))
         self.tractor_pub = self.create_publisher(Odometry, 'tractor/odom', 10)
+        self._tractor_bytes = odometry_packer(
+            make_odometry(ns_to_time(0), frame, tractor, 0.0, 0.0, 0.0, 0.0, 0.0))
         self.joint_pub = self.create_publisher(JointState, 'joint_states', 10)
+        self._joint_bytes = PackedMessage(
+            JointState(name=[self.p['hitch_joint']], position=[0.0], velocity=[0.0]),
+            ['header.stamp'], ['position[0]', 'velocity[0]'])
         self.tf_pub = None
         if self.p['publish_tf']:
             if TFMessage is None:
                 self.get_logger().info('tf2_msgs is not installed: not publishing /tf')
             else:
                 self.tf_pub = self.create_publisher(TFMessage, '/tf', 100)
+                self._tf_bytes = PackedMessage(TFMessage(transforms=[
+                    make_transform(ns_to_time(0), frame, body, 0.0, 0.0, 0.0)
+                    for body in (tractor, trailer)]),
+                    ['transforms[0].header.stamp', 'transforms[1].header.stamp'],
+                    [f'transforms[{k}].transform.{f}' for k in (0, 1) for f in (
+                        'translation.x', 'translation.y', 'rotation.z', 'rotation.w')])
         self.owns_clock = bool(self.p['publish_clock'])
         if self.owns_clock:
             if self.get_parameter('use_sim_time').value:
@@ -94,8 +111,17 @@ class PlantSimulatorNode(Node):
             + ('publishing /clock' if self.owns_clock else 'following the node clock'))
 
     # -- inputs -------------------------------------------------------------------------
-    def _on_cmd(self, msg: object) -> None:
-        v, w = twist_command(msg)
+    def _on_cmd_raw(self, raw: bytes) -> None:
+        try:
+            stamp, v, w = decode_twist(raw, self.p['cmd_stamped'])
+        except CdrError as exc:
+            self.rejected += 1
+            self.get_logger().error(f'cmd_vel ignored: {exc}', throttle_duration_sec=1.0)
+            return
+        self._command(v, w, stamp)
+
+    def _command(self, v: float, w: float, stamp: Optional[int]) -> None:
+        """Hold (v, omega) (m/s, rad/s); ``stamp`` (ns) of a TwistStamped, else None."""
         if not (math.isfinite(v) and math.isfinite(w)):
             self.rejected += 1
             self.get_logger().error('non-finite cmd_vel ignored', throttle_duration_sec=1.0)
@@ -111,8 +137,7 @@ class PlantSimulatorNode(Node):
         self.cmd_count += 1
         # Lock-step: a TwistStamped counts only if computed for the state now published (a late
         # command for an older state would make the loop slip one step); a Twist always counts.
-        if not isinstance(msg, TwistStamped) or \
-                msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec >= self.sim_ns:
+        if stamp is None or stamp >= self.sim_ns:
             self._cmd_since_step = True
         self._stopped_for_timeout = False
 
@@ -166,26 +191,18 @@ class PlantSimulatorNode(Node):
             self._send(m)
 
     def _send(self, m: Measurement) -> None:
-        stamp = ns_to_time(int(round(m.stamp * 1e9)))
-        frame = self.p['frame_id']
+        stamp = int(round(m.stamp * 1e9))
         x, y, theta = m.trailer
-        self.trailer_pub.publish(make_odometry(stamp, frame, self.p['trailer_frame_id'], x, y,
-                                               theta, m.trailer_speed, m.trailer_rate,
-                                               self._trailer_msg))
+        sz, cz = math.sin(0.5 * theta), math.cos(0.5 * theta)
+        self.trailer_pub.publish(self._trailer_bytes.pack(stamp, x, y, sz, cz, m.trailer_speed,
+                                                          m.trailer_rate))
         px, py, phi = m.tractor
+        pz, pw = math.sin(0.5 * phi), math.cos(0.5 * phi)
         v, w = m.tractor_twist
-        self.tractor_pub.publish(make_odometry(stamp, frame, self.p['tractor_frame_id'], px, py,
-                                               phi, v, w, self._tractor_msg))
-        js = JointState()
-        js.header.stamp = stamp
-        js.name = [self.p['hitch_joint']]
-        js.position = [m.hitch]
-        js.velocity = [w - m.trailer_rate]
-        self.joint_pub.publish(js)
+        self.tractor_pub.publish(self._tractor_bytes.pack(stamp, px, py, pz, pw, v, w))
+        self.joint_pub.publish(self._joint_bytes.pack(stamp, m.hitch, w - m.trailer_rate))
         if self.tf_pub is not None:
-            self.tf_pub.publish(TFMessage(transforms=[
-                make_transform(stamp, frame, self.p['tractor_frame_id'], px, py, phi),
-                make_transform(stamp, frame, self.p['trailer_frame_id'], x, y, theta)]))
+            self.tf_pub.publish(self._tf_bytes.pack(stamp, px, py, pz, pw, x, y, sz, cz))
 
 
 def main(args: Optional[list] = None) -> int:

@@ -1,0 +1,95 @@
+"""
+CDR bytes of the control loop's messages, read without building message objects.
+
+rclpy turns every message it delivers into nested Python objects: an Odometry is eleven
+constructors (header, pose, covariances, twist, ...), about 40 us, more than the control law.
+The nodes take their odometry and cmd_vel as serialized bytes (``raw=True``) and read the few
+numbers they use here, from the layout of XCDR1 (what rmw_fastrtps and rmw_cyclonedds send):
+a 4-byte encapsulation header, then each field aligned to its size counted from after that
+header; a string is a uint32 length (with its NUL) and the bytes. Big-endian data (never sent
+by either on x86 or ARM) and anything malformed raise :class:`CdrError`. The bag reader uses
+the same decoder. Imports no message package.
+"""
+
+from collections import namedtuple
+import struct
+from typing import Any, Optional, Tuple
+
+_TIME = struct.Struct('<iI')
+_U32 = struct.Struct('<I')
+_POSE = struct.Struct('<7d')
+_TWIST = struct.Struct('<6d')
+_ODOM_TAIL = 8 * (7 + 36 + 6 + 36)  # pose, covariance, twist, covariance (float64)
+#: The longest frame name taken (bytes); a longer one is no frame name but corrupt data.
+MAX_STRING = 4096
+
+#: The fields of a nav_msgs/Odometry that the package uses (SI units, stamp in ns).
+Odom = namedtuple('Odom', 'stamp_ns frame_id child_frame_id x y z qx qy qz qw vx vy vz wx wy wz')
+
+
+class CdrError(ValueError):
+    """Bytes that are no little-endian XCDR1 message of the expected type."""
+
+
+def _body(raw: Any) -> memoryview:
+    if len(raw) < 4 or raw[0] != 0 or raw[1] not in (0, 1):
+        raise CdrError('no CDR encapsulation header')
+    if raw[1] != 1:
+        raise CdrError('big-endian CDR')
+    return memoryview(raw)[4:]
+
+
+def _string(b: memoryview, pos: int) -> Tuple[str, int]:
+    """Read the string at ``pos`` (aligned to 4 first); return it and the position after it."""
+    pos = (pos + 3) & ~3
+    if pos + 4 > len(b):
+        raise CdrError('truncated string length')
+    (n,) = _U32.unpack_from(b, pos)
+    if n == 0:  # (some writers send an empty string as length 0, no NUL)
+        return '', pos + 4
+    if n > MAX_STRING or pos + 4 + n > len(b) or b[pos + 3 + n] != 0:
+        raise CdrError(f'bad string of length {n}')
+    try:
+        text = bytes(b[pos + 4:pos + 3 + n]).decode()
+    except UnicodeDecodeError:
+        raise CdrError('string is not UTF-8') from None
+    return text, pos + 4 + n
+
+
+def decode_odometry(raw: Any) -> Odom:
+    """Decode a nav_msgs/Odometry into an Odom, skipping the covariances; CdrError if bad."""
+    b = _body(raw)
+    if len(b) < 8:
+        raise CdrError('truncated header')
+    sec, nsec = _TIME.unpack_from(b, 0)
+    frame, pos = _string(b, 8)
+    child, pos = _string(b, pos)
+    pos = (pos + 7) & ~7
+    if pos + _ODOM_TAIL > len(b):
+        raise CdrError(f'Odometry of {len(raw)} bytes is truncated')
+    pose = _POSE.unpack_from(b, pos)
+    twist = _TWIST.unpack_from(b, pos + 8 * (7 + 36))
+    return Odom(sec * 1_000_000_000 + nsec, frame, child, *pose, *twist)
+
+
+def decode_twist(raw: Any, stamped: bool) -> Tuple[Optional[int], float, float]:
+    """
+    Decode a geometry_msgs/Twist (or TwistStamped): (stamp ns or None, linear.x, angular.z).
+
+    CdrError if the bytes are not one.
+    """
+    b = _body(raw)
+    stamp = None
+    pos = 0
+    if stamped:
+        if len(b) < 8:
+            raise CdrError('truncated header')
+        sec, nsec = _TIME.unpack_from(b, 0)
+        stamp = sec * 1_000_000_000 + nsec
+        _, pos = _string(b, 8)
+        pos = (pos + 7) & ~7
+    if pos + 48 > len(b):
+        raise CdrError(f"{'TwistStamped' if stamped else 'Twist'} of {len(raw)} bytes is "
+                       'truncated')
+    lx, _, _, _, _, az = _TWIST.unpack_from(b, pos)
+    return stamp, lx, az
