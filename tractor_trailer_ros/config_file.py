@@ -1,5 +1,6 @@
 """Read this package's ROS 2 params files (``config/*.yaml``) without ROS, for ``simulate``."""
 
+import argparse
 from pathlib import Path
 from typing import Any, Dict, List, Optional, Sequence
 
@@ -117,7 +118,6 @@ def preset_list(text: str) -> List[str]:
     presets = [v.strip() for v in text.split(',')]
     bad = [v for v in presets if v not in PRESETS]
     if bad:
-        import argparse
         raise argparse.ArgumentTypeError(
             f'plant presets must be among {PRESETS}, got {", ".join(map(repr, bad))}')
     return presets

@@ -76,12 +76,6 @@ def planar_transform(msg: Any) -> Tuple[float, float, float]:
     return float(p.x), float(p.y), yaw(msg.transform.rotation)
 
 
-def twist_command(msg: Any) -> Tuple[float, float]:
-    """Return (v, omega) = (linear.x, angular.z) of a Twist or TwistStamped (m/s, rad/s)."""
-    tw = msg.twist if hasattr(msg, 'header') else msg
-    return float(tw.linear.x), float(tw.angular.z)
-
-
 def joint_position(msg: Any, joint: str) -> float:
     """
     Position of ``joint`` in a JointState (rad); KeyError if absent, InputError if bad.

@@ -64,7 +64,6 @@ class PackedMessage:
         for k, path in enumerate(fields):
             (pos,) = self._find(raw, _F64.pack(self._mark(k)), 1, path)
             self._field_at.append(pos)
-        self.type = type(prototype)
 
     @staticmethod
     def _mark(k: int) -> float:
