@@ -19,6 +19,7 @@ import numpy as np
 import rclpy
 from rclpy.context import Context
 from rclpy.parameter import Parameter
+from rclpy.task import Future
 
 from .analyze import report_of
 from ..analysis.analyze import Analysis, analyze
@@ -147,6 +148,13 @@ def _ended(system: System) -> bool:
         ('goal reached', 'goal not reached', 'finished'))
 
 
+def _finished(system: System, tail: float) -> bool:
+    """Tell whether the plant is ``tail`` s past the trajectory's end and the controller done."""
+    t = system.trajectory
+    return t.start_ns is not None and system.plant.sim_ns >= (
+        t.start_ns + int((t.reference.duration + tail) * 1e9)) and _ended(system)
+
+
 def spin_until_finished(executor: Any, systems: List[System],
                         wall_timeout: float = 120.0, tail: float = 0.05) -> bool:
     """
@@ -154,19 +162,23 @@ def spin_until_finished(executor: Any, systems: List[System],
 
     And until the controller is done (``_ended``): with ``goal_tolerance`` it drives on after
     the plan until it has reached the goal or given up; ``fit_plan`` may have slowed the plan.
+    The check runs after each plant step (in the lock-step causal chain, so at the same step on
+    every executor) and the executor spins in C++ between checks.
     """
-    deadline = time.monotonic() + wall_timeout
-    while time.monotonic() < deadline:
-        executor.spin_once(timeout_sec=0.05)
-        done = True
+    done = Future()
+
+    def check() -> None:
+        if not done.done() and all(_finished(s, tail) for s in systems):
+            done.set_result(True)
+
+    for s in systems:
+        s.plant.step_listeners.append(check)
+    try:
+        executor.spin_until_future_complete(done, timeout_sec=wall_timeout)
+    finally:
         for s in systems:
-            t = s.trajectory
-            if t.start_ns is None or t.get_clock().now().nanoseconds < (
-                    t.start_ns + int((t.reference.duration + tail) * 1e9)) or not _ended(s):
-                done = False
-        if done:
-            return True
-    return False
+            s.plant.step_listeners.remove(check)
+    return done.done()
 
 
 def run(scenario: str = 'paper', params: Optional[dict] = None, output_dir: str = 'bags',

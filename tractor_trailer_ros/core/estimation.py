@@ -16,7 +16,7 @@ from typing import Deque, Dict, Optional, Tuple
 
 import numpy as np
 
-from .model import check_positive, hitch_angle, rk4_step
+from .model import check_positive, hitch_angle, rk4_scalar
 from .plant import Drive
 
 TRAILER, TRACTOR, HITCH = 'trailer/odom', 'tractor/odom', 'joint_states'
@@ -130,14 +130,14 @@ class StateEstimator:
             return q
         n = max(1, int(math.ceil(span / self.step - 1e-9)))
         h = span / n
-        if not self.commands:  # no history: the last command, as an ideal drive would
-            for _ in range(n):
-                q = rk4_step(q, drive.step(self.last_u, h), self.d, h)
-            return q
+        x, y, phi, theta = (float(v) for v in q)
+        d = self.d
         for k in range(n):
-            u = drive.step(self._u_at(t0 + k * h), h)
-            q = rk4_step(q, u, self.d, h)
-        return q
+            # no history: the last command, as an ideal drive would
+            cv, cw = self.last_u if not self.commands else self._u_at(t0 + k * h)
+            v, w = drive.advance(float(cv), float(cw), h)
+            x, y, phi, theta = rk4_scalar(x, y, phi, theta, v, w, d, h)
+        return np.array([x, y, phi, theta])
 
     def _correct(self) -> None:
         m = self.measured()
@@ -167,7 +167,5 @@ class StateEstimator:
             q, stamp = self.measured()
         lag = now - stamp
         if self.predict_latency and 0.0 < lag <= self.max_prediction:
-            drive = Drive(*self.drive.limits, self.drive.lag)
-            drive.limited, drive.actual = self.drive.limited.copy(), self.drive.actual.copy()
-            q = self._predict(q, drive, stamp, now)
+            q = self._predict(q, self.drive.copy(), stamp, now)
         return q

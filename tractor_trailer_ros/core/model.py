@@ -44,27 +44,35 @@ def rk4_step(q: np.ndarray, u: np.ndarray, d: float, dt: float) -> np.ndarray:
     """
     Advance model (1) by one classical Runge-Kutta step of ``dt`` s with ``u`` held.
 
-    In scalars (the rates depend on phi and theta only), in the same order of operations as
-    ``dynamics`` on arrays, so the result is the same to the bit, at a third of the cost.
+    In scalars (``rk4_scalar``), in the same order of operations as ``dynamics`` on arrays, so
+    the result is the same to the bit, at a third of the cost.
     """
-    x, y, phi, theta = float(q[0]), float(q[1]), float(q[2]), float(q[3])
-    v, omega = float(u[0]), float(u[1])
+    return np.array(rk4_scalar(float(q[0]), float(q[1]), float(q[2]), float(q[3]),
+                               float(u[0]), float(u[1]), d, dt))
+
+
+def rk4_scalar(x: float, y: float, phi: float, theta: float, v: float, omega: float, d: float,
+               dt: float) -> Tuple[float, float, float, float]:
+    """``rk4_step`` on floats: (x, y, phi, theta) (m, m, rad, rad) after ``dt`` s of (v, omega)."""
     cos, sin = math.cos, math.sin
-
-    def rates(p: float, t: float) -> Tuple[float, float, float]:
-        c = v * cos(p - t)
-        return c * cos(t), c * sin(t), v * sin(p - t) / d
-
     h = 0.5 * dt
-    x1, y1, t1 = rates(phi, theta)
-    x2, y2, t2 = rates(phi + h * omega, theta + h * t1)
-    x3, y3, t3 = rates(phi + h * omega, theta + h * t2)
-    x4, y4, t4 = rates(phi + dt * omega, theta + dt * t3)
+    p2 = phi + h * omega
+    c = v * cos(phi - theta)
+    x1, y1, t1 = c * cos(theta), c * sin(theta), v * sin(phi - theta) / d
+    tt = theta + h * t1
+    c = v * cos(p2 - tt)
+    x2, y2, t2 = c * cos(tt), c * sin(tt), v * sin(p2 - tt) / d
+    tt = theta + h * t2
+    c = v * cos(p2 - tt)
+    x3, y3, t3 = c * cos(tt), c * sin(tt), v * sin(p2 - tt) / d
+    p4, tt = phi + dt * omega, theta + dt * t3
+    c = v * cos(p4 - tt)
+    x4, y4, t4 = c * cos(tt), c * sin(tt), v * sin(p4 - tt) / d
     s = dt / 6.0
-    return np.array([x + s * (x1 + 2.0 * x2 + 2.0 * x3 + x4),
-                     y + s * (y1 + 2.0 * y2 + 2.0 * y3 + y4),
-                     phi + s * (omega + 2.0 * omega + 2.0 * omega + omega),
-                     theta + s * (t1 + 2.0 * t2 + 2.0 * t3 + t4)])
+    return (x + s * (x1 + 2.0 * x2 + 2.0 * x3 + x4),
+            y + s * (y1 + 2.0 * y2 + 2.0 * y3 + y4),
+            phi + s * (omega + 2.0 * omega + 2.0 * omega + omega),
+            theta + s * (t1 + 2.0 * t2 + 2.0 * t3 + t4))
 
 
 def integrate(q0: np.ndarray, u: np.ndarray, d: float, dt: float, steps: int) -> np.ndarray:

@@ -4,6 +4,7 @@ Reference trajectories for the trailer axle midpoint K: the paper's cubic S-curv
 A reference gives the flat output z(t) = (x_r, y_r) with derivatives up to third order.
 """
 
+import bisect
 from dataclasses import dataclass
 import math
 from typing import Sequence
@@ -218,6 +219,10 @@ class SampledTrajectory(Reference):
         self._coef = np.stack([p0, v0, 0.5 * a0, c3, c4, c5], axis=1)  # (n-1, 6, 2)
         if not np.all(np.isfinite(self._coef)):
             raise ValueError('trajectory knots are too close in time for their values')
+        # the same in floats, per axis (sample: scalar arithmetic on (2,) arrays is slow)
+        self._times = t.tolist()
+        self._rows = [tuple(tuple(axis) for axis in seg)
+                      for seg in np.transpose(self._coef, (0, 2, 1)).tolist()]
 
     def sample(self, t: float) -> FlatSample:
         """Flat output and derivatives at time t (s from the trajectory start)."""
@@ -226,14 +231,17 @@ class SampledTrajectory(Reference):
             return FlatSample(t, self.z[0].copy(), zero, zero.copy(), zero.copy())
         if t > self.times[-1]:
             return FlatSample(t, self.z[-1].copy(), zero, zero.copy(), zero.copy())
-        i = int(min(np.searchsorted(self.times, t, side='right') - 1, len(self.times) - 2))
-        s = t - self.times[i]
-        c = self._coef[i]
-        pos = c[0] + s * (c[1] + s * (c[2] + s * (c[3] + s * (c[4] + s * c[5]))))
-        vel = c[1] + s * (2 * c[2] + s * (3 * c[3] + s * (4 * c[4] + 5 * s * c[5])))
-        acc = 2 * c[2] + s * (6 * c[3] + s * (12 * c[4] + 20 * s * c[5]))
-        jerk = 6 * c[3] + s * (24 * c[4] + 60 * s * c[5])
-        return FlatSample(t, pos, vel, acc, jerk)
+        i = min(bisect.bisect_right(self._times, t) - 1, len(self._times) - 2)
+        s = t - self._times[i]
+        out = []
+        for c0, c1, c2, c3, c4, c5 in self._rows[i]:  # x, then y
+            out.append((c0 + s * (c1 + s * (c2 + s * (c3 + s * (c4 + s * c5)))),
+                        c1 + s * (2 * c2 + s * (3 * c3 + s * (4 * c4 + 5 * s * c5))),
+                        2 * c2 + s * (6 * c3 + s * (12 * c4 + 20 * s * c5)),
+                        6 * c3 + s * (24 * c4 + 60 * s * c5)))
+        (px, vx, ax, jx), (py, vy, ay, jy) = out
+        return FlatSample(t, np.array([px, py]), np.array([vx, vy]), np.array([ax, ay]),
+                          np.array([jx, jy]))
 
 
 def sample_reference(reference: Reference, rate: float) -> SampledTrajectory:

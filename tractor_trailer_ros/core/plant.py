@@ -22,7 +22,7 @@ from typing import Any, Deque, Dict, List, Optional, Tuple
 
 import numpy as np
 
-from .model import check_positive, hitch_angle, rk4_step, tractor_position
+from .model import check_positive, hitch_angle, rk4_scalar, tractor_position
 from .parameters import param, PLANT
 
 #: Plant-model fields that are ROS parameters (``plant_simulator``; the same names).
@@ -87,24 +87,54 @@ class Drive:
                  lag: float = 0.0) -> None:
         self.limits = (float(accel_limit), float(angular_accel_limit))
         self.lag = float(lag)
-        self.limited = np.zeros(2)
-        self.actual = np.zeros(2)
+        self._limited = (0.0, 0.0)  # (in floats: the plant steps them 1000 times a sim second)
+        self._actual = (0.0, 0.0)
+
+    @property
+    def limited(self) -> np.ndarray:
+        """Return the command after the limiter, [v, omega] (m/s, rad/s)."""
+        return np.array(self._limited)
+
+    @limited.setter
+    def limited(self, u: np.ndarray) -> None:
+        self._limited = (float(u[0]), float(u[1]))
+
+    @property
+    def actual(self) -> np.ndarray:
+        """Return the velocity the wheels realise, [v, omega] (m/s, rad/s)."""
+        return np.array(self._actual)
+
+    @actual.setter
+    def actual(self, u: np.ndarray) -> None:
+        self._actual = (float(u[0]), float(u[1]))
+
+    def copy(self) -> 'Drive':
+        """Return a drive of the same limits, lag and state."""
+        twin = Drive(*self.limits, self.lag)
+        twin._limited, twin._actual = self._limited, self._actual
+        return twin
 
     def reset(self, u: Optional[np.ndarray] = None) -> None:
         """Set both velocities to ``u`` (default rest)."""
-        self.limited = np.zeros(2) if u is None else np.array(u, dtype=float)
-        self.actual = self.limited.copy()
+        self.limited = (0.0, 0.0) if u is None else u
+        self._actual = self._limited
 
     def step(self, command: np.ndarray, dt: float) -> np.ndarray:
         """Advance the limiter and the lag by dt (s) toward ``command``; return the actual u."""
-        self.limited = np.array([rate_limit(command[i], self.limited[i], self.limits[i], dt)
-                                 for i in range(2)])
+        return np.array(self.advance(float(command[0]), float(command[1]), dt))
+
+    def advance(self, v: float, omega: float, dt: float) -> Tuple[float, float]:
+        """``step`` on floats: the actual (v, omega) (m/s, rad/s) after dt (s) toward them."""
+        (lv, lw), (av, aw) = self._limited, self._actual
+        lv = rate_limit(v, lv, self.limits[0], dt)
+        lw = rate_limit(omega, lw, self.limits[1], dt)
+        self._limited = (lv, lw)
         if self.lag > 0.0:
-            self.actual = self.actual + (1.0 - math.exp(-dt / self.lag)) * (
-                self.limited - self.actual)
+            k = 1.0 - math.exp(-dt / self.lag)
+            self._actual = (av + k * (lv - av), aw + k * (lw - aw))
         else:
-            self.actual = self.limited.copy()
-        return self.actual
+            self._actual = self._limited
+        return self._actual
 
 
 @dataclass(frozen=True)
@@ -137,10 +167,15 @@ class Plant:
         self.rng = np.random.default_rng(config.noise_seed)
         self.pending: Deque[Measurement] = deque()
 
-    def advance(self, command: np.ndarray, dt: float) -> None:
-        """Integrate by dt (s) with ``command`` = [v, omega] held at the drive's input."""
-        u = self.drive.step(np.asarray(command, dtype=float), dt)
-        self.q = rk4_step(self.q, u, self.d, dt)
+    def advance(self, command: np.ndarray, dt: float, steps: int = 1) -> None:
+        """Integrate ``steps`` steps of dt (s) with ``command`` = [v, omega] at the drive."""
+        cv, cw = float(command[0]), float(command[1])
+        x, y, phi, theta = (float(v) for v in self.q)
+        drive, d = self.drive, self.d
+        for _ in range(steps):
+            v, w = drive.advance(cv, cw, dt)
+            x, y, phi, theta = rk4_scalar(x, y, phi, theta, v, w, d, dt)
+        self.q = np.array([x, y, phi, theta])
 
     def _noisy(self, sigma: float, n: int) -> np.ndarray:
         return self.rng.normal(0.0, sigma, n) if sigma > 0.0 else np.zeros(n)

@@ -44,6 +44,7 @@ except ImportError:  # pragma: no cover - depends on the install
 
 from .common import LATCHED_QOS, run_node
 from .conversions import make_twist, ns_to_time, retimed_trajectory, warm_up_plan_messages
+from .packed import PackedMessage
 from .params import declare_parameters, validated_update
 from ..cdr import CdrError, decode_odometry
 from ..core.controllers import Controller, ControllerConfig, make_controller, MpcController
@@ -102,10 +103,10 @@ class FlatnessControllerNode(Node):
         #: The latest misses: (steady time the late step came, its gap since the last step),
         #: both in s, CLOCK_MONOTONIC (so they line up with other processes' stalls).
         self.missed_log: Deque[tuple] = deque(maxlen=1000)
-        self.cmd_pub = self.create_publisher(
-            TwistStamped if self.p['cmd_stamped'] else Twist, 'cmd_vel', 10)
-        self._cmd_msg = make_twist(0.0, 0.0, ns_to_time(0) if self.p['cmd_stamped'] else None,
-                                   self.p['base_frame_id'])
+        self._stamped = bool(self.p['cmd_stamped'])  # (the publisher's type: fixed at start)
+        self.cmd_pub = self.create_publisher(TwistStamped if self._stamped else Twist, 'cmd_vel',
+                                             10)
+        self._cmd_bytes = self._cmd_packer()
         self.diag_pub = self.create_publisher(DiagnosticArray, 'diagnostics', 10)
         #: The plan as tracked: its start after a late arrival, its times after fit_plan.
         self.active_pub = self.create_publisher(MultiDOFJointTrajectory, 'reference/active',
@@ -147,6 +148,14 @@ class FlatnessControllerNode(Node):
             f'{self.config.controller} controller at {self.config.control_rate} Hz, '
             f'd = {self.config.hitch_length} m, |omega| <= {self.config.omega_max} rad/s, '
             f'|v| <= {self.config.v_max} m/s; inputs: {", ".join(self.estimator.required)}')
+
+    def _cmd_packer(self) -> PackedMessage:
+        """cmd_vel as bytes packed in place (packed.py): pack(stamp, v, omega)."""
+        msg = make_twist(0.0, 0.0, ns_to_time(0) if self._stamped else None,
+                         self.p['base_frame_id'])
+        prefix = 'twist.' if self._stamped else ''
+        return PackedMessage(msg, ['header.stamp'] if self._stamped else [],
+                             [f'{prefix}linear.x', f'{prefix}angular.z'])
 
     @staticmethod
     def _drive(cfg: ControllerConfig) -> Drive:
@@ -362,14 +371,7 @@ class FlatnessControllerNode(Node):
         if now_ns is None:
             now_ns = self.get_clock().now().nanoseconds
         self.estimator.applied(v, omega, now_ns * 1e-9)
-        msg = self._cmd_msg  # (filled in place: the step's path to cmd_vel stays short)
-        if self.p['cmd_stamped']:
-            msg.header.stamp = ns_to_time(now_ns)
-            tw = msg.twist
-        else:
-            tw = msg
-        tw.linear.x, tw.angular.z = float(v), float(omega)
-        self.cmd_pub.publish(msg)
+        self.cmd_pub.publish(self._cmd_bytes.pack(now_ns, float(v), float(omega)))
 
     def stop(self, wait: float = 0.0) -> None:
         """Publish a zero command; with ``wait`` (s), wait that long for every reader's ack."""

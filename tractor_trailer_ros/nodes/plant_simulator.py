@@ -12,7 +12,7 @@ current sim time, which keeps the loop exactly in step) as fast as the computer 
 
 import math
 import time
-from typing import Any, Optional
+from typing import Any, Callable, List, Optional
 
 from geometry_msgs.msg import Twist, TwistStamped
 from nav_msgs.msg import Odometry
@@ -52,12 +52,14 @@ class PlantSimulatorNode(Node):
         self.d = check_positive('hitch_length', self.p['hitch_length'])
         self.plant = Plant(q0, self.d, PlantConfig.from_params(self.p))
         self.u = np.zeros(2)
+        self.lockstep = False
+        #: Called after every step, once its messages are out (the demo's end-of-run check).
+        self.step_listeners: List[Callable[[], None]] = []
         self.period_ns = int(round(1e9 / self.p['publish_rate']))
         self.cmd_count = 0
         self.lockstep_timeouts = 0
         self.rejected = 0
         self.saturated = 0
-        self._cmd_since_step = False
         self._stopped_for_timeout = False
         msg_type = TwistStamped if self.p['cmd_stamped'] else Twist
         # cmd_vel as bytes: two numbers (and the stamp) read straight from the CDR (cdr.py)
@@ -93,11 +95,15 @@ class PlantSimulatorNode(Node):
                 raise ValueError('publish_clock and use_sim_time cannot both be true')
             self.clock_pub = self.create_publisher(
                 ClockMsg, '/clock', QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE))
+            self._clock_bytes = PackedMessage(ClockMsg(), ['clock'], [])
             self.sim_ns = 0
             rtf = self.p['real_time_factor']
             self._wall = Clock(clock_type=ClockType.STEADY_TIME)
             self._last_step_wall = time.monotonic()
-            period = 1e-4 if rtf == 0.0 else (self.period_ns * 1e-9) / rtf
+            # lock-step: each command steps at once (_command); the timer is the timeout's
+            self.lockstep = rtf == 0.0
+            period = (max(1e-4, 0.25 * self.p['lockstep_timeout']) if self.lockstep
+                      else (self.period_ns * 1e-9) / rtf)
             self.timer = self.create_timer(period, self._tick_owned, clock=self._wall)
         else:
             self.sim_ns = self.get_clock().now().nanoseconds
@@ -137,20 +143,21 @@ class PlantSimulatorNode(Node):
         self.cmd_count += 1
         # Lock-step: a TwistStamped counts only if computed for the state now published (a late
         # command for an older state would make the loop slip one step); a Twist always counts.
-        if stamp is None or stamp >= self.sim_ns:
-            self._cmd_since_step = True
         self._stopped_for_timeout = False
+        if self.lockstep and (stamp is None or stamp >= self.sim_ns):
+            self._step()  # the next step at once, without waiting for a timer
 
     # -- time ---------------------------------------------------------------------------
     def _tick_owned(self) -> None:
-        if self.p['real_time_factor'] == 0.0:
-            waited = time.monotonic() - self._last_step_wall
-            if not self._cmd_since_step:
-                if waited < self.p['lockstep_timeout']:
-                    return
-                self.lockstep_timeouts += 1
+        if self.lockstep:  # no command for lockstep_timeout (wall): step anyway
+            if time.monotonic() - self._last_step_wall < self.p['lockstep_timeout']:
+                return
+            self.lockstep_timeouts += 1
+        self._step()
+
+    def _step(self) -> None:
+        """Advance one period of sim time (owning the clock)."""
         self._last_step_wall = time.monotonic()
-        self._cmd_since_step = False
         self.advance(self.period_ns)
 
     def _tick_follow(self) -> None:
@@ -172,12 +179,13 @@ class PlantSimulatorNode(Node):
         dt = dt_ns * 1e-9
         n = max(1, int(math.ceil(dt / self.p['integration_step'] - 1e-9)))
         h = dt / n
-        for _ in range(n):
-            self.plant.advance(self.u, h)
+        self.plant.advance(self.u, h, n)
         self.sim_ns += dt_ns
         if self.owns_clock:
-            self.clock_pub.publish(ClockMsg(clock=ns_to_time(self.sim_ns)))
+            self.clock_pub.publish(self._clock_bytes.pack(self.sim_ns))
         self._publish()
+        for listener in self.step_listeners:
+            listener()
 
     # -- outputs ------------------------------------------------------------------------
     @property

@@ -25,6 +25,7 @@ from trajectory_msgs.msg import MultiDOFJointTrajectory
 from .common import LATCHED_QOS, run_node
 from .conversions import make_odometry, ns_to_time, stamp_path, trajectory_to_msg
 from .conversions import trajectory_to_path, warm_up_plan_messages
+from .packed import odometry_packer
 from .params import declare_parameters
 from ..config_file import route_path
 from ..core.parameters import TRAJECTORY
@@ -73,7 +74,8 @@ class TrajectoryPublisherNode(Node):
                                               LATCHED_QOS)
         self.path_pub = self.create_publisher(Path, 'reference/path', LATCHED_QOS)
         self.odom_pub = self.create_publisher(Odometry, 'reference/odom', 10)
-        self._odom_msg = Odometry()  # filled in place every period
+        self._odom_bytes = odometry_packer(make_odometry(  # (packed in place every period)
+            ns_to_time(0), self.p['frame_id'], self.p['child_frame_id'], 0.0, 0.0, 0.0, 0.0, 0.0))
         self.start_ns: Optional[int] = None
         self.sampled = None
         self._encoded: Optional[tuple] = None  # (reference, its plan and path messages)
@@ -176,9 +178,9 @@ class TrajectoryPublisherNode(Node):
         now = self.get_clock().now().nanoseconds
         t = (now - self.start_ns) * 1e-9
         st = self.sampled.state(t, self.p['hitch_length'])
-        self.odom_pub.publish(make_odometry(ns_to_time(now), self.p['frame_id'],
-                                            self.p['child_frame_id'], st.x, st.y, st.theta,
-                                            st.v_trailer, st.theta_dot, self._odom_msg))
+        self.odom_pub.publish(self._odom_bytes.pack(
+            now, st.x, st.y, math.sin(0.5 * st.theta), math.cos(0.5 * st.theta), st.v_trailer,
+            st.theta_dot))
 
     @property
     def finished(self) -> bool:
