@@ -156,10 +156,10 @@ def main() -> None:
 
 #: What the demo moves each 10 ms period, counted from its graph: 7 messages, 12 deliveries.
 #: (topic, message, subscribers, of them taking bytes, published as bytes): the recorder takes
-#: bytes; so do the plant (cmd_vel) and the controller (odometry), and the plant publishes its
-#: odometry, joint_states and /tf as bytes packed in place (cdr.py, nodes/packed.py).
-DEMO_PERIOD = (('/clock', 'clock', 3, 0, False), ('cmd_vel', 'twist', 2, 2, False),
-               ('joint_states', 'joint', 1, 1, True), ('reference/odom', 'odom', 1, 1, False),
+#: bytes; so do the plant (cmd_vel) and the controller (odometry); every message is published as
+#: bytes packed in place (cdr.py, nodes/packed.py); the nodes' clocks take /clock as messages.
+DEMO_PERIOD = (('/clock', 'clock', 3, 0, True), ('cmd_vel', 'twist', 2, 2, True),
+               ('joint_states', 'joint', 1, 1, True), ('reference/odom', 'odom', 1, 1, True),
                ('tractor/odom', 'odom', 2, 2, True), ('trailer/odom', 'odom', 3, 2, True),
                ('/tf', 'tf', 0, 0, True))
 

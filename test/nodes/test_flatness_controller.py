@@ -319,7 +319,10 @@ def test_markers_show_the_vehicle_its_plan_and_the_trail(ctx, executor, spin):
     feed.node.create_subscription(MarkerArray, 'visualization', got.append, 10)
     feed.send_plan()
     assert spin(lambda: feed.t_ns > START_NS + 1_500_000_000 and len(got) > 3)
-    ns = {m.ns: m for m in got[-1].markers}
+    # the vehicle in every message; the plan and the trail with the plan, then every 2 s
+    assert {m.ns for m in got[-1].markers} >= {'tractor', 'trailer', 'hitch'}
+    assert sum('plan' in {m.ns for m in a.markers} for a in got) < len(got)
+    ns = {m.ns: m for a in got for m in a.markers}
     assert set(ns) == {'tractor', 'trailer', 'hitch', 'plan', 'trail'}
     k, p = ns['hitch'].points
     assert math.hypot(p.x - k.x, p.y - k.y) == pytest.approx(D, abs=1e-9)

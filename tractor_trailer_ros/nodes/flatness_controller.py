@@ -60,6 +60,10 @@ from ..decoding import InputError, joint_position, odometry_pose, planar_transfo
 from ..decoding import trajectory_from_msg
 
 
+#: Seconds (steady) between two markers of the plan and the trail (``_visualize``).
+PATHS_PERIOD = 2.0
+
+
 def configs(values: Dict[str, Any]) -> tuple:
     """(ControllerConfig, SafetyLimits) of parameter values; ValueError naming a bad one."""
     cfg = ControllerConfig.from_params(values)
@@ -135,6 +139,7 @@ class FlatnessControllerNode(Node):
         self.diag_timer = self.create_timer(1.0 / self.p['diagnostics_rate'], self._diagnose,
                                             clock=steady)
         self.plan_points: List[tuple] = []
+        self._paths_due, self._paths_sent = False, -math.inf  # (plan and trail markers)
         self.trail: Deque[tuple] = deque(maxlen=2000)
         self.viz_pub = None
         if self.p['visualization_rate'] > 0.0:
@@ -274,6 +279,7 @@ class FlatnessControllerNode(Node):
         n = int(min(400, max(2, reference.duration * 20)))
         self.plan_points = [tuple(reference.sample(float(t)).z)
                             for t in np.linspace(0.0, reference.duration, n)]
+        self._paths_due = True
         self.get_logger().info(
             f'new trajectory: {len(msg.points)} points, {reference.duration:.3f} s, '
             f"{'reverse' if reference.reverse else 'forward'}, starts at "
@@ -380,16 +386,27 @@ class FlatnessControllerNode(Node):
             self.cmd_pub.wait_for_all_acked(Duration(nanoseconds=int(wait * 1e9)))
 
     def _visualize(self) -> None:
-        """Publish the MarkerArray of the measured vehicle, the plan and the trail of K."""
+        """
+        Publish the MarkerArray of the measured vehicle; with it the plan and the trail of K.
+
+        Those two only with a new plan and every ``PATHS_PERIOD`` s: with 400 and 500 points
+        they take about 2 ms to build and serialize, the vehicle alone 0.2 ms, and the executor
+        runs no control step meanwhile (with ``trigger: odometry``, a late command).
+        """
         now_ns = self.get_clock().now().nanoseconds
         q = self.estimator.state(now_ns * 1e-9)
         if q is None or not np.all(np.isfinite(q)):
             return
         from .markers import vehicle_markers
         self.trail.append((float(q[0]), float(q[1])))
-        trail = list(self.trail)[::max(1, len(self.trail) // 500)]
+        plan: List[tuple] = []
+        trail: List[tuple] = []
+        steady = time.monotonic()
+        if self._paths_due or steady - self._paths_sent >= PATHS_PERIOD:
+            self._paths_due, self._paths_sent = False, steady
+            plan, trail = self.plan_points, list(self.trail)[::max(1, len(self.trail) // 500)]
         self.viz_pub.publish(vehicle_markers(q, self.config.hitch_length, self.p['frame_id'],
-                                             ns_to_time(now_ns), self.plan_points, trail))
+                                             ns_to_time(now_ns), plan, trail))
 
     def _diagnose(self) -> None:
         status = self.supervisor.status
