@@ -80,6 +80,19 @@ def test_rk4_is_fourth_order():
     assert errs[0] / errs[1] == pytest.approx(16.0, rel=0.15)
 
 
+def test_rk4_step_is_classical_rk4_of_dynamics_to_the_bit():
+    """The scalar step (rk4_scalar) repeats dynamics' operations on floats, in their order."""
+    rng = np.random.default_rng(3)
+    for _ in range(200):
+        q, u, dt = rng.uniform(-3, 3, 4), rng.uniform(-2, 2, 2), float(rng.uniform(1e-4, 0.1))
+        k1 = dynamics(q, u, D)
+        k2 = dynamics(q + 0.5 * dt * k1, u, D)
+        k3 = dynamics(q + 0.5 * dt * k2, u, D)
+        k4 = dynamics(q + dt * k3, u, D)
+        arrays = q + dt / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+        np.testing.assert_array_equal(rk4_step(q, u, D, dt), arrays)
+
+
 def test_straight_motion_when_aligned():
     q = rk4_step(np.array([1.0, 2.0, 0.3, 0.3]), np.array([2.0, 0.0]), D, 0.5)
     np.testing.assert_allclose(q, [1.0 + math.cos(0.3), 2.0 + math.sin(0.3), 0.3, 0.3],

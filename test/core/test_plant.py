@@ -38,6 +38,23 @@ def test_defaults_are_model_1_exactly():
     assert m.trailer == tuple(q[[0, 1, 3]]) and m.stamp == 0.1
 
 
+def test_n_substeps_in_one_call_are_n_calls_to_the_bit():
+    """advance(u, h, n), the simulator's period in floats, = n advances of h."""
+    cfg = PlantConfig(accel_limit=0.8, angular_accel_limit=1.5, drive_lag=0.1)
+    one, many = Plant(np.array([0.1, 0.2, 0.3, 0.2]), D, cfg), Plant(
+        np.array([0.1, 0.2, 0.3, 0.2]), D, cfg)
+    for k in range(30):
+        u = np.array([1.5 * math.sin(0.3 * k), math.cos(0.2 * k)])
+        one.advance(u, DT, 10)
+        for _ in range(10):
+            many.advance(u, DT)
+        np.testing.assert_array_equal(one.q, many.q)
+        np.testing.assert_array_equal(one.drive.actual, many.drive.actual)
+        np.testing.assert_array_equal(one.drive.limited, many.drive.limited)
+    twin = one.drive.copy()
+    assert twin.advance(2.0, 0.0, DT) == one.drive.advance(2.0, 0.0, DT)
+
+
 def test_a_velocity_step_is_no_faster_than_the_acceleration_limits():
     _, v, w = _drive_step(PlantConfig(accel_limit=1.0, angular_accel_limit=2.0))
     assert np.diff(v).max() <= 1.0 * DT + 1e-12 and np.diff(w).max() <= 2.0 * DT + 1e-12

@@ -78,6 +78,31 @@ def test_integrates_model_1_from_cmd_vel_in_lockstep(ctx, executor, spin):
     assert got['clock'] and time_to_ns(got['clock'][-1].clock) <= plant.sim_ns
 
 
+def test_lockstep_steps_in_the_command_callback_once_per_command_for_this_state(ctx):
+    """A command stamped now steps one period at once; an older one only updates u."""
+    from rclpy.serialization import serialize_message
+    plant = _plant(ctx, cmd_stamped=True, lockstep_timeout=10.0)  # its timer never steps
+    try:
+        period = plant.period_ns
+        msg = TwistStamped()
+        msg.twist.linear.x = 0.5
+        for k in range(3):
+            msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(plant.sim_ns, 10 ** 9)
+            plant._on_cmd_raw(serialize_message(msg))  # (no executor: the callback itself)
+            assert plant.sim_ns == (k + 1) * period
+        msg.twist.linear.x = 0.7  # computed for an older state: taken, but no step
+        msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(plant.sim_ns - period, 10 ** 9)
+        plant._on_cmd_raw(serialize_message(msg))
+        assert plant.sim_ns == 3 * period and plant.u[0] == 0.7
+        plant._tick_owned()  # within lockstep_timeout: the timer does not step
+        assert plant.sim_ns == 3 * period and plant.lockstep_timeouts == 0
+        plant._last_step_wall -= 10.0  # no command for lockstep_timeout: it steps anyway
+        plant._tick_owned()
+        assert plant.sim_ns == 4 * period and plant.lockstep_timeouts == 1
+    finally:
+        plant.destroy_node()
+
+
 def test_non_finite_command_ignored_and_stale_command_stops(ctx, executor, spin):
     plant = _plant(ctx, cmd_timeout=0.1)
     executor.add_node(plant)
