@@ -84,8 +84,8 @@ def main() -> int:
     print('| N | processes | reached | worst goal error (mm) | worst position RMS (mm) | '
           'worst RMS - best solo (mm) | periods missed per run (total / worst vehicle) | '
           'of them in a machine stall | probe stalls per run (longest, ms) | '
-          'CPU s per vehicle per s |')
-    print('|---:|---:|---:|---:|---:|---:|---|---|---|---:|')
+          'worst position RMS per run (mm) | CPU s per vehicle per s |')
+    print('|---:|---:|---:|---:|---:|---:|---|---|---|---|---:|')
     largest = 0
     for n in sizes:
         runs = [run(n, args.plant, args.executor, args.params_file)
@@ -105,10 +105,13 @@ def main() -> int:
         probe = ', '.join(f"{len(r['probe_stalls'])} ("
                           f"{1e3 * max([g for _, g in r['probe_stalls']] or [0.0]):.0f})"
                           for r in runs)
+        worst = ', '.join(
+            f"{1e3 * max(v['position_rms'] or float('nan') for v in r['vehicles']):.1f}"
+            for r in runs)
         print(f"| {n} | {runs[0]['processes']} | {sum(v['reached'] for v in vs)} / {len(vs)} | "
               f"{1e3 * max(v['goal_error'] for v in vs):.1f} | {1e3 * max(rms):.1f} | "
               f'{1e3 * (max(rms) - solo):+.1f} | {per_run} | {in_stall} | {probe} | '
-              f'{cpu:.2f} |')
+              f'{worst} | {cpu:.2f} |')
     print(f'\nlargest N with no missed period: {largest or "none"}')
     return 0
 
