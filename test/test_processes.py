@@ -131,3 +131,23 @@ def test_a_fleet_of_three_keeps_its_vehicles_apart_and_each_reaches_its_goal(tmp
     assert [r['namespace'] for r in reports] == ['/agv1', '/agv2', '/agv3']
     for r in reports:
         assert r['samples'] > 500 and r['errors']['position']['rms'] < 0.05
+
+
+HUNG_TEARDOWN = """
+import sys, time
+from tractor_trailer_ros.apps import demo, fleet
+fleet.TEARDOWN_TIMEOUT = 1.0
+demo.System.destroy = lambda self: time.sleep(3600)  # a teardown that never returns
+sys.exit(fleet.main(['--vehicles', '1', '--worker', '1', '--timeout', '60']))
+"""
+
+
+def test_a_worker_whose_teardown_hangs_reports_first_then_exits_on_its_watchdog():
+    """Fast DDS can deadlock destroying a participant: the results are out before, and it ends."""
+    out = subprocess.run([sys.executable, '-c', HUNG_TEARDOWN], capture_output=True, text=True,
+                         timeout=120)
+    assert out.returncode == 1, out.stderr[-2000:]
+    (line,) = [ln for ln in out.stdout.splitlines() if ln.startswith('[{')]
+    (vehicle,) = json.loads(line)
+    assert vehicle['namespace'] == '/agv1' and vehicle['reached']
+    assert 'Timeout' in out.stderr  # faulthandler's watchdog, with the threads' tracebacks

@@ -19,6 +19,7 @@ Usage: ``ros2 run tractor_trailer_ros fleet --vehicles 5 [--plant realistic] [--
 """
 
 import argparse
+import faulthandler
 import json
 import math
 import os
@@ -28,7 +29,7 @@ import subprocess
 import sys
 import tempfile
 import time
-from typing import Any, Dict, List, Optional
+from typing import Any, Callable, Dict, List, Optional
 
 from ..config_file import (add_plant_arguments, config_file, ConfigError, default_params_file,
                            node_values, preset_files)
@@ -57,9 +58,23 @@ def vehicle_params(i: int, presets: Optional[List[str]] = None,
     return values
 
 
+#: Wall seconds a worker's teardown may take before it exits anyway (``worker``).
+TEARDOWN_TIMEOUT = 10.0
+
+
 def worker(indices: List[int], params_of: Dict[int, Dict[str, Any]], spacing: float,
-           timeout: float, executor: str = 'events') -> List[Dict[str, Any]]:
-    """Run the vehicles ``indices`` (1-based), with ``params_of[i]`` each; one result each."""
+           timeout: float, executor: str = 'events',
+           report: Optional[Callable[[List[Dict[str, Any]]], None]] = None
+           ) -> List[Dict[str, Any]]:
+    """
+    Run the vehicles ``indices`` (1-based), with ``params_of[i]`` each; one result each.
+
+    ``report`` gets the results before the teardown: destroying the nodes can deadlock inside
+    Fast DDS (2.14: the participant's destruction waits for a discovery callback that waits for
+    it, seen when the other worker's participant leaves at the same instant), so the teardown
+    runs under a watchdog that ends the process after ``TEARDOWN_TIMEOUT`` s (exit 1, the
+    threads' tracebacks on stderr).
+    """
     import numpy as np
     import rclpy
     from rclpy.context import Context
@@ -115,13 +130,20 @@ def worker(indices: List[int], params_of: Dict[int, Dict[str, Any]], spacing: fl
                         'status': s.controller.supervisor.status.message,
                         'reached': s.controller.supervisor.status.message.startswith(
                             'goal reached')})
+        if report is not None:
+            report(out)
         return out
     finally:
         for s in systems:
-            s.controller.stop()
-            s.destroy()
-        ex.shutdown()
-        rclpy.try_shutdown(context=ctx)
+            s.controller.stop()  # (a zero command first, before anything can hang)
+        faulthandler.dump_traceback_later(TEARDOWN_TIMEOUT, exit=True)
+        try:
+            for s in systems:
+                s.destroy()
+            ex.shutdown()
+            rclpy.try_shutdown(context=ctx)
+        finally:
+            faulthandler.cancel_dump_traceback_later()
 
 
 #: The topics of each vehicle the fleet's recorder takes (relative to the namespace).
@@ -177,7 +199,10 @@ def main(argv: Optional[List[str]] = None) -> int:
         print(f'fleet: error: {exc}', file=sys.stderr)
         return 1
     if args.worker is not None:  # one worker process: its vehicles' results as JSON
-        print(json.dumps(worker(indices, params_of, args.spacing, args.timeout, args.executor)))
+        def report(results: List[Dict[str, Any]]) -> None:
+            print(json.dumps(results), flush=True)
+
+        worker(indices, params_of, args.spacing, args.timeout, args.executor, report)
         return 0
     n_proc = max(1, min(args.vehicles, args.processes or os.cpu_count() or 1))
     groups = [list(range(k + 1, args.vehicles + 1, n_proc)) for k in range(n_proc)]
@@ -192,18 +217,26 @@ def main(argv: Optional[List[str]] = None) -> int:
                               stdout=log, stderr=subprocess.STDOUT, text=True)
              for g, log in zip(groups, logs)]
     results: List[Dict[str, Any]] = []
-    failed = []
+    failed, warnings = [], []
     for proc, g, log in zip(procs, groups, logs):
-        proc.wait()
+        try:  # (its own run ends at --timeout, its teardown within TEARDOWN_TIMEOUT)
+            proc.wait(timeout=max(0.0, t0 + args.timeout + 2 * TEARDOWN_TIMEOUT + 30.0
+                                  - time.monotonic()))
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.wait()
         log.seek(0)
         out = log.read()
         log.close()
         lines = [ln for ln in out.splitlines() if ln.startswith('[{')]
-        if proc.returncode != 0 or not lines:
+        if not lines:
             failed.append(f'worker of vehicles {g}: exit {proc.returncode}: '
                           f"{(out.strip().splitlines() or [''])[-1]}")
             continue
         results += json.loads(lines[-1])
+        if proc.returncode != 0:  # its results came; then its teardown failed or hung
+            warnings.append(f'worker of vehicles {g}: exit {proc.returncode} after its results '
+                            '(teardown)')
     wall = time.monotonic() - t0
     bag = None
     if recorder is not None:
@@ -217,7 +250,8 @@ def main(argv: Optional[List[str]] = None) -> int:
     cpu = resource.getrusage(resource.RUSAGE_CHILDREN)
     results.sort(key=lambda r: int(r['namespace'][4:]))
     summary = {'vehicles': results, 'processes': n_proc, 'wall_time': wall,
-               'cpu_time': cpu.ru_utime + cpu.ru_stime, 'errors': failed, 'bag': bag}
+               'cpu_time': cpu.ru_utime + cpu.ru_stime, 'errors': failed,
+               'warnings': warnings, 'bag': bag}
     if args.json:
         print(json.dumps(summary))
     else:
@@ -227,6 +261,8 @@ def main(argv: Optional[List[str]] = None) -> int:
                   f"{rms}, {r['missed_periods']} control periods missed, {r['status']}")
         for f in failed:
             print(f'fleet: error: {f}', file=sys.stderr)
+        for w in warnings:
+            print(f'fleet: warning: {w}', file=sys.stderr)
         print(f'{len(results)} vehicles in {n_proc} processes, {wall:.1f} s wall, '
               f"{summary['cpu_time']:.1f} s CPU" + (f', bag: {bag}' if bag else ''))
     ok = not failed and len(results) == args.vehicles and all(r['reached'] for r in results)
