@@ -133,10 +133,27 @@ def test_a_fleet_of_three_keeps_its_vehicles_apart_and_each_reaches_its_goal(tmp
         assert r['samples'] > 500 and r['errors']['position']['rms'] < 0.05
 
 
+WATCHDOG = """
+import time
+from tractor_trailer_ros.nodes.common import teardown_watchdog
+with teardown_watchdog(5.0):
+    pass  # a teardown in time: the watchdog is cancelled
+with teardown_watchdog(0.3):
+    time.sleep(30)
+"""
+
+
+def test_the_teardown_watchdog_ends_a_hung_block_and_lets_a_quick_one_pass():
+    out = subprocess.run([sys.executable, '-c', WATCHDOG], capture_output=True, text=True,
+                         timeout=60)
+    assert out.returncode == 1 and out.stderr.count('Timeout (0:00:00.300000)!') == 1, out.stderr
+
+
 HUNG_TEARDOWN = """
 import sys, time
 from tractor_trailer_ros.apps import demo, fleet
-fleet.TEARDOWN_TIMEOUT = 1.0
+from tractor_trailer_ros.nodes import common
+common.TEARDOWN_TIMEOUT = 1.0
 demo.System.destroy = lambda self: time.sleep(3600)  # a teardown that never returns
 sys.exit(fleet.main(['--vehicles', '1', '--worker', '1', '--timeout', '60']))
 """

@@ -19,7 +19,6 @@ Usage: ``ros2 run tractor_trailer_ros fleet --vehicles 5 [--plant realistic] [--
 """
 
 import argparse
-import faulthandler
 import json
 import math
 import os
@@ -34,6 +33,7 @@ from typing import Any, Callable, Dict, List, Optional
 from ..config_file import (add_plant_arguments, config_file, ConfigError, default_params_file,
                            node_values, preset_files)
 from ..core.parameters import NODES
+from ..nodes import common
 from ..nodes.common import EXECUTORS
 
 
@@ -58,10 +58,6 @@ def vehicle_params(i: int, presets: Optional[List[str]] = None,
     return values
 
 
-#: Wall seconds a worker's teardown may take before it exits anyway (``worker``).
-TEARDOWN_TIMEOUT = 10.0
-
-
 def worker(indices: List[int], params_of: Dict[int, Dict[str, Any]], spacing: float,
            timeout: float, executor: str = 'events',
            report: Optional[Callable[[List[Dict[str, Any]]], None]] = None
@@ -70,16 +66,14 @@ def worker(indices: List[int], params_of: Dict[int, Dict[str, Any]], spacing: fl
     Run the vehicles ``indices`` (1-based), with ``params_of[i]`` each; one result each.
 
     ``report`` gets the results before the teardown: destroying the nodes can deadlock inside
-    Fast DDS (2.14: the participant's destruction waits for a discovery callback that waits for
-    it, seen when the other worker's participant leaves at the same instant), so the teardown
-    runs under a watchdog that ends the process after ``TEARDOWN_TIMEOUT`` s (exit 1, the
-    threads' tracebacks on stderr).
+    Fast DDS (``nodes.common.teardown_watchdog``), so the teardown runs under a watchdog that
+    ends the process after ``common.TEARDOWN_TIMEOUT`` s (exit 1, tracebacks on stderr).
     """
     import numpy as np
     import rclpy
     from rclpy.context import Context
     from .demo import _ended, build_system
-    from ..nodes.common import frozen_heap, make_executor
+    from ..nodes.common import frozen_heap, make_executor, teardown_watchdog
     ctx = Context()
     rclpy.init(context=ctx)
     ex = make_executor(executor, ctx)
@@ -136,14 +130,11 @@ def worker(indices: List[int], params_of: Dict[int, Dict[str, Any]], spacing: fl
     finally:
         for s in systems:
             s.controller.stop()  # (a zero command first, before anything can hang)
-        faulthandler.dump_traceback_later(TEARDOWN_TIMEOUT, exit=True)
-        try:
+        with teardown_watchdog(common.TEARDOWN_TIMEOUT):
             for s in systems:
                 s.destroy()
             ex.shutdown()
             rclpy.try_shutdown(context=ctx)
-        finally:
-            faulthandler.cancel_dump_traceback_later()
 
 
 #: The topics of each vehicle the fleet's recorder takes (relative to the namespace).
@@ -219,8 +210,8 @@ def main(argv: Optional[List[str]] = None) -> int:
     results: List[Dict[str, Any]] = []
     failed, warnings = [], []
     for proc, g, log in zip(procs, groups, logs):
-        try:  # (its own run ends at --timeout, its teardown within TEARDOWN_TIMEOUT)
-            proc.wait(timeout=max(0.0, t0 + args.timeout + 2 * TEARDOWN_TIMEOUT + 30.0
+        try:  # (its run ends at --timeout, its teardown within TEARDOWN_TIMEOUT)
+            proc.wait(timeout=max(0.0, t0 + args.timeout + 2 * common.TEARDOWN_TIMEOUT + 30.0
                                   - time.monotonic()))
         except subprocess.TimeoutExpired:
             proc.kill()

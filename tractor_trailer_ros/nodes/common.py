@@ -1,6 +1,7 @@
 """Pieces shared by the node modules: QoS profiles and the Jazzy ``main()`` shape."""
 
 import contextlib
+import faulthandler
 import gc
 import os
 import signal
@@ -92,6 +93,34 @@ class _Stop:
         cls.requested = True
 
 
+#: Wall seconds a process's ROS teardown may take before it exits anyway (teardown_watchdog).
+TEARDOWN_TIMEOUT = 10.0
+
+
+@contextlib.contextmanager
+def teardown_watchdog(timeout: float = TEARDOWN_TIMEOUT) -> Iterator[None]:
+    """
+    End the process (exit 1, every thread's traceback on stderr) if the block outlasts timeout.
+
+    Destroying a node can deadlock inside Fast DDS 2.14: the participant's destruction
+    (``DomainParticipant::set_listener``) spins at 100 % CPU waiting for a discovery callback
+    that waits for it in turn, seen when another process's participant left at the same
+    instant. faulthandler's watchdog is a C thread, so it fires with the GIL held.
+    """
+    for err in (sys.stderr, sys.__stderr__):  # (a captured stderr, e.g. pytest's, has no fd)
+        try:
+            err.fileno()
+        except (AttributeError, OSError, ValueError):
+            continue
+        faulthandler.dump_traceback_later(timeout, exit=True, file=err)
+        try:
+            yield
+        finally:
+            faulthandler.cancel_dump_traceback_later()
+        return
+    yield  # pragma: no cover - no stderr with a file descriptor at all: no watchdog
+
+
 def run_node(factory: Callable[..., Node], args: Optional[List[str]] = None,
              on_shutdown: Optional[Callable[[Node], None]] = None) -> int:
     """
@@ -134,11 +163,12 @@ def run_node(factory: Callable[..., Node], args: Optional[List[str]] = None,
     finally:
         signal.signal(signal.SIGINT, signal.SIG_IGN)
         signal.signal(signal.SIGTERM, signal.SIG_IGN)
-        if node is not None:
-            if on_shutdown is not None:
-                on_shutdown(node)
-            node.destroy_node()
-        rclpy.try_shutdown()
+        if node is not None and on_shutdown is not None:
+            on_shutdown(node)  # (the zero command, the bag closed: before anything can hang)
+        with teardown_watchdog():
+            if node is not None:
+                node.destroy_node()
+            rclpy.try_shutdown()
         if not _Stop.requested:
             for sig, handler in previous.items():
                 signal.signal(sig, handler)
