@@ -72,6 +72,7 @@ def worker(indices: List[int], params_of: Dict[int, Dict[str, Any]], spacing: fl
     import numpy as np
     import rclpy
     from rclpy.context import Context
+    from rclpy.task import Future
     from .demo import _ended, build_system
     from ..nodes.common import frozen_heap, make_executor, teardown_watchdog
     ctx = Context()
@@ -89,27 +90,29 @@ def worker(indices: List[int], params_of: Dict[int, Dict[str, Any]], spacing: fl
             ex.add_node(n)
     sq = [0.0] * len(systems)
     count = [0] * len(systems)
-    deadline = time.monotonic() + timeout
-    next_sample = 0.0
+    done = Future()
+
+    def sample() -> None:
+        """The tracking error of each vehicle at 20 Hz, and the end of the run."""
+        for k, s in enumerate(systems):
+            ref = s.controller.supervisor.reference  # the plan as tracked
+            if ref is None:
+                continue
+            tt = (s.plant.sim_ns - s.controller.start_ns) * 1e-9  # plant.q's instant
+            if 0.0 <= tt <= ref.duration:
+                z = ref.sample(tt).z
+                q = s.plant.q
+                sq[k] += (q[0] - z[0]) ** 2 + (q[1] - z[1]) ** 2
+                count[k] += 1
+        if not done.done() and all(_ended(s) for s in systems):
+            done.set_result(True)
+
+    # (the executor spins in C++ between two samples, not back in Python after every event)
+    timer = systems[0].trajectory.create_timer(0.05, sample)
     try:
         with frozen_heap():  # no full collection walks the vehicles mid-run
-            while time.monotonic() < deadline:
-                ex.spin_once(timeout_sec=0.01)
-                now = time.monotonic()
-                if now >= next_sample:  # the tracking error of each vehicle, at 20 Hz
-                    next_sample = now + 0.05
-                    for k, s in enumerate(systems):
-                        ref = s.controller.supervisor.reference  # the plan as tracked
-                        if ref is None:
-                            continue
-                        tt = (s.plant.sim_ns - s.controller.start_ns) * 1e-9  # plant.q's instant
-                        if 0.0 <= tt <= ref.duration:
-                            z = ref.sample(tt).z
-                            q = s.plant.q
-                            sq[k] += (q[0] - z[0]) ** 2 + (q[1] - z[1]) ** 2
-                            count[k] += 1
-                if all(_ended(s) for s in systems):
-                    break
+            ex.spin_until_future_complete(done, timeout_sec=timeout)
+        systems[0].trajectory.destroy_timer(timer)
         out = []
         for k, (i, s) in enumerate(zip(indices, systems)):
             ref = s.trajectory.reference
