@@ -93,7 +93,7 @@ def worker(indices: List[int], params_of: Dict[int, Dict[str, Any]], spacing: fl
     done = Future()
 
     def sample() -> None:
-        """The tracking error of each vehicle at 20 Hz, and the end of the run."""
+        """Add up each vehicle's tracking error (at 20 Hz); end the run when all are done."""
         for k, s in enumerate(systems):
             ref = s.controller.supervisor.reference  # the plan as tracked
             if ref is None:
