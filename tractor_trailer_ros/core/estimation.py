@@ -123,8 +123,13 @@ class StateEstimator:
             u = uc
         return u if u is not None else self.last_u
 
-    def _predict(self, q: np.ndarray, drive: Drive, t0: float, t1: float) -> np.ndarray:
-        """Integrate q from t0 to t1 (s) with the commands through ``drive`` (advanced too)."""
+    def _predict(self, q: np.ndarray, drive: Drive, t0: float, t1: float,
+                 drive_only: bool = False) -> np.ndarray:
+        """
+        Integrate q from t0 to t1 (s) with the commands through ``drive`` (advanced too).
+
+        ``drive_only``: advance the drive alone and return q as it is.
+        """
         span = t1 - t0
         if span <= 0.0:
             return q
@@ -136,8 +141,9 @@ class StateEstimator:
             # no history: the last command, as an ideal drive would
             cv, cw = self.last_u if not self.commands else self._u_at(t0 + k * h)
             v, w = drive.advance(float(cv), float(cw), h)
-            x, y, phi, theta = rk4_scalar(x, y, phi, theta, v, w, d, h)
-        return np.array([x, y, phi, theta])
+            if not drive_only:
+                x, y, phi, theta = rk4_scalar(x, y, phi, theta, v, w, d, h)
+        return q if drive_only else np.array([x, y, phi, theta])
 
     def _correct(self) -> None:
         m = self.measured()
@@ -150,9 +156,13 @@ class StateEstimator:
             return
         if stamp < self.estimate_time:
             return  # out of order: older than what is known
-        x = self._predict(self.estimate, self.drive, self.estimate_time, stamp)
         tau = self.filter_time_constant
-        gain = 1.0 if tau <= 0.0 else 1.0 - math.exp(-(stamp - self.estimate_time) / tau)
+        if tau <= 0.0:  # no filter: the estimate is the measurement; only the drive moves on
+            self._predict(self.estimate, self.drive, self.estimate_time, stamp, drive_only=True)
+            self.estimate, self.estimate_time = y, stamp
+            return
+        x = self._predict(self.estimate, self.drive, self.estimate_time, stamp)
+        gain = 1.0 - math.exp(-(stamp - self.estimate_time) / tau)
         innovation = y - x
         innovation[2:] = [math.remainder(a, 2.0 * math.pi) for a in innovation[2:]]
         self.estimate, self.estimate_time = x + gain * innovation, stamp
