@@ -168,3 +168,35 @@ def test_a_worker_whose_teardown_hangs_reports_first_then_exits_on_its_watchdog(
     (vehicle,) = json.loads(line)
     assert vehicle['namespace'] == '/agv1' and vehicle['reached']
     assert 'Timeout' in out.stderr  # faulthandler's watchdog, with the threads' tracebacks
+
+
+def test_ctrl_c_stops_a_fleet_at_once_with_what_it_has():
+    """SIGINT to the fleet and its workers (a terminal's Ctrl-C): exit 130 within seconds."""
+    import os
+    import signal
+    import time
+    proc = subprocess.Popen([sys.executable, '-m', 'tractor_trailer_ros.apps.fleet',
+                             '--vehicles', '2', '--processes', '1', '--json'],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    worker, deadline = None, time.monotonic() + 60.0
+    while time.monotonic() < deadline:  # a worker with DDS threads: its context is up
+        for pid in filter(str.isdigit, os.listdir('/proc')):
+            try:
+                cmd = Path(f'/proc/{pid}/cmdline').read_bytes().split(b'\0')
+                if b'--worker' in cmd and len(os.listdir(f'/proc/{pid}/task')) > 5:
+                    worker = int(pid)
+            except OSError:
+                continue
+        if worker is not None:
+            break
+        time.sleep(0.05)
+    assert worker is not None
+    sent = time.monotonic()
+    for pid in (proc.pid, worker):
+        os.kill(pid, signal.SIGINT)
+    out, err = proc.communicate(timeout=60)
+    assert proc.returncode == 130, err[-2000:]
+    assert time.monotonic() - sent < 30.0
+    result = json.loads(out.strip().splitlines()[-1])
+    assert any('interrupted' in e for e in result['errors'])
+    assert all(isinstance(v['status'], str) for v in result['vehicles'])

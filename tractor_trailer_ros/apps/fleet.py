@@ -72,6 +72,7 @@ def worker(indices: List[int], params_of: Dict[int, Dict[str, Any]], spacing: fl
     import numpy as np
     import rclpy
     from rclpy.context import Context
+    from rclpy.executors import ExternalShutdownException
     from rclpy.task import Future
     from .demo import _ended, build_system
     from ..nodes.common import frozen_heap, make_executor, teardown_watchdog
@@ -111,7 +112,10 @@ def worker(indices: List[int], params_of: Dict[int, Dict[str, Any]], spacing: fl
     timer = systems[0].trajectory.create_timer(0.05, sample)
     try:
         with frozen_heap():  # no full collection walks the vehicles mid-run
-            ex.spin_until_future_complete(done, timeout_sec=timeout)
+            try:
+                ex.spin_until_future_complete(done, timeout_sec=timeout)
+            except (KeyboardInterrupt, ExternalShutdownException):
+                pass  # Ctrl-C: report the vehicles as they are
         systems[0].trajectory.destroy_timer(timer)
         out = []
         for k, (i, s) in enumerate(zip(indices, systems)):
@@ -132,7 +136,10 @@ def worker(indices: List[int], params_of: Dict[int, Dict[str, Any]], spacing: fl
         return out
     finally:
         for s in systems:
-            s.controller.stop()  # (a zero command first, before anything can hang)
+            try:
+                s.controller.stop()  # (a zero command first, before anything can hang)
+            except RuntimeError:  # the context is already shut down (SIGINT)
+                pass
         with teardown_watchdog(common.TEARDOWN_TIMEOUT):
             for s in systems:
                 s.destroy()
@@ -212,13 +219,24 @@ def main(argv: Optional[List[str]] = None) -> int:
              for g, log in zip(groups, logs)]
     results: List[Dict[str, Any]] = []
     failed, warnings = [], []
+    # a worker's run ends at --timeout, its teardown within TEARDOWN_TIMEOUT
+    deadline = t0 + args.timeout + 2 * common.TEARDOWN_TIMEOUT + 30.0
+    interrupted = False
     for proc, g, log in zip(procs, groups, logs):
-        try:  # (its run ends at --timeout, its teardown within TEARDOWN_TIMEOUT)
-            proc.wait(timeout=max(0.0, t0 + args.timeout + 2 * common.TEARDOWN_TIMEOUT + 30.0
-                                  - time.monotonic()))
-        except subprocess.TimeoutExpired:
-            proc.kill()
-            proc.wait()
+        while True:
+            try:
+                proc.wait(timeout=max(0.0, deadline - time.monotonic()))
+            except subprocess.TimeoutExpired:
+                proc.kill()
+                proc.wait()
+            except KeyboardInterrupt:  # Ctrl-C: the workers stop, report and tear down
+                interrupted = True
+                deadline = min(deadline, time.monotonic() + common.TEARDOWN_TIMEOUT + 5.0)
+                for other in procs:
+                    if other.poll() is None:
+                        other.send_signal(signal.SIGINT)
+                continue
+            break
         log.seek(0)
         out = log.read()
         log.close()
@@ -231,6 +249,8 @@ def main(argv: Optional[List[str]] = None) -> int:
         if proc.returncode != 0:  # its results came; then its teardown failed or hung
             warnings.append(f'worker of vehicles {g}: exit {proc.returncode} after its results '
                             '(teardown)')
+    if interrupted:
+        failed.append('interrupted (SIGINT): the results of the vehicles so far')
     wall = time.monotonic() - t0
     bag = None
     if recorder is not None:
@@ -260,7 +280,7 @@ def main(argv: Optional[List[str]] = None) -> int:
         print(f'{len(results)} vehicles in {n_proc} processes, {wall:.1f} s wall, '
               f"{summary['cpu_time']:.1f} s CPU" + (f', bag: {bag}' if bag else ''))
     ok = not failed and len(results) == args.vehicles and all(r['reached'] for r in results)
-    return 0 if ok else 1
+    return 130 if interrupted else 0 if ok else 1
 
 
 if __name__ == '__main__':
