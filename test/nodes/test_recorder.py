@@ -70,7 +70,9 @@ def _publish_and_wait(tmp_path, n, proc):
     node = rclpy.create_node('pub', context=ctx)
     ex = SingleThreadedExecutor(context=ctx)
     ex.add_node(node)
-    pub = node.create_publisher(Odometry, 'trailer/odom', 100)
+    # history for all n (reliable): nothing is dropped while the recorder's side of the match
+    # completes (the publisher can see the reader before the reader sees the publisher)
+    pub = node.create_publisher(Odometry, 'trailer/odom', max(100, n))
     deadline = time.monotonic() + 20
     while pub.get_subscription_count() == 0 and time.monotonic() < deadline:
         ex.spin_once(timeout_sec=0.05)
@@ -78,6 +80,8 @@ def _publish_and_wait(tmp_path, n, proc):
     for i in range(n):
         pub.publish(_odom(i))
         ex.spin_once(timeout_sec=0.001)
+    from rclpy.duration import Duration
+    assert pub.wait_for_all_acked(Duration(seconds=20)), 'the recorder did not take them all'
     ex.shutdown()
     node.destroy_node()
     rclpy.try_shutdown(context=ctx)
