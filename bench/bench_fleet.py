@@ -6,8 +6,9 @@ For N = 1, 2, 5, 10, 20 (``--sizes``), ``--repeats`` runs each of ``fleet --vehi
 (workers: one per CPU). Printed per N, the worst over its runs: vehicles that reached their
 goal, goal error, position RMS and its excess over the best solo run (N = 1 is /agv1 alone;
 every vehicle has the same plan, shifted), control periods missed in each run (total / worst
-vehicle; a period is missed when a control step comes more than one period late), CPU seconds
-per vehicle per second of driving; then the largest N whose every run missed no period.
+vehicle; a period is missed when a control step comes more than one period late), each run's
+worst position RMS, CPU seconds per vehicle per second of driving; then the largest N whose
+every run missed no period.
 Target (issue): 10 vehicles, each within 1 mm of its solo position RMS, no missed period.
 
 Beside each fleet run a probe per CPU: a process pinned to that CPU doing nothing but 4 ms
