@@ -14,6 +14,7 @@ SIGKILL loses at most that much (README: recovering a bag).
 import importlib
 from typing import Any, Dict, List, Optional, Tuple
 
+from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 
@@ -53,8 +54,13 @@ class RecorderNode(Node):
         self.closed = False
         self.write_error: Optional[OSError] = None
         self._discover()
+        # (on the node's clock: under a fast sim time a new topic is still found within
+        # discovery_period of the run's time)
         self.create_timer(self.p['discovery_period'], self._discover)
-        self.create_timer(self.p['flush_period'], self._flush)
+        # on the wall clock, as flush_period says: a crash loses at most that much wall time,
+        # and sim time 20 times faster does not fsync 20 times as often
+        self.create_timer(self.p['flush_period'], self._flush,
+                          clock=Clock(clock_type=ClockType.STEADY_TIME))
         self.get_logger().info(f'recording {len(self.topics)} topics into {path}')
 
     def _discover(self) -> None:
