@@ -53,6 +53,26 @@ def test_records_discovered_types_with_their_qos(ctx, executor, spin, tmp_path):
         'transient_local'
 
 
+def test_flushes_on_the_wall_clock_also_under_a_stopped_sim_time(ctx, executor, spin, tmp_path):
+    """flush_period is wall time: with use_sim_time and no /clock the bag still reaches disk."""
+    probe = rclpy.create_node('probe', context=ctx)
+    pub = probe.create_publisher(Odometry, 'trailer/odom', 10)
+    executor.add_node(probe)
+    rec = RecorderNode(context=ctx, parameter_overrides=[
+        Parameter('output_dir', value=str(tmp_path)), Parameter('use_sim_time', value=True),
+        Parameter('flush_period', value=0.05), Parameter('topics', value=['trailer/odom'])])
+    executor.add_node(rec)
+    assert spin(lambda: len(rec.subs) == 1 and pub.get_subscription_count() > 0)
+    for i in range(5):
+        pub.publish(_odom(i))
+    assert spin(lambda: rec.received['/trailer/odom'] == 5)
+
+    def on_disk() -> int:
+        return len(read_bag(str(rec.path), ['/trailer/odom']).messages['/trailer/odom'])
+    assert spin(lambda: on_disk() == 5)  # (the bag still open: only a flush puts them there)
+    rec.close()
+
+
 def _start_recorder(tmp_path):
     env = dict(os.environ)  # conftest set this session's ROS_DOMAIN_ID, loopback discovery
     return subprocess.Popen(
