@@ -72,6 +72,8 @@ class RecorderNode(Node):
                 if topic not in self.subs:
                     self._subscribe(topic, self.given[topic])
                 continue
+            if topic in self.subs and graph.get(topic) == [self.subs[topic][0]]:
+                continue  # recorded, and no other type in the graph: nothing to look up
             published = sorted({i.topic_type for i in self.get_publishers_info_by_topic(topic)})
             recording = self.subs.get(topic, (None,))[0]
             if recording is None:
