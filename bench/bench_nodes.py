@@ -148,10 +148,39 @@ def latency(target: str, seconds: float = 5.0, kind: str = 'single') -> tuple:
 
 
 def main() -> None:
-    """Print the benchmark tables (``--latency-only``: skip the demo speed)."""
+    """
+    Print the benchmark tables (``--latency-only``: skip the demo speed).
+
+    ``--trigger-runs K``: instead, K runs of the issue's latency target alone (``trigger_runs``).
+    """
+    if '--trigger-runs' in sys.argv:
+        trigger_runs(int(sys.argv[sys.argv.index('--trigger-runs') + 1]))
+        return
     if '--latency-only' not in sys.argv:
         demo_speed()
     latency_table()
+
+
+def trigger_runs(runs: int, target: float = 1e-3) -> None:
+    """
+    Print ``runs`` runs of odometry -> cmd_vel across processes on the EventsExecutor.
+
+    Each run measures the echo node, then the controller on ``trigger: odometry``, back to back;
+    the last lines give in how many runs the controller's p99 was at most ``target`` (s) and the
+    worst run.
+    """
+    print('| run | echo p50 / p99 (ms) | controller p50 / p99 (ms) | p99 / echo p99 |')
+    print('|---:|---|---|---:|')
+    p99s = []
+    for k in range(1, runs + 1):
+        echo = latency('echo/out', kind='events')
+        ctl = latency('controller-odometry/out', kind='events')
+        p99s.append(ctl[1])
+        print(f'| {k} | {echo[0] * 1e3:.2f} / {echo[1] * 1e3:.2f} | {ctl[0] * 1e3:.2f} / '
+              f'{ctl[1] * 1e3:.2f} | {ctl[1] / echo[1]:.2f} |', flush=True)
+    met = sum(p <= target for p in p99s)
+    print(f'\np99 <= {target * 1e3:g} ms in {met} of {runs} runs; worst p99 '
+          f'{max(p99s) * 1e3:.2f} ms, median {float(np.median(p99s)) * 1e3:.2f} ms')
 
 
 #: What the demo moves each 10 ms period, counted from its graph: 7 messages, 12 deliveries.
