@@ -17,7 +17,7 @@ from tractor_trailer_ros.nodes.packed import odometry_packer, PackedMessage
 
 @pytest.mark.parametrize('frame,child', [('odom', 'trailer_link'), ('map', 'b'), ('', 'x' * 17)])
 def test_packed_odometry_equals_rclpy_serialization(frame, child):
-    packer = odometry_packer(make_odometry(ns_to_time(0), frame, child, 0.0, 0.0, 0.0, 0.0, 0.0))
+    packer = odometry_packer(frame, child)
     rng = random.Random(3)
     for _ in range(50):
         ns = rng.randrange(0, 2 ** 40)

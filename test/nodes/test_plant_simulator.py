@@ -40,7 +40,9 @@ def _probe(ctx, executor, cmd_type=Twist):
 
 
 def test_integrates_model_1_from_cmd_vel_in_lockstep(ctx, executor, spin):
-    plant = _plant(ctx)
+    # only commands step it (a timeout step with no command yet would not be the model's run;
+    # under load a 2 ms lockstep_timeout passes before the first command arrives)
+    plant = _plant(ctx, lockstep_timeout=5.0)
     executor.add_node(plant)
     probe, pub, got = _probe(ctx, executor)
     assert spin(lambda: pub.get_subscription_count() > 0)

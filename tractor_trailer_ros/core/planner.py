@@ -216,13 +216,13 @@ class SampledTrajectory(Reference):
             c3 = (10 * big_a - 4 * big_b * h + 0.5 * big_c * h * h) / h ** 3
             c4 = (-15 * big_a + 7 * big_b * h - big_c * h * h) / h ** 4
             c5 = (6 * big_a - 3 * big_b * h + 0.5 * big_c * h * h) / h ** 5
-        self._coef = np.stack([p0, v0, 0.5 * a0, c3, c4, c5], axis=1)  # (n-1, 6, 2)
-        if not np.all(np.isfinite(self._coef)):
+        coef = np.stack([p0, v0, 0.5 * a0, c3, c4, c5], axis=1)  # (n-1, 6, 2)
+        if not np.all(np.isfinite(coef)):
             raise ValueError('trajectory knots are too close in time for their values')
         # the same in floats, per axis (sample: scalar arithmetic on (2,) arrays is slow)
         self._times = t.tolist()
         self._rows = [tuple(tuple(axis) for axis in seg)
-                      for seg in np.transpose(self._coef, (0, 2, 1)).tolist()]
+                      for seg in np.transpose(coef, (0, 2, 1)).tolist()]
 
     def sample(self, t: float) -> FlatSample:
         """Flat output and derivatives at time t (s from the trajectory start)."""

@@ -95,18 +95,10 @@ class Drive:
         """Return the command after the limiter, [v, omega] (m/s, rad/s)."""
         return np.array(self._limited)
 
-    @limited.setter
-    def limited(self, u: np.ndarray) -> None:
-        self._limited = (float(u[0]), float(u[1]))
-
     @property
     def actual(self) -> np.ndarray:
         """Return the velocity the wheels realise, [v, omega] (m/s, rad/s)."""
         return np.array(self._actual)
-
-    @actual.setter
-    def actual(self, u: np.ndarray) -> None:
-        self._actual = (float(u[0]), float(u[1]))
 
     def copy(self) -> 'Drive':
         """Return a drive of the same limits, lag and state."""
@@ -116,7 +108,7 @@ class Drive:
 
     def reset(self, u: Optional[np.ndarray] = None) -> None:
         """Set both velocities to ``u`` (default rest)."""
-        self.limited = (0.0, 0.0) if u is None else u
+        self._limited = (0.0, 0.0) if u is None else (float(u[0]), float(u[1]))
         self._actual = self._limited
 
     def step(self, command: np.ndarray, dt: float) -> np.ndarray:

@@ -107,9 +107,8 @@ class FlatnessControllerNode(Node):
         #: The latest misses: (steady time the late step came, its gap since the last step),
         #: both in s, CLOCK_MONOTONIC (so they line up with other processes' stalls).
         self.missed_log: Deque[tuple] = deque(maxlen=1000)
-        self._stamped = bool(self.p['cmd_stamped'])  # (the publisher's type: fixed at start)
-        self.cmd_pub = self.create_publisher(TwistStamped if self._stamped else Twist, 'cmd_vel',
-                                             10)
+        self.cmd_pub = self.create_publisher(  # (cmd_stamped is read-only: the type stays)
+            TwistStamped if self.p['cmd_stamped'] else Twist, 'cmd_vel', 10)
         self._cmd_bytes = self._cmd_packer()
         self.diag_pub = self.create_publisher(DiagnosticArray, 'diagnostics', 10)
         #: The plan as tracked: its start after a late arrival, its times after fit_plan.
@@ -139,7 +138,7 @@ class FlatnessControllerNode(Node):
         self.diag_timer = self.create_timer(1.0 / self.p['diagnostics_rate'], self._diagnose,
                                             clock=steady)
         self.plan_points: List[tuple] = []
-        self._paths_due, self._paths_sent = False, -math.inf  # (plan and trail markers)
+        self._paths_sent = -math.inf  # steady time of the last plan and trail markers
         self.trail: Deque[tuple] = deque(maxlen=2000)
         self.viz_pub = None
         if self.p['visualization_rate'] > 0.0:
@@ -156,10 +155,10 @@ class FlatnessControllerNode(Node):
 
     def _cmd_packer(self) -> PackedMessage:
         """cmd_vel as bytes packed in place (packed.py): pack(stamp, v, omega)."""
-        msg = make_twist(0.0, 0.0, ns_to_time(0) if self._stamped else None,
-                         self.p['base_frame_id'])
-        prefix = 'twist.' if self._stamped else ''
-        return PackedMessage(msg, ['header.stamp'] if self._stamped else [],
+        stamped = self.p['cmd_stamped']
+        msg = make_twist(0.0, 0.0, ns_to_time(0) if stamped else None, self.p['base_frame_id'])
+        prefix = 'twist.' if stamped else ''
+        return PackedMessage(msg, ['header.stamp'] if stamped else [],
                              [f'{prefix}linear.x', f'{prefix}angular.z'])
 
     @staticmethod
@@ -279,7 +278,7 @@ class FlatnessControllerNode(Node):
         n = int(min(400, max(2, reference.duration * 20)))
         self.plan_points = [tuple(reference.sample(float(t)).z)
                             for t in np.linspace(0.0, reference.duration, n)]
-        self._paths_due = True
+        self._paths_sent = -math.inf  # (the new plan with the next markers)
         self.get_logger().info(
             f'new trajectory: {len(msg.points)} points, {reference.duration:.3f} s, '
             f"{'reverse' if reference.reverse else 'forward'}, starts at "
@@ -402,8 +401,8 @@ class FlatnessControllerNode(Node):
         plan: List[tuple] = []
         trail: List[tuple] = []
         steady = time.monotonic()
-        if self._paths_due or steady - self._paths_sent >= PATHS_PERIOD:
-            self._paths_due, self._paths_sent = False, steady
+        if steady - self._paths_sent >= PATHS_PERIOD:
+            self._paths_sent = steady
             plan, trail = self.plan_points, list(self.trail)[::max(1, len(self.trail) // 500)]
         self.viz_pub.publish(vehicle_markers(q, self.config.hitch_length, self.p['frame_id'],
                                              ns_to_time(now_ns), plan, trail))

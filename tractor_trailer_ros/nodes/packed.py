@@ -14,6 +14,8 @@ from typing import Any, List, Sequence, Tuple
 
 from rclpy.serialization import serialize_message
 
+from .conversions import make_odometry, ns_to_time
+
 _F64 = struct.Struct('<d')
 _TIME = struct.Struct('<iI')
 #: Marker stamp: written into each stamp slot to find it (sec, nanosec).
@@ -91,8 +93,9 @@ class PackedMessage:
         return bytes(buf)
 
 
-def odometry_packer(prototype: Any) -> PackedMessage:
+def odometry_packer(frame_id: str, child_frame_id: str) -> PackedMessage:
     """Return the PackedMessage of a planar Odometry: pack(stamp, x, y, qz, qw, vx, wz)."""
+    prototype = make_odometry(ns_to_time(0), frame_id, child_frame_id, 0.0, 0.0, 0.0, 0.0, 0.0)
     return PackedMessage(prototype, ['header.stamp'], [
         'pose.pose.position.x', 'pose.pose.position.y', 'pose.pose.orientation.z',
         'pose.pose.orientation.w', 'twist.twist.linear.x', 'twist.twist.angular.z'])

@@ -28,7 +28,7 @@ except ImportError:  # pragma: no cover - depends on the install
     TFMessage = None
 
 from .common import run_node
-from .conversions import make_odometry, make_transform, ns_to_time
+from .conversions import make_transform, ns_to_time
 from .packed import odometry_packer, PackedMessage
 from .params import declare_parameters
 from ..cdr import CdrError, decode_twist
@@ -68,11 +68,9 @@ class PlantSimulatorNode(Node):
         frame, trailer, tractor = (self.p['frame_id'], self.p['trailer_frame_id'],
                                    self.p['tractor_frame_id'])
         self.trailer_pub = self.create_publisher(Odometry, 'trailer/odom', 10)
-        self._trailer_bytes = odometry_packer(
-            make_odometry(ns_to_time(0), frame, trailer, 0.0, 0.0, 0.0, 0.0, 0.0))
+        self._trailer_bytes = odometry_packer(frame, trailer)
         self.tractor_pub = self.create_publisher(Odometry, 'tractor/odom', 10)
-        self._tractor_bytes = odometry_packer(
-            make_odometry(ns_to_time(0), frame, tractor, 0.0, 0.0, 0.0, 0.0, 0.0))
+        self._tractor_bytes = odometry_packer(frame, tractor)
         self.joint_pub = self.create_publisher(JointState, 'joint_states', 10)
         self._joint_bytes = PackedMessage(
             JointState(name=[self.p['hitch_joint']], position=[0.0], velocity=[0.0]),

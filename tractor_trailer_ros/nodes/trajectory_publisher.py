@@ -23,7 +23,7 @@ from std_srvs.srv import Trigger
 from trajectory_msgs.msg import MultiDOFJointTrajectory
 
 from .common import LATCHED_QOS, run_node
-from .conversions import make_odometry, ns_to_time, stamp_path, trajectory_to_msg
+from .conversions import ns_to_time, stamp_path, trajectory_to_msg
 from .conversions import trajectory_to_path, warm_up_plan_messages
 from .packed import odometry_packer
 from .params import declare_parameters
@@ -74,8 +74,7 @@ class TrajectoryPublisherNode(Node):
                                               LATCHED_QOS)
         self.path_pub = self.create_publisher(Path, 'reference/path', LATCHED_QOS)
         self.odom_pub = self.create_publisher(Odometry, 'reference/odom', 10)
-        self._odom_bytes = odometry_packer(make_odometry(  # (packed in place every period)
-            ns_to_time(0), self.p['frame_id'], self.p['child_frame_id'], 0.0, 0.0, 0.0, 0.0, 0.0))
+        self._odom_bytes = odometry_packer(self.p['frame_id'], self.p['child_frame_id'])
         self.start_ns: Optional[int] = None
         self.sampled = None
         self._encoded: Optional[tuple] = None  # (reference, its plan and path messages)
