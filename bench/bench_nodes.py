@@ -149,7 +149,9 @@ def latency(target: str, seconds: float = 5.0, kind: str = 'single') -> tuple:
 
 def main() -> None:
     """
-    Print the benchmark tables (``--latency-only``: skip the demo speed).
+    Print the benchmark tables.
+
+    ``--latency-only``: skip the demo speed; ``--demo-only``: skip the latency.
 
     ``--trigger-runs K``: instead, K runs of the issue's latency target alone (``trigger_runs``).
     """
@@ -158,7 +160,8 @@ def main() -> None:
         return
     if '--latency-only' not in sys.argv:
         demo_speed()
-    latency_table()
+    if '--demo-only' not in sys.argv:
+        latency_table()
 
 
 def trigger_runs(runs: int, target: float = 1e-3) -> None:
@@ -191,6 +194,11 @@ DEMO_PERIOD = (('/clock', 'clock', 3, 0, True), ('cmd_vel', 'twist', 2, 2, True)
                ('joint_states', 'joint', 1, 1, True), ('reference/odom', 'odom', 1, 1, True),
                ('tractor/odom', 'odom', 2, 2, True), ('trailer/odom', 'odom', 3, 2, True),
                ('/tf', 'tf', 0, 0, True))
+#: The period's causal order: the plant's step publishes the first group at once; the new time
+#: fires the controller's and the trajectory publisher's timers, which publish the second; the
+#: plant steps on that cmd_vel.
+CAUSAL_GROUPS = (('/clock', 'trailer/odom', 'tractor/odom', 'joint_states', '/tf'),
+                 ('cmd_vel', 'reference/odom'))
 
 
 def _period_messages() -> dict:
@@ -214,9 +222,12 @@ def transport_ceiling(periods: int = 2000, kind: str = 'events',
     """
     Return the sim s per wall s of moving the demo's messages alone, in lock-step order.
 
-    One process, one executor of ``kind``, the same topics, types and subscriber counts; each
-    message is published, then the executor spins until every subscriber has it, as the demo's
-    causal chain (clock -> control -> plant -> odometry) must. No computation at all.
+    One process, one executor of ``kind``, the same topics, types and subscriber counts. Each
+    period publishes ``CAUSAL_GROUPS`` in turn, a group at once, and the executor spins until
+    every subscriber has the group's messages, as the demo's causal chain (plant step ->
+    odometry and clock -> control -> plant step) must. No computation at all. (Publishing one
+    message at a time instead made the SingleThreadedExecutor wait once per delivery, a ceiling
+    half as fast as it is, that the demo itself outran.)
     ``kind``: the executor ('events' or 'single', ``nodes.common.make_executor``).
     ``as_sent``: bytes where the demo sends and takes bytes (``DEMO_PERIOD``); else messages
     everywhere but the recorder (what plain rclpy nodes do).
@@ -233,7 +244,7 @@ def transport_ceiling(periods: int = 2000, kind: str = 'events',
     def count(_msg: object) -> None:
         got[0] += 1
 
-    plan = []
+    plan = {}
     for topic, name, subs, raw_subs, packed in DEMO_PERIOD:
         if name not in msgs:
             continue
@@ -243,17 +254,19 @@ def transport_ceiling(periods: int = 2000, kind: str = 'events',
             raw_subs, packed = min(raw_subs, 1 if topic != '/clock' else 0), False
         for i in range(subs):
             sub_nodes[i].create_subscription(type(msg), topic, count, 10, raw=i < raw_subs)
-        plan.append((pub, serialize_message(msg) if packed else msg, subs))
+        plan[topic] = (pub, serialize_message(msg) if packed else msg, subs)
     for n in [pub_node] + sub_nodes:
         ex.add_node(n)
-    for pub, _, subs in plan:  # every subscription matched before counting
+    for pub, _, subs in plan.values():  # every subscription matched before counting
         while pub.get_subscription_count() < subs:
             ex.spin_once(timeout_sec=0.01)
+    groups = [[plan[topic] for topic in group if topic in plan] for group in CAUSAL_GROUPS]
     t0 = time.perf_counter()
     for _ in range(periods):
-        for pub, msg, subs in plan:
-            target = got[0] + subs
-            pub.publish(msg)
+        for group in groups:
+            target = got[0] + sum(subs for _, _, subs in group)
+            for pub, msg, _ in group:
+                pub.publish(msg)
             while got[0] < target:
                 ex.spin_once(timeout_sec=1.0)
     wall = time.perf_counter() - t0
@@ -264,12 +277,71 @@ def transport_ceiling(periods: int = 2000, kind: str = 'events',
     return periods * 0.01 / wall
 
 
+def period_breakdown(kind: str = 'events') -> tuple:
+    """
+    Run the demo once with every callback timed; return its µs per 10 ms period, in and out.
+
+    (wall time per period, time inside the nodes' subscription and timer callbacks: their Python
+    and the publishes they make), both in µs. The rest is the executor taking and dispatching.
+    The timing wraps each callback in two ``perf_counter`` calls, about 0.2 µs each.
+    """
+    import tempfile
+    from tractor_trailer_ros.nodes.common import frozen_heap
+    inside = [0.0]
+
+    def timed(fn: object) -> object:
+        def wrapper(*args: object) -> object:
+            t = time.perf_counter()
+            try:
+                return fn(*args)
+            finally:
+                inside[0] += time.perf_counter() - t
+        return wrapper
+
+    with tempfile.TemporaryDirectory() as tmp:
+        context = Context()
+        rclpy.init(context=context)
+        ex = make_executor(kind, context)
+        system = demo.build_system(context, 'paper', {'controller': 'flat'}, output_dir=tmp,
+                                   parameter_services=False)
+        for n in system.nodes:
+            for entity in list(n.subscriptions) + list(n.timers):
+                entity.callback = timed(entity.callback)
+            ex.add_node(n)
+        t0 = time.perf_counter()
+        with frozen_heap():
+            demo.spin_until_finished(ex, [system], 120.0)
+        wall = time.perf_counter() - t0
+        periods = system.plant.sim_ns * 1e-9 / 0.01
+        system.destroy()
+        ex.shutdown()
+        rclpy.try_shutdown(context=context)
+    return wall / periods * 1e6, inside[0] / periods * 1e6
+
+
+def core_speed(runs: int = 3) -> float:
+    """
+    Return the pure core's sim s per wall s on the demo's computation, the best of ``runs``.
+
+    The demo's law (flat) supervised on the ideal plant, as its nodes run it, in one loop with
+    no messages (``core.simulation.simulate`` with a plant and a goal; it also samples the
+    reference at every 1 ms plant step for its result).
+    """
+    from tractor_trailer_ros.core.goal import GoalConfig
+    from tractor_trailer_ros.core.plant import PlantConfig
+    sc = make_scenario('paper', 0.5)
+    best = 0.0
+    for _ in range(runs):
+        controller = make_controller(ControllerConfig(controller='flat'), sc.reference)
+        t0 = time.perf_counter()
+        result = simulate(controller, sc.q0, plant=PlantConfig(), goal=GoalConfig())
+        best = max(best, float(result.t[-1]) / (time.perf_counter() - t0))
+    return best
+
+
 def demo_speed() -> None:
     """Print the demo's sim-time speed against the transport ceiling and the pure core."""
-    sc = make_scenario('paper', 0.5)
-    t0 = time.perf_counter()
-    simulate(make_controller(ControllerConfig(), sc.reference), sc.q0)
-    core = sc.reference.duration / (time.perf_counter() - t0)
+    core = core_speed()
     ceilings = {kind: transport_ceiling(kind=kind) for kind in EXECUTORS}
     plain = {kind: transport_ceiling(kind=kind, as_sent=False) for kind in EXECUTORS}
     ceiling = max(ceilings.values())
@@ -279,21 +351,31 @@ def demo_speed() -> None:
         with tempfile.TemporaryDirectory() as tmp:
             report, _ = demo.run('paper', {'controller': 'flat'}, tmp, executor_kind=kind)
         speeds[kind] = (report['sim_time'] / report['wall_time'], report['sim_time'])
-    print('| run | sim s per wall s | ratio to the transport ceiling | ratio to the pure core |')
-    print('|---|---:|---:|---:|')
-    print(f'| core simulate (1 ms plant) | {core:.1f} | | 1.00 |')
+    print('| run | sim s per wall s | ratio to the best transport ceiling | ratio to the '
+          'ceilings on its executor (bytes / objects) | ratio to the pure core |')
+    print('|---|---:|---:|---:|---:|')
+    print(f'| core simulate (flat, supervised, 1 ms plant) | {core:.1f} | | | 1.00 |')
     for kind in EXECUTORS:
         print(f"| transport ceiling, {kind} executor: the demo's messages alone, lock-step "
               f'order, as the demo sends them (bytes where it sends bytes) | '
-              f'{ceilings[kind]:.2f} | {ceilings[kind] / ceiling:.2f} | '
+              f'{ceilings[kind]:.2f} | {ceilings[kind] / ceiling:.2f} | | '
               f'{ceilings[kind] / core:.3f} |')
         print(f'| transport ceiling, {kind} executor, as plain rclpy nodes send them (message '
               f'objects but for the recorder) | {plain[kind]:.2f} | {plain[kind] / ceiling:.2f} '
-              f'| {plain[kind] / core:.3f} |')
+              f'| | {plain[kind] / core:.3f} |')
     for kind in EXECUTORS:
         speed, sim = speeds[kind]
         print(f'| demo over topics, recorded (lock-step, {sim:.1f} sim s), {kind} executor | '
-              f'{speed:.2f} | {speed / ceiling:.2f} | {speed / core:.3f} |')
+              f'{speed:.2f} | {speed / ceiling:.2f} | {speed / ceilings[kind]:.2f} / '
+              f'{speed / plain[kind]:.2f} | {speed / core:.3f} |')
+    period, inside = period_breakdown()
+    budget = 1e6 * 0.01 / ceiling  # µs: the ceiling's period
+    print(f"\nWhere the demo's period goes (events executor, one more run, every callback "
+          f'timed): {period:.0f} µs per 10 ms period, {inside:.0f} µs of it inside the nodes’ '
+          f'callbacks (their Python and their publishes), {period - inside:.0f} µs in the '
+          f'executor. The transport ceiling moves a period in {budget:.0f} µs; 0.8 × it leaves '
+          f'{0.25 * budget:.0f} µs per period for everything else, {inside / (0.25 * budget):.1f} '
+          f'× less than the callbacks take now.')
     print()
 
 
