@@ -11,6 +11,7 @@ import os
 import subprocess
 import sys
 import time
+from typing import Callable, Dict
 
 from geometry_msgs.msg import Twist
 from nav_msgs.msg import Odometry
@@ -279,23 +280,25 @@ def transport_ceiling(periods: int = 2000, kind: str = 'events',
 
 def period_breakdown(kind: str = 'events') -> tuple:
     """
-    Run the demo once with every callback timed; return its µs per 10 ms period, in and out.
+    Run the demo once with every callback timed; return its µs per 10 ms period, and by node.
 
-    (wall time per period, time inside the nodes' subscription and timer callbacks: their Python
-    and the publishes they make), both in µs. The rest is the executor taking and dispatching.
-    The timing wraps each callback in two ``perf_counter`` calls, about 0.2 µs each.
+    (wall time per period, {node: time inside its subscription and timer callbacks: their
+    Python and the publishes they make}), in µs. The rest is the executor taking and
+    dispatching. The timing wraps each callback in two ``perf_counter`` calls, about 0.2 µs
+    each.
     """
+    import collections
     import tempfile
     from tractor_trailer_ros.nodes.common import frozen_heap
-    inside = [0.0]
+    inside: Dict[str, float] = collections.defaultdict(float)
 
-    def timed(fn: object) -> object:
+    def timed(fn: Callable, node: str) -> Callable:
         def wrapper(*args: object) -> object:
             t = time.perf_counter()
             try:
                 return fn(*args)
             finally:
-                inside[0] += time.perf_counter() - t
+                inside[node] += time.perf_counter() - t
         return wrapper
 
     with tempfile.TemporaryDirectory() as tmp:
@@ -306,7 +309,7 @@ def period_breakdown(kind: str = 'events') -> tuple:
                                    parameter_services=False)
         for n in system.nodes:
             for entity in list(n.subscriptions) + list(n.timers):
-                entity.callback = timed(entity.callback)
+                entity.callback = timed(entity.callback, n.get_name())
             ex.add_node(n)
         t0 = time.perf_counter()
         with frozen_heap():
@@ -316,7 +319,7 @@ def period_breakdown(kind: str = 'events') -> tuple:
         system.destroy()
         ex.shutdown()
         rclpy.try_shutdown(context=context)
-    return wall / periods * 1e6, inside[0] / periods * 1e6
+    return wall / periods * 1e6, {k: v / periods * 1e6 for k, v in inside.items()}
 
 
 def core_speed(runs: int = 3) -> float:
@@ -368,14 +371,16 @@ def demo_speed() -> None:
         print(f'| demo over topics, recorded (lock-step, {sim:.1f} sim s), {kind} executor | '
               f'{speed:.2f} | {speed / ceiling:.2f} | {speed / ceilings[kind]:.2f} / '
               f'{speed / plain[kind]:.2f} | {speed / core:.3f} |')
-    period, inside = period_breakdown()
+    period, by_node = period_breakdown()
+    inside = sum(by_node.values())
     budget = 1e6 * 0.01 / ceiling  # µs: the ceiling's period
+    nodes = ', '.join(f'{k} {v:.0f}' for k, v in sorted(by_node.items(), key=lambda kv: -kv[1]))
     print(f"\nWhere the demo's period goes (events executor, one more run, every callback "
           f'timed): {period:.0f} µs per 10 ms period, {inside:.0f} µs of it inside the nodes’ '
-          f'callbacks (their Python and their publishes), {period - inside:.0f} µs in the '
-          f'executor. The transport ceiling moves a period in {budget:.0f} µs; 0.8 × it leaves '
-          f'{0.25 * budget:.0f} µs per period for everything else, {inside / (0.25 * budget):.1f} '
-          f'× less than the callbacks take now.')
+          f'callbacks (their Python and their publishes: {nodes}), {period - inside:.0f} µs in '
+          f'the executor. The transport ceiling moves a period in {budget:.0f} µs; 0.8 × it '
+          f'leaves {0.25 * budget:.0f} µs per period for everything else, '
+          f'{inside / (0.25 * budget):.1f} × less than the callbacks take now.')
     print()
 
 
