@@ -85,13 +85,16 @@ class Feeder(Node):
 TRIGGERS = {'controller': 'timer', 'controller-odometry': 'odometry'}
 
 
-def latency(target: str, seconds: float = 5.0, kind: str = 'single') -> tuple:
+def latency(target: str, seconds: float = 5.0, kind: str = 'single',
+            extra: tuple = (), timed: bool = False) -> tuple:
     """
     Return p50, p99, max (s) and count of odometry-publish to cmd_vel-receipt lags.
 
     ``target``: 'echo', 'controller' (trigger timer) or 'controller-odometry', then '/in' or
     '/out' (in this process, or as its own process over DDS on loopback). ``kind``: the
-    executor of every party (the feeder, the node measured: 'single' or 'events').
+    executor of every party (the feeder, the node measured: 'single' or 'events'). ``extra``:
+    more ``-p name:=value`` arguments for a controller in its own process; ``timed``: that
+    process runs ``TIMED_CONTROLLER``.
     """
     env_domain = str(70 + os.getpid() % 20)
     os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
@@ -118,8 +121,9 @@ def latency(target: str, seconds: float = 5.0, kind: str = 'single') -> tuple:
                                       10)
         ex.add_node(other)
     else:
-        cmd = ([sys.executable, '-m', 'tractor_trailer_ros.nodes.flatness_controller',
-                '--ros-args', '-p', f'trigger:={TRIGGERS[kind]}']
+        run = ['-c', TIMED_CONTROLLER] if timed else [
+            '-m', 'tractor_trailer_ros.nodes.flatness_controller']
+        cmd = ([sys.executable, *run, '--ros-args', '-p', f'trigger:={TRIGGERS[kind]}', *extra]
                if kind.startswith('controller') else [sys.executable, '-c', ECHO])
         proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     try:
@@ -154,10 +158,21 @@ def main() -> None:
 
     ``--latency-only``: skip the demo speed; ``--demo-only``: skip the latency.
 
-    ``--trigger-runs K``: instead, K runs of the issue's latency target alone (``trigger_runs``).
+    ``--trigger-runs K``: instead, K runs of the issue's latency target alone (``trigger_runs``);
+    ``--trigger-inside K``: K runs of it with the controller's share timed inside its process;
+    ``--trigger-quiet K``: K pairs of it with and without diagnostics and markers; ``--seconds
+    S``: each of their runs S s long (default 5: 500 samples, the p99 their 5th-worst).
     """
+    seconds = (float(sys.argv[sys.argv.index('--seconds') + 1]) if '--seconds' in sys.argv
+               else 5.0)
     if '--trigger-runs' in sys.argv:
-        trigger_runs(int(sys.argv[sys.argv.index('--trigger-runs') + 1]))
+        trigger_runs(int(sys.argv[sys.argv.index('--trigger-runs') + 1]), seconds=seconds)
+        return
+    if '--trigger-inside' in sys.argv:
+        trigger_inside(int(sys.argv[sys.argv.index('--trigger-inside') + 1]), seconds=seconds)
+        return
+    if '--trigger-quiet' in sys.argv:
+        trigger_quiet(int(sys.argv[sys.argv.index('--trigger-quiet') + 1]), seconds=seconds)
         return
     if '--latency-only' not in sys.argv:
         demo_speed()
@@ -165,7 +180,7 @@ def main() -> None:
         latency_table()
 
 
-def trigger_runs(runs: int, target: float = 1e-3) -> None:
+def trigger_runs(runs: int, target: float = 1e-3, seconds: float = 5.0) -> None:
     """
     Print ``runs`` runs of odometry -> cmd_vel across processes on the EventsExecutor.
 
@@ -177,14 +192,125 @@ def trigger_runs(runs: int, target: float = 1e-3) -> None:
     print('|---:|---|---|---:|')
     p99s = []
     for k in range(1, runs + 1):
-        echo = latency('echo/out', kind='events')
-        ctl = latency('controller-odometry/out', kind='events')
+        echo = latency('echo/out', seconds, kind='events')
+        ctl = latency('controller-odometry/out', seconds, kind='events')
         p99s.append(ctl[1])
         print(f'| {k} | {echo[0] * 1e3:.2f} / {echo[1] * 1e3:.2f} | {ctl[0] * 1e3:.2f} / '
               f'{ctl[1] * 1e3:.2f} | {ctl[1] / echo[1]:.2f} |', flush=True)
     met = sum(p <= target for p in p99s)
     print(f'\np99 <= {target * 1e3:g} ms in {met} of {runs} runs; worst p99 '
           f'{max(p99s) * 1e3:.2f} ms, median {float(np.median(p99s)) * 1e3:.2f} ms')
+
+
+#: The controller's own process with its trailer/odom callback timed: (arrival - the odometry's
+#: stamp, callback start -> its cmd_vel published), in ns, written as JSON to $TIMED_OUT at exit.
+TIMED_CONTROLLER = """
+import atexit, json, os, sys, time
+import tractor_trailer_ros.nodes.flatness_controller as m
+from tractor_trailer_ros.cdr import decode_odometry
+C, rec, sent = m.FlatnessControllerNode, [], [None]
+on_trailer, publish = C._on_trailer, C.publish
+def timed_trailer(self, raw):
+    t_in = time.time_ns()
+    sent[0] = None
+    on_trailer(self, raw)
+    if sent[0] is not None:
+        rec.append((t_in - decode_odometry(raw).stamp_ns, sent[0] - t_in))
+def timed_publish(self, *args, **kwargs):
+    publish(self, *args, **kwargs)
+    sent[0] = time.time_ns()
+C._on_trailer, C.publish = timed_trailer, timed_publish
+atexit.register(lambda: open(os.environ['TIMED_OUT'], 'w').write(json.dumps(rec)))
+sys.exit(m.main())
+"""
+
+
+def hot_path() -> float:
+    """
+    Return the controller's trailer/odom callback to its command, in µs, in a hot loop (p50).
+
+    One process, no executor: odometry pairs of the paper's plan, stamped now, fed straight to
+    the callbacks, the tractor's first, as ``Feeder`` sends them; the trailer's then completes
+    the set and publishes the command (``trigger: odometry``).
+    """
+    from rclpy.parameter import Parameter
+    from rclpy.serialization import serialize_message
+    from tractor_trailer_ros.nodes.flatness_controller import FlatnessControllerNode
+    context = Context()
+    rclpy.init(context=context)
+    ref = paper_reference()
+    node = FlatnessControllerNode(context=context, parameter_overrides=[
+        Parameter('trigger', value='odometry'), Parameter('visualization_rate', value=0.0)])
+    now = node.get_clock().now().nanoseconds
+    node._on_trajectory(trajectory_to_msg(ref, ns_to_time(now), 'odom', 'trailer', 100.0, 0.5))
+    lags = []
+    for k in range(600):
+        t_ns = node.get_clock().now().nanoseconds
+        stamp = ns_to_time(t_ns)
+        st = ref.state(min(9.0, (t_ns - now) * 1e-9), 0.5)
+        node._on_tractor(serialize_message(make_odometry(stamp, 'odom', 'base_link', 0.0, 0.0,
+                                                         st.phi, st.v, 0.0)))
+        trailer = serialize_message(make_odometry(stamp, 'odom', 'trailer_link', st.x, st.y,
+                                                  st.theta, st.v_trailer, 0.0))
+        t0 = time.perf_counter()
+        node._on_trailer(trailer)
+        lags.append(time.perf_counter() - t0)
+    node.destroy_node()
+    rclpy.try_shutdown(context=context)
+    return float(np.median(lags[100:])) * 1e6
+
+
+def trigger_inside(runs: int, seconds: float = 5.0) -> None:
+    """
+    Print ``runs`` runs of the latency target with the controller's own share timed inside it.
+
+    The controller (``trigger: odometry``, its own process, EventsExecutor) runs as usual but
+    for two clock reads (``TIMED_CONTROLLER``): when its trailer/odom callback starts, and when
+    that callback has published the command. Both processes read the same system clock.
+    """
+    import json
+    import tempfile
+    print('| run | odometry -> cmd_vel p50 / p99 (ms) | stamp -> trailer/odom callback (the '
+          "feeder's two messages built and sent, the tractor's callback) p50 / p99 (ms) | "
+          'callback -> command published p50 / p99 (ms) |')
+    print('|---:|---|---|---|')
+    with tempfile.TemporaryDirectory() as tmp:
+        out = os.path.join(tmp, 'timed.json')
+        os.environ['TIMED_OUT'] = out
+        for k in range(1, runs + 1):
+            r = latency('controller-odometry/out', seconds, kind='events', timed=True)
+            rec = np.array(json.load(open(out))[20:], dtype=float) * 1e-6
+            cols = [f'{np.percentile(rec[:, i], 50):.2f} / {np.percentile(rec[:, i], 99):.2f}'
+                    for i in range(2)]
+            print(f'| {k} | {r[0] * 1e3:.2f} / {r[1] * 1e3:.2f} | {cols[0]} | {cols[1]} |',
+                  flush=True)
+    print(f'\nThe same callback in a hot loop in one process (hot_path): {hot_path():.0f} µs p50')
+
+
+#: The controller without its periodic housekeeping: no markers, diagnostics every 100 s.
+QUIET = ('-p', 'visualization_rate:=0.0', '-p', 'diagnostics_rate:=0.01')
+
+
+def trigger_quiet(runs: int, target: float = 1e-3, seconds: float = 5.0) -> None:
+    """
+    Print ``runs`` pairs: the controller on ``trigger: odometry`` as it is, then ``QUIET``.
+
+    Across processes, EventsExecutor. Tells whether the diagnostics and markers (2 Hz, 5 Hz;
+    the plan and the trail up to 2 ms every 2 s) are what puts a p99 over ``target`` (s).
+    """
+    print('| pair | default p50 / p99 (ms) | quiet p50 / p99 (ms) |')
+    print('|---:|---|---|')
+    p99s: Dict[str, list] = {'default': [], 'quiet': []}
+    for k in range(1, runs + 1):
+        row = []
+        for name, extra in (('default', ()), ('quiet', QUIET)):
+            r = latency('controller-odometry/out', seconds, kind='events', extra=extra)
+            p99s[name].append(r[1])
+            row.append(f'{r[0] * 1e3:.2f} / {r[1] * 1e3:.2f}')
+        print(f'| {k} | {row[0]} | {row[1]} |', flush=True)
+    for name, ps in p99s.items():
+        print(f'{name}: p99 <= {target * 1e3:g} ms in {sum(p <= target for p in ps)} of {runs}; '
+              f'p99 {min(ps) * 1e3:.2f}-{max(ps) * 1e3:.2f} ms')
 
 
 #: What the demo moves each 10 ms period, counted from its graph: 7 messages, 12 deliveries.

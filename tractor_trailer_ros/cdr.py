@@ -13,7 +13,7 @@ the same decoder. Imports no message package.
 
 from collections import namedtuple
 import struct
-from typing import Any, Optional, Tuple
+from typing import Any, Optional, Sequence, Tuple
 
 _TIME = struct.Struct('<iI')
 _U32 = struct.Struct('<I')
@@ -93,3 +93,40 @@ def decode_twist(raw: Any, stamped: bool) -> Tuple[Optional[int], float, float]:
                        'truncated')
     lx, _, _, _, _, az = _TWIST.unpack_from(b, pos)
     return stamp, lx, az
+
+
+def _put_string(out: bytearray, text: str) -> None:
+    """Append ``text`` as an XCDR1 string (aligned to 4: length with its NUL, UTF-8, NUL)."""
+    out.extend(b'\0' * (-len(out) % 4))
+    data = text.encode()
+    out.extend(_U32.pack(len(data) + 1))
+    out.extend(data)
+    out.append(0)
+
+
+def encode_diagnostics(stamp_ns: int, statuses: Sequence[Tuple[int, str, str, str,
+                                                               Sequence[Tuple[str, str]]]],
+                       frame_id: str = '') -> bytes:
+    """
+    Serialize a diagnostic_msgs/DiagnosticArray as rclpy would, without message objects.
+
+    ``statuses``: (level, name, message, hardware_id, [(key, value), ...]) each; the header
+    at ``stamp_ns`` (ns) in ``frame_id``. Building the message (a KeyValue per value) and
+    letting rclpy serialize it costs ten times as much and touches far more code.
+    """
+    out = bytearray(b'\0\x01\0\0')  # little-endian CDR
+    sec, nsec = divmod(int(stamp_ns), 1_000_000_000)
+    out.extend(_TIME.pack(sec, nsec))
+    _put_string(out, frame_id)
+    out.extend(b'\0' * (-len(out) % 4))
+    out.extend(_U32.pack(len(statuses)))
+    for level, name, message, hardware_id, values in statuses:
+        out.append(int(level))
+        for text in (name, message, hardware_id):
+            _put_string(out, text)
+        out.extend(b'\0' * (-len(out) % 4))
+        out.extend(_U32.pack(len(values)))
+        for key, value in values:
+            _put_string(out, key)
+            _put_string(out, value)
+    return bytes(out)

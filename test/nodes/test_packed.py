@@ -55,3 +55,49 @@ def test_a_field_that_is_not_in_the_message_is_refused():
         PackedMessage(JointState(), ['header.stamp'], ['nothing'])
     with pytest.raises(IndexError):  # an empty sequence has no element to pack
         PackedMessage(JointState(), ['header.stamp'], ['position[0]'])
+
+
+@pytest.mark.parametrize('d,frame', [(0.5, 'odom'), (1.25, 'agv3/odom')])
+def test_packed_vehicle_markers_equal_rclpy_serialization(d, frame):
+    """markers.VehiclePacker: the vehicle_markers message, without building it."""
+    pytest.importorskip('visualization_msgs.msg', reason='visualization_msgs is not installed')
+    from visualization_msgs.msg import MarkerArray
+    from tractor_trailer_ros.nodes.markers import vehicle_markers, VehiclePacker
+    packer = VehiclePacker(d, frame)
+    rng = random.Random(5)
+    for _ in range(50):
+        ns = rng.randrange(0, 2 ** 40)
+        q = [rng.uniform(-1e3, 1e3), rng.uniform(-1e3, 1e3), rng.uniform(-7, 7),
+             rng.uniform(-7, 7)]
+        expected = serialize_message(vehicle_markers(q, d, frame, ns_to_time(ns)))
+        raw = packer.pack(ns, q)
+        assert len(raw) == len(expected)
+        # (float32 colours compared as serialized: a message object holds them as doubles)
+        assert deserialize_message(raw, MarkerArray) == deserialize_message(expected,
+                                                                            MarkerArray)
+
+
+def test_encoded_diagnostics_equal_rclpy_serialization():
+    """cdr.encode_diagnostics: any status count, empty and UTF-8 strings, any value count."""
+    from builtin_interfaces.msg import Time
+    from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+    from tractor_trailer_ros.cdr import encode_diagnostics
+    rng = random.Random(7)
+
+    def text() -> str:
+        return ''.join(rng.choice('ab_/: 1.é') for _ in range(rng.randrange(0, 12)))
+
+    for _ in range(300):
+        statuses = [(rng.randrange(0, 4), text(), text(), text(),
+                     [(text(), text()) for _ in range(rng.randrange(0, 6))])
+                    for _ in range(rng.randrange(0, 4))]
+        ns, frame = rng.randrange(0, 2 ** 40), text()
+        expected = DiagnosticArray(status=[
+            DiagnosticStatus(level=bytes([level]), name=name, message=message,
+                             hardware_id=hw, values=[KeyValue(key=k, value=v) for k, v in kv])
+            for level, name, message, hw, kv in statuses])
+        expected.header.stamp = Time(sec=ns // 10 ** 9, nanosec=ns % 10 ** 9)
+        expected.header.frame_id = frame
+        raw = encode_diagnostics(ns, statuses, frame)
+        assert len(raw) == len(serialize_message(expected))
+        assert deserialize_message(raw, DiagnosticArray) == expected

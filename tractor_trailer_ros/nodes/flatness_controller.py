@@ -22,7 +22,7 @@ import threading
 import time
 from typing import Any, Deque, Dict, List, Optional
 
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import Twist, TwistStamped
 from nav_msgs.msg import Odometry
 import numpy as np
@@ -46,7 +46,7 @@ from .common import LATCHED_QOS, run_node
 from .conversions import make_twist, ns_to_time, retimed_trajectory, warm_up_plan_messages
 from .packed import PackedMessage
 from .params import declare_parameters, validated_update
-from ..cdr import CdrError, decode_odometry
+from ..cdr import CdrError, decode_odometry, encode_diagnostics
 from ..core.controllers import Controller, ControllerConfig, make_controller, MpcController
 from ..core.controllers.mpc import POOL, settings_of
 from ..core.estimation import HITCH, StateEstimator, TRACTOR, TRAILER
@@ -139,6 +139,7 @@ class FlatnessControllerNode(Node):
                                             clock=steady)
         self.plan_points: List[tuple] = []
         self._paths_sent = -math.inf  # steady time of the last plan and trail markers
+        self._vehicle_packer: Any = None  # (markers.VehiclePacker, built on the first markers)
         self.trail: Deque[tuple] = deque(maxlen=2000)
         self.viz_pub = None
         if self.p['visualization_rate'] > 0.0:
@@ -389,39 +390,42 @@ class FlatnessControllerNode(Node):
         Publish the MarkerArray of the measured vehicle; with it the plan and the trail of K.
 
         Those two only with a new plan and every ``PATHS_PERIOD`` s: with 400 and 500 points
-        they take about 2 ms to build and serialize, the vehicle alone 0.2 ms, and the executor
-        runs no control step meanwhile (with ``trigger: odometry``, a late command).
+        they take about 2 ms to build and serialize, and the executor runs no control step
+        meanwhile (with ``trigger: odometry``, a late command). The vehicle alone goes out as
+        bytes packed in place (``markers.VehiclePacker``): 8 µs, where building and serializing
+        its message took 0.1 ms and touched far more code, which slowed the control step after
+        it (README, fleet).
         """
         now_ns = self.get_clock().now().nanoseconds
         q = self.estimator.state(now_ns * 1e-9)
         if q is None or not np.all(np.isfinite(q)):
             return
-        from .markers import vehicle_markers
+        from .markers import VehiclePacker, vehicle_markers
         self.trail.append((float(q[0]), float(q[1])))
-        plan: List[tuple] = []
-        trail: List[tuple] = []
+        d, frame = self.config.hitch_length, self.p['frame_id']
         steady = time.monotonic()
         if steady - self._paths_sent >= PATHS_PERIOD:
             self._paths_sent = steady
-            plan, trail = self.plan_points, list(self.trail)[::max(1, len(self.trail) // 500)]
-        self.viz_pub.publish(vehicle_markers(q, self.config.hitch_length, self.p['frame_id'],
-                                             ns_to_time(now_ns), plan, trail))
+            trail = list(self.trail)[::max(1, len(self.trail) // 500)]
+            self.viz_pub.publish(vehicle_markers(q, d, frame, ns_to_time(now_ns),
+                                                 self.plan_points, trail))
+            return
+        if self._vehicle_packer is None or self._vehicle_packer.d != d:
+            self._vehicle_packer = VehiclePacker(d, frame)
+        self.viz_pub.publish(self._vehicle_packer.pack(now_ns, q))
 
     def _diagnose(self) -> None:
+        """Publish the DiagnosticArray (as bytes: ``cdr.encode_diagnostics``)."""
         status = self.supervisor.status
-        st = DiagnosticStatus(level=bytes([int(status.level)]),
-                              name=f'{self.get_fully_qualified_name()}: tracking',
-                              message=status.message, hardware_id='tractor_trailer')
-        st.values = [KeyValue(key=k, value=str(v)) for k, v in self.counts.items()]
-        st.values.append(KeyValue(key='missed_periods', value=str(self.missed_periods)))
+        values = [(k, str(v)) for k, v in self.counts.items()]
+        values.append(('missed_periods', str(self.missed_periods)))
         law = self.supervisor.controller
-        st.values.append(KeyValue(key='controller',
-                                  value=law.name if law else self.config.controller))
-        for k, v in (law.diagnostics() if law is not None else {}).items():
-            st.values.append(KeyValue(key=k, value=v))
-        arr = DiagnosticArray(status=[st])
-        arr.header.stamp = self.get_clock().now().to_msg()
-        self.diag_pub.publish(arr)
+        values.append(('controller', law.name if law else self.config.controller))
+        values.extend((law.diagnostics() if law is not None else {}).items())
+        self.diag_pub.publish(encode_diagnostics(
+            self.get_clock().now().nanoseconds,
+            [(int(status.level), f'{self.get_fully_qualified_name()}: tracking', status.message,
+              'tractor_trailer', values)]))
 
 
 def main(args: Optional[list] = None) -> int:

@@ -16,6 +16,8 @@ from geometry_msgs.msg import Point
 from std_msgs.msg import ColorRGBA
 from visualization_msgs.msg import Marker, MarkerArray
 
+from .packed import PackedMessage
+
 WIDTH = 0.5  # m
 
 
@@ -66,3 +68,29 @@ def vehicle_markers(q: Sequence[float], d: float, frame: str, stamp: Time,
         out.append(_marker('trail', Marker.LINE_STRIP, frame, stamp, trail,
                            (0.9, 0.1, 0.1, 0.8), 0.02))
     return MarkerArray(markers=out)
+
+
+class VehiclePacker:
+    """
+    The vehicle's three markers as bytes, packed in place (``nodes/packed``): ``pack(ns, q)``.
+
+    What ``vehicle_markers(q, d, frame, stamp)`` serializes to, without a message object: the
+    markers go out at 5 Hz beside a 100 Hz loop, and building 12 Points, 3 Markers and their
+    conversion each time costs more than the loop's own step.
+    """
+
+    SHAPES = ('tractor', 'trailer', 'hitch')
+
+    def __init__(self, d: float, frame: str) -> None:
+        self.d, self.frame = float(d), frame
+        prototype = vehicle_markers((0.0, 0.0, 0.0, 0.0), self.d, frame, Time())
+        fields = [f'markers[{i}].points[{j}].{axis}' for i, m in enumerate(prototype.markers)
+                  for j in range(len(m.points)) for axis in 'xy']
+        self._packed = PackedMessage(
+            prototype, [f'markers[{i}].header.stamp' for i in range(len(self.SHAPES))], fields)
+
+    def pack(self, stamp_ns: int, q: Sequence[float]) -> bytes:
+        """Return the serialized MarkerArray of the vehicle at q, stamped ``stamp_ns`` (ns)."""
+        shapes = outlines(q, self.d)
+        return self._packed.pack(stamp_ns, *(float(c) for name in self.SHAPES
+                                             for point in shapes[name] for c in point))
