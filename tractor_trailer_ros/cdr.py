@@ -1,5 +1,5 @@
 """
-CDR bytes of the control loop's messages, read without building message objects.
+CDR bytes of the control loop's messages, read (and the diagnostics written) without objects.
 
 rclpy turns every message it delivers into nested Python objects: an Odometry is eleven
 constructors (header, pose, covariances, twist, ...), about 40 us, more than the control law.
@@ -8,7 +8,8 @@ numbers they use here, from the layout of XCDR1 (what rmw_fastrtps and rmw_cyclo
 a 4-byte encapsulation header, then each field aligned to its size counted from after that
 header; a string is a uint32 length (with its NUL) and the bytes. Big-endian data (never sent
 by either on x86 or ARM) and anything malformed raise :class:`CdrError`. The bag reader uses
-the same decoder. Imports no message package.
+the same decoder. ``encode_diagnostics`` writes the controller's DiagnosticArray the same way
+(padding zeroed). Imports no message package.
 """
 
 from collections import namedtuple
@@ -112,7 +113,7 @@ def encode_diagnostics(stamp_ns: int, statuses: Sequence[Tuple[int, str, str, st
 
     ``statuses``: (level, name, message, hardware_id, [(key, value), ...]) each; the header
     at ``stamp_ns`` (ns) in ``frame_id``. Building the message (a KeyValue per value) and
-    letting rclpy serialize it costs ten times as much and touches far more code.
+    letting rclpy serialize it costs about three times as much and touches far more code.
     """
     out = bytearray(b'\0\x01\0\0')  # little-endian CDR
     sec, nsec = divmod(int(stamp_ns), 1_000_000_000)

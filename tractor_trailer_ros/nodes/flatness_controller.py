@@ -394,7 +394,7 @@ class FlatnessControllerNode(Node):
         meanwhile (with ``trigger: odometry``, a late command). The vehicle alone goes out as
         bytes packed in place (``markers.VehiclePacker``): 8 µs, where building and serializing
         its message took 0.1 ms and touched far more code, which slowed the control step after
-        it (README, fleet).
+        it (README: the fleet's ``trigger: odometry``).
         """
         now_ns = self.get_clock().now().nanoseconds
         q = self.estimator.state(now_ns * 1e-9)
@@ -410,7 +410,8 @@ class FlatnessControllerNode(Node):
             self.viz_pub.publish(vehicle_markers(q, d, frame, ns_to_time(now_ns),
                                                  self.plan_points, trail))
             return
-        if self._vehicle_packer is None or self._vehicle_packer.d != d:
+        packer = self._vehicle_packer
+        if packer is None or (packer.d, packer.frame) != (d, frame):
             self._vehicle_packer = VehiclePacker(d, frame)
         self.viz_pub.publish(self._vehicle_packer.pack(now_ns, q))
 
