@@ -135,6 +135,28 @@ def test_the_estimator_compensates_the_delay_with_the_commands_sent():
     assert np.abs(est.measured()[0] - plant.q).max() > 0.01  # the raw measurement is old
 
 
+def test_an_ideal_drive_skips_its_substeps_to_the_bit():
+    """Drive.passthrough: the estimator's drive-only step equals the substep loop, bit for bit."""
+    assert Drive().passthrough and not Drive(accel_limit=1e9).passthrough
+    rng = np.random.default_rng(4)
+    plant = Plant(np.zeros(4), D, PlantConfig(odom_delay=0.03))
+    fast, loop = StateEstimator(D), StateEstimator(D, drive=Drive(1e9, 1e9))  # (1e9: exact)
+    for k in range(80):
+        t = 0.01 * k
+        u = rng.uniform(-1.0, 1.0, 2)
+        for m in plant.measure(t):
+            for est in (fast, loop):
+                est.update(TRACTOR, m.tractor, m.stamp)
+                est.update(TRAILER, m.trailer, m.stamp)
+        for est in (fast, loop):  # two commands a period: one changes inside each span
+            est.applied(u[0], u[1], t)
+            est.applied(-u[1], u[0], t + 0.005)
+        plant.advance(u, DT, 10)
+        assert fast.drive.actual.tolist() == loop.drive.actual.tolist()
+        q_fast, q_loop = fast.state(t + 0.004), loop.state(t + 0.004)
+        assert (q_fast is None and q_loop is None) or q_fast.tolist() == q_loop.tolist()
+
+
 LAWS = ('paper', 'flat')
 
 

@@ -72,13 +72,13 @@ class StateEstimator:
     @property
     def complete(self) -> bool:
         """Tell whether every required input has arrived at least once."""
-        return all(v is not None for v in self.latest.values())
+        return None not in self.latest.values()
 
     def update(self, name: str, values: Tuple[float, ...], stamp: float) -> None:
         """Store the latest values of input ``name``, measured at ``stamp`` (s)."""
         if name not in self.latest:
             return
-        self.latest[name] = (tuple(float(v) for v in values), float(stamp))
+        self.latest[name] = (tuple(map(float, values)), float(stamp))
         if name == self.primary or self.estimate is None:
             self._correct()
 
@@ -135,6 +135,10 @@ class StateEstimator:
             return q
         n = max(1, int(math.ceil(span / self.step - 1e-9)))
         h = span / n
+        if drive_only and drive.passthrough:  # its state is the last substep's command
+            cv, cw = self.last_u if not self.commands else self._u_at(t0 + (n - 1) * h)
+            drive.advance(float(cv), float(cw), h)
+            return q
         x, y, phi, theta = (float(v) for v in q)
         d = self.d
         for k in range(n):
@@ -169,12 +173,13 @@ class StateEstimator:
 
     def state(self, now: float) -> Optional[np.ndarray]:
         """Return q at ``now`` (s), predicted from its stamp if enabled; None if incomplete."""
-        if self.measured() is None:
+        m = self.measured()
+        if m is None:
             return None
         if self.filter_time_constant > 0.0 and self.estimate is not None:
             q, stamp = self.estimate.copy(), self.estimate_time
         else:
-            q, stamp = self.measured()
+            q, stamp = m
         lag = now - stamp
         if self.predict_latency and 0.0 < lag <= self.max_prediction:
             q = self._predict(q, self.drive.copy(), stamp, now)

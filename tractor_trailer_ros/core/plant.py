@@ -100,6 +100,11 @@ class Drive:
         """Return the velocity the wheels realise, [v, omega] (m/s, rad/s)."""
         return np.array(self._actual)
 
+    @property
+    def passthrough(self) -> bool:
+        """Tell whether the drive realises every command at once (no rate limit, no lag)."""
+        return self.limits[0] <= 0.0 and self.limits[1] <= 0.0 and self.lag <= 0.0
+
     def copy(self) -> 'Drive':
         """Return a drive of the same limits, lag and state."""
         twin = Drive(*self.limits, self.lag)

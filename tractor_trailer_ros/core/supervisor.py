@@ -326,7 +326,7 @@ class Supervisor:
             return self._zero(self._end_status())
         if q is None:
             return self._zero(Status(Level.OK, 'waiting for the state'))
-        if not np.all(np.isfinite(q)):
+        if not all(map(math.isfinite, q)):
             return self._zero(NON_FINITE_STATE)
         beta = hitch_angle(float(q[2]), float(q[3]))
         if abs(beta) > self.limits.jackknife_limit:
