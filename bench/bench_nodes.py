@@ -11,7 +11,7 @@ import os
 import subprocess
 import sys
 import time
-from typing import Callable, Dict
+from typing import Callable, Dict, Optional
 
 from geometry_msgs.msg import Twist
 from nav_msgs.msg import Odometry
@@ -49,6 +49,14 @@ except BaseException:
 """
 
 
+def odometry_pair(ref: object, t0_ns: int, now_ns: int) -> tuple:
+    """Return the (tractor, trailer) Odometry of plan ``ref`` started at t0_ns, at now_ns (ns)."""
+    st = ref.state(min(9.0, (now_ns - t0_ns) * 1e-9), 0.5)
+    stamp = ns_to_time(now_ns)
+    return (make_odometry(stamp, 'odom', 'base_link', 0, 0, st.phi, st.v, 0),
+            make_odometry(stamp, 'odom', 'trailer_link', st.x, st.y, st.theta, st.v_trailer, 0))
+
+
 class Feeder(Node):
     """Publishes the plan and odometry at 100 Hz (wall clock); times each cmd_vel's lag."""
 
@@ -68,12 +76,9 @@ class Feeder(Node):
         self.create_timer(0.01, self._tick)
 
     def _tick(self) -> None:
-        now = self.get_clock().now().nanoseconds
-        st = self.ref.state(min(9.0, (now - self.t0) * 1e-9), 0.5)
-        stamp = ns_to_time(now)
-        self.tractor.publish(make_odometry(stamp, 'odom', 'base_link', 0, 0, st.phi, st.v, 0))
-        self.trailer.publish(make_odometry(stamp, 'odom', 'trailer_link', st.x, st.y,
-                                           st.theta, st.v_trailer, 0))
+        tractor, trailer = odometry_pair(self.ref, self.t0, self.get_clock().now().nanoseconds)
+        self.tractor.publish(tractor)
+        self.trailer.publish(trailer)
         self.last_pub = time.perf_counter()
 
     def _on_cmd(self, msg: Twist) -> None:
@@ -163,17 +168,15 @@ def main() -> None:
     ``--trigger-quiet K``: K pairs of it with and without diagnostics and markers; ``--seconds
     S``: each of their runs S s long (default 5: 500 samples, the p99 their 5th-worst).
     """
-    seconds = (float(sys.argv[sys.argv.index('--seconds') + 1]) if '--seconds' in sys.argv
-               else 5.0)
-    if '--trigger-runs' in sys.argv:
-        trigger_runs(int(sys.argv[sys.argv.index('--trigger-runs') + 1]), seconds=seconds)
-        return
-    if '--trigger-inside' in sys.argv:
-        trigger_inside(int(sys.argv[sys.argv.index('--trigger-inside') + 1]), seconds=seconds)
-        return
-    if '--trigger-quiet' in sys.argv:
-        trigger_quiet(int(sys.argv[sys.argv.index('--trigger-quiet') + 1]), seconds=seconds)
-        return
+    def option(name: str) -> Optional[str]:
+        return sys.argv[sys.argv.index(name) + 1] if name in sys.argv else None
+
+    seconds = float(option('--seconds') or 5.0)
+    for name, run in (('--trigger-runs', trigger_runs), ('--trigger-inside', trigger_inside),
+                      ('--trigger-quiet', trigger_quiet)):
+        if option(name) is not None:
+            run(int(option(name)), seconds=seconds)
+            return
     if '--latency-only' not in sys.argv:
         demo_speed()
     if '--demo-only' not in sys.argv:
@@ -244,14 +247,10 @@ def hot_path() -> float:
     now = node.get_clock().now().nanoseconds
     node._on_trajectory(trajectory_to_msg(ref, ns_to_time(now), 'odom', 'trailer', 100.0, 0.5))
     lags = []
-    for k in range(600):
-        t_ns = node.get_clock().now().nanoseconds
-        stamp = ns_to_time(t_ns)
-        st = ref.state(min(9.0, (t_ns - now) * 1e-9), 0.5)
-        node._on_tractor(serialize_message(make_odometry(stamp, 'odom', 'base_link', 0.0, 0.0,
-                                                         st.phi, st.v, 0.0)))
-        trailer = serialize_message(make_odometry(stamp, 'odom', 'trailer_link', st.x, st.y,
-                                                  st.theta, st.v_trailer, 0.0))
+    for _ in range(600):
+        tractor, trailer = (serialize_message(m) for m in odometry_pair(
+            ref, now, node.get_clock().now().nanoseconds))
+        node._on_tractor(tractor)
         t0 = time.perf_counter()
         node._on_trailer(trailer)
         lags.append(time.perf_counter() - t0)

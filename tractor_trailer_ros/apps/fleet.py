@@ -34,7 +34,6 @@ from ..config_file import (add_plant_arguments, config_file, ConfigError, defaul
                            node_values, preset_files)
 from ..core.parameters import NODES
 from ..nodes import common
-from ..nodes.common import EXECUTORS
 
 
 def vehicle_params(i: int, presets: Optional[List[str]] = None,
@@ -179,7 +178,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument('--record', metavar='DIR', default=None,
                    help="record every vehicle's topics into one bag under DIR (analyze it with "
                    '--namespace /agv1 --namespace /agv2 ...)')
-    p.add_argument('--executor', choices=EXECUTORS, default='events',
+    p.add_argument('--executor', choices=common.EXECUTORS, default='events',
                    help="rclpy executor of each worker: 'events' (EventsExecutor, default) or "
                    "'single' (SingleThreadedExecutor)")
     p.add_argument('--worker', default=None, help=argparse.SUPPRESS)
