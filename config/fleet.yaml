@@ -8,7 +8,7 @@
 #     ros__parameters:
 #       route_file: dock     # this vehicle drives a route (config/routes) instead of the S-curve
 #   ros2 run tractor_trailer_ros fleet --vehicles 3 --plant realistic,stress --params-file mine.yaml
-flatness_controller:
+/**/flatness_controller:
   ros__parameters:
     # a command as soon as a vehicle's odometry arrives, one transport after it: with the timer,
     # the wait for the next tick (0-10 ms) follows the phase of two timers, so a vehicle's

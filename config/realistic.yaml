@@ -9,7 +9,7 @@
     angular_accel_limit: 2.0      # |domega/dt| limit (rad/s^2), angular.z.max_acceleration
     drive_lag: 0.05               # first-order drive lag (s)
 
-plant_simulator:
+/**/plant_simulator:
   ros__parameters:
     odom_noise_xy: 0.005          # noise on x, y (m, standard deviation)
     odom_noise_yaw: 0.005         # noise on phi, theta (rad)
@@ -17,7 +17,7 @@ plant_simulator:
     odom_delay: 0.03              # odometry arrives this late, stamped when measured (s)
     true_hitch_length: 0.525      # the real d: 5 % longer than the nominal 0.5 m
 
-flatness_controller:
+/**/flatness_controller:
   ros__parameters:
     flat_poles: [-2.0, -2.0, -2.0]  # slower than the ideal -6: margin for the lag and delay
     paper_poles: [-2.0, -2.0]

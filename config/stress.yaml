@@ -6,7 +6,7 @@
     angular_accel_limit: 1.0      # (rad/s^2)
     drive_lag: 0.15               # (s)
 
-plant_simulator:
+/**/plant_simulator:
   ros__parameters:
     odom_noise_xy: 0.02           # (m)
     odom_noise_yaw: 0.02          # (rad)
@@ -14,7 +14,7 @@ plant_simulator:
     odom_delay: 0.1               # (s)
     true_hitch_length: 0.575      # 15 % longer than the nominal 0.5 m
 
-flatness_controller:
+/**/flatness_controller:
   ros__parameters:
     flat_poles: [-1.0, -1.0, -1.0]  # slower than realistic: 0.25 s of lag + delay
     paper_poles: [-1.0, -1.0]

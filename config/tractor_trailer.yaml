@@ -22,7 +22,7 @@
     v_max: 3.0                    # * |v| limit (m/s); the paper's S-curve peaks at 2.37 m/s
     hitch_limit: 1.4835298641951802  # * never command |phi - theta| beyond (rad) = 85 deg
 
-flatness_controller:
+/**/flatness_controller:
   ros__parameters:
     controller: flat              # paper | flat | optimal | mpc
     control_rate: 100.0           # (Hz)
@@ -51,7 +51,7 @@ flatness_controller:
     trigger: timer                # timer (control_rate) | odometry (a command per fresh odometry set)
     visualization_rate: 5.0       # MarkerArray on visualization for RViz / Foxglove (Hz); 0 = off
 
-plant_simulator:
+/**/plant_simulator:
   ros__parameters:
     cmd_timeout: 0.5              # cmd_vel older than this stops the simulated tractor (s)
     initial_state: [0.0, 0.0, 0.0, 0.0]  # [x, y, phi, theta] (m, m, rad, rad): the paper's q(0)
@@ -70,7 +70,7 @@ plant_simulator:
     true_hitch_length: 0.0        # the simulated trailer's real d (m; 0 = hitch_length)
     noise_seed: 0                 # reproducible noise
 
-trajectory_publisher:
+/**/trajectory_publisher:
   ros__parameters:
     start: [0.0, 0.0]             # trailer start (m, in frame_id)
     goal: [5.0, 15.0]             # trailer goal (m): the paper's 0 -> 5 m, y = 3 x
@@ -79,6 +79,7 @@ trajectory_publisher:
     start_delay: 0.0              # delay after the start trigger (s)
     start_on_odom: true           # trigger: the first message on start_topic (else node start)
     start_topic: trailer/odom     # nav_msgs/Odometry
+    controller_node: flatness_controller  # a plan starts once it subscribes ('' = at once)
     sample_rate: 100.0            # knots per second in reference/trajectory (Hz)
     reference_rate: 100.0         # rate of reference/odom (Hz)
     route_file: ''                # a route file (README: routes) instead of the S-curve; '' = none
@@ -88,7 +89,7 @@ trajectory_publisher:
     path_tolerance: 0.08          # a route's path may deviate this much from its points (m)
     child_frame_id: trailer_reference  # child frame of reference/odom
 
-recorder:
+/**/recorder:
   ros__parameters:
     topics: [trailer/odom, tractor/odom, joint_states, cmd_vel, reference/trajectory,
              reference/active, reference/odom, reference/path, diagnostics]  # relative: resolve in the namespace

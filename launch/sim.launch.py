@@ -1,65 +1,62 @@
 """
 The simulated system: plant simulator, controller, trajectory publisher, optionally a recorder.
 
-    ros2 launch tractor_trailer_ros sim.launch.py [namespace:=agv1] [controller:=flat]
-        [plant:=ideal|realistic|stress] [use_sim_time:=false] [record:=false]
-        [params_file:=<a params file, default config/tractor_trailer.yaml>]
+    ros2 launch tractor_trailer_ros sim.launch.py [namespace:=agv1] [controller:=flat|mpc|...]
+        [plant:=ideal|realistic|stress] [params_file:=mine.yaml] [use_sim_time:=true]
+        [record:=true] [route_file:=dock] [path_topic:=plan] [start_delay:=1.0]
 
-``plant`` overlays ``config/<plant>.yaml`` (drive limits, lag, noise, delay, hitch mismatch and
-the controller tuning that goes with them) on ``params_file``. Every topic is relative, so with
-``namespace:=agv1`` the system lives under ``/agv1``; ``/tf`` stays global (REP-105).
+Parameters, later winning: ``config/tractor_trailer.yaml``, the plant preset's overlay
+``config/<plant>.yaml``, ``params_file`` (its bare node sections read inside ``namespace``, as
+Nav2's launch files do), then the arguments given here (an empty one keeps the files' value).
+A missing or unreadable params file or a bad argument: one line, exit 1. Every topic is
+relative, so with ``namespace:=agv1`` the system lives under ``/agv1``; ``/tf`` stays global.
 """
 
-import os
-
-from ament_index_python.packages import get_package_share_directory
 from launch import LaunchDescription
 from launch.actions import DeclareLaunchArgument, OpaqueFunction
 from launch.substitutions import LaunchConfiguration
 from launch_ros.actions import Node
+from tractor_trailer_ros.core.parameters import CONTROLLER, PLANT, RECORDER, TRAJECTORY
+from tractor_trailer_ros.launching import flag, overrides, params_files
 
 PACKAGE = 'tractor_trailer_ros'
+GIVEN = ('controller', 'use_sim_time', 'route_file', 'path_topic', 'start_delay')
 
 
 def _nodes(context, *args, **kwargs):
-    share = get_package_share_directory(PACKAGE)
     get = lambda name: LaunchConfiguration(name).perform(context)  # noqa: E731
-    files = [get('params_file') or os.path.join(share, 'config', 'tractor_trailer.yaml')]
-    plant = get('plant')
-    if plant not in ('ideal', 'realistic', 'stress'):
-        raise RuntimeError(f"plant must be ideal, realistic or stress, got '{plant}'")
-    if plant != 'ideal':
-        files.append(os.path.join(share, 'config', f'{plant}.yaml'))
-    sim_time = get('use_sim_time').lower() in ('true', '1')
-    common = {'use_sim_time': sim_time}
     ns = get('namespace')
-    nodes = [
-        Node(package=PACKAGE, executable='plant_simulator', namespace=ns, output='screen',
-             parameters=files + [{'publish_clock': sim_time}]),
-        Node(package=PACKAGE, executable='flatness_controller', namespace=ns, output='screen',
-             parameters=files + [common, {'controller': get('controller')}]),
-        Node(package=PACKAGE, executable='trajectory_publisher', namespace=ns, output='screen',
-             parameters=files + [common]),
-    ]
-    if get('record').lower() in ('true', '1'):
-        nodes.append(Node(package=PACKAGE, executable='recorder', namespace=ns,
-                          output='screen', parameters=files + [common]))
-    return nodes
+    files = params_files(get('plant'), get('params_file'), ns)
+    values = overrides(get, list(GIVEN))
+    names = [(PLANT, 'plant_simulator'), (CONTROLLER, 'flatness_controller'),
+             (TRAJECTORY, 'trajectory_publisher')]
+    if flag('record', get('record')):
+        names.append((RECORDER, 'recorder'))
+    return [Node(package=PACKAGE, executable=exe, namespace=ns, output='screen',
+                 parameters=files + ([values[node]] if values[node] else []))
+            for node, exe in names]
 
 
 def generate_launch_description() -> LaunchDescription:
     """Declare the arguments and the nodes."""
     return LaunchDescription([
         DeclareLaunchArgument('namespace', default_value='', description='e.g. agv1'),
-        DeclareLaunchArgument('controller', default_value='flat',
-                              description='tracking law: paper | flat | optimal | mpc'),
+        DeclareLaunchArgument('controller', default_value='',
+                              description="tracking law: paper | flat | optimal | mpc ('': the "
+                              'files\', flat by default)'),
         DeclareLaunchArgument('plant', default_value='ideal',
                               description='plant preset: ideal | realistic | stress'),
         DeclareLaunchArgument('params_file', default_value='',
-                              description='params file (default: config/tractor_trailer.yaml)'),
-        DeclareLaunchArgument('use_sim_time', default_value='false',
+                              description='your params file, over the package\'s and the preset'),
+        DeclareLaunchArgument('use_sim_time', default_value='',
                               description='true: the plant publishes /clock, all use it'),
         DeclareLaunchArgument('record', default_value='false',
                               description='also record a bag under ./bags'),
+        DeclareLaunchArgument('route_file', default_value='',
+                              description='a route file, or a name in config/routes (dock, ...)'),
+        DeclareLaunchArgument('path_topic', default_value='',
+                              description="plan each nav_msgs/Path on this topic (Nav2: 'plan')"),
+        DeclareLaunchArgument('start_delay', default_value='',
+                              description='s between the start trigger and the plan start'),
         OpaqueFunction(function=_nodes),
     ])

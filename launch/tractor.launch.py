@@ -4,44 +4,41 @@ A real tractor: controller and trajectory publisher (and, optionally, the record
     ros2 launch tractor_trailer_ros tractor.launch.py [namespace:=agv1]
         [cmd_vel:=/diff_drive_controller/cmd_vel] [cmd_stamped:=true]
         [trailer_odom:=...] [tractor_odom:=/diff_drive_controller/odom] [joint_states:=...]
-        [controller:=flat] [params_file:=...] [record:=false]
+        [controller:=flat] [params_file:=...] [record:=false] [use_sim_time:=...]
+        [route_file:=dock] [path_topic:=plan] [start_delay:=1.0]
 
 The remaps connect the package's topics to the robot's. With ros2_control's
 diff_drive_controller (Jazzy takes TwistStamped) set ``cmd_stamped:=true``. Until odometry
 arrives the controller publishes zero Twists and reports "waiting for ..." on diagnostics.
+Parameters are layered as in ``sim.launch.py`` (no plant preset).
 """
 
-import os
-
-from ament_index_python.packages import get_package_share_directory
 from launch import LaunchDescription
 from launch.actions import DeclareLaunchArgument, OpaqueFunction
 from launch.substitutions import LaunchConfiguration
 from launch_ros.actions import Node
+from tractor_trailer_ros.core.parameters import CONTROLLER, RECORDER, TRAJECTORY
+from tractor_trailer_ros.launching import flag, overrides, params_files
 
 PACKAGE = 'tractor_trailer_ros'
 REMAPS = (('cmd_vel', 'cmd_vel'), ('trailer_odom', 'trailer/odom'),
           ('tractor_odom', 'tractor/odom'), ('joint_states', 'joint_states'))
+GIVEN = ('controller', 'cmd_stamped', 'use_sim_time', 'route_file', 'path_topic',
+         'start_delay')
 
 
 def _nodes(context, *args, **kwargs):
-    share = get_package_share_directory(PACKAGE)
     get = lambda name: LaunchConfiguration(name).perform(context)  # noqa: E731
-    files = [get('params_file') or os.path.join(share, 'config', 'tractor_trailer.yaml')]
-    remaps = [(topic, get(arg)) for arg, topic in REMAPS if get(arg) != topic]
     ns = get('namespace')
-    stamped = get('cmd_stamped').lower() in ('true', '1')
-    nodes = [
-        Node(package=PACKAGE, executable='flatness_controller', namespace=ns, output='screen',
-             remappings=remaps,
-             parameters=files + [{'controller': get('controller'), 'cmd_stamped': stamped}]),
-        Node(package=PACKAGE, executable='trajectory_publisher', namespace=ns, output='screen',
-             remappings=remaps, parameters=files),
-    ]
-    if get('record').lower() in ('true', '1'):
-        nodes.append(Node(package=PACKAGE, executable='recorder', namespace=ns,
-                          output='screen', remappings=remaps, parameters=files))
-    return nodes
+    files = params_files('ideal', get('params_file'), ns)
+    values = overrides(get, list(GIVEN))
+    remaps = [(topic, get(arg)) for arg, topic in REMAPS if get(arg) != topic]
+    names = [(CONTROLLER, 'flatness_controller'), (TRAJECTORY, 'trajectory_publisher')]
+    if flag('record', get('record')):
+        names.append((RECORDER, 'recorder'))
+    return [Node(package=PACKAGE, executable=exe, namespace=ns, output='screen',
+                 remappings=remaps, parameters=files + ([values[node]] if values[node] else []))
+            for node, exe in names]
 
 
 def generate_launch_description() -> LaunchDescription:
@@ -50,10 +47,15 @@ def generate_launch_description() -> LaunchDescription:
             for arg, topic in REMAPS]
     return LaunchDescription(args + [
         DeclareLaunchArgument('namespace', default_value=''),
-        DeclareLaunchArgument('controller', default_value='flat'),
-        DeclareLaunchArgument('cmd_stamped', default_value='false',
-                              description='publish geometry_msgs/TwistStamped on cmd_vel'),
+        DeclareLaunchArgument('controller', default_value='',
+                              description="paper | flat | optimal | mpc ('': the files')"),
+        DeclareLaunchArgument('cmd_stamped', default_value='',
+                              description='true: publish geometry_msgs/TwistStamped on cmd_vel'),
         DeclareLaunchArgument('params_file', default_value=''),
         DeclareLaunchArgument('record', default_value='false'),
+        DeclareLaunchArgument('use_sim_time', default_value=''),
+        DeclareLaunchArgument('route_file', default_value=''),
+        DeclareLaunchArgument('path_topic', default_value=''),
+        DeclareLaunchArgument('start_delay', default_value=''),
         OpaqueFunction(function=_nodes),
     ])

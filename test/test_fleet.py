@@ -3,7 +3,7 @@
 import pytest
 
 from tractor_trailer_ros.apps.fleet import main, vehicle_params
-from tractor_trailer_ros.config_file import section_keys
+from tractor_trailer_ros.config_file import key_matches, load_params, sections_missed
 
 
 def test_presets_cycle_over_the_vehicles_and_the_fleet_layer_triggers_on_odometry():
@@ -29,10 +29,35 @@ def test_a_section_of_one_namespace_sets_only_that_vehicle(tmp_path):
     assert all(ps[i]['v_eps'] == 0.2 for i in (1, 2, 3))
 
 
-def test_section_keys_go_from_general_to_specific():
-    assert section_keys('plant_simulator', '/agv4') == [
-        '/**', '/agv4/**', 'plant_simulator', '/**/plant_simulator', '/agv4/plant_simulator']
-    assert section_keys(None) == ['/**']
+def test_sections_match_node_names_as_rcl_does():
+    fqn = '/agv4/plant_simulator'
+    for key in ('/**', '/agv4/**', '/**/plant_simulator', '/agv4/plant_simulator',
+                '/*/plant_simulator', 'agv4/plant_simulator', '/agv4/*'):
+        assert key_matches(key, fqn), key
+    for key in ('plant_simulator', '/plant_simulator', '/agv1/**', '/**/flatness_controller',
+                '/agv4/plant', '/*/*/plant_simulator'):
+        assert not key_matches(key, fqn), key
+    assert key_matches('plant_simulator', '/plant_simulator')
+    assert key_matches('/**/plant_simulator', '/plant_simulator')
+
+
+def test_a_params_file_is_read_as_rcl_reads_it_nested_namespaces_and_order(tmp_path):
+    f = tmp_path / 'p.yaml'
+    f.write_text('/**/flatness_controller:\n  ros__parameters:\n    v_eps: 0.2\n'
+                 '/**:\n  ros__parameters:\n    v_eps: 0.3\n    hitch_length: 0.6\n'
+                 'agv1:\n  flatness_controller:\n    ros__parameters:\n'
+                 '      goal: {tolerance: 0.1}\n'
+                 'flatness_controller:\n  ros__parameters:\n    v_max: 1.0\n')
+    # in file order, as rcl applies one file: the later /** wins over the node's section
+    assert load_params(str(f), 'flatness_controller', 'agv1') == {
+        'v_eps': 0.3, 'hitch_length': 0.6, 'goal.tolerance': 0.1}
+    assert load_params(str(f), 'flatness_controller') == {
+        'v_eps': 0.3, 'hitch_length': 0.6, 'v_max': 1.0}
+    # a bare section read inside the namespace (a launch's or the fleet's params file)
+    assert load_params(str(f), 'flatness_controller', 'agv1', bare_in_namespace=True)[
+        'v_max'] == 1.0
+    assert sections_missed(str(f), 'flatness_controller', 'agv1') == ['flatness_controller']
+    assert sections_missed(str(f), 'flatness_controller') == ['agv1/flatness_controller']
 
 
 def test_a_wrong_preset_or_file_is_a_clear_error_before_any_vehicle_starts(tmp_path, capsys):

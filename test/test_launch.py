@@ -146,3 +146,79 @@ def test_tf_matches_the_odometry(ctx, executor, spin):
             tt, r = tr.transform.translation, tr.transform.rotation
             assert abs(tt.x - p.x) < 1e-9 and abs(tt.y - p.y) < 1e-9
             assert max(abs(r.z - o.z), abs(r.w - o.w)) < 1e-9
+
+
+def _get_parameters(mon, node, names):
+    """Read ``names`` of ``node`` over its parameter service (as ``ros2 param get`` does)."""
+    from rcl_interfaces.srv import GetParameters
+    from rclpy.parameter import parameter_value_to_python
+    client = mon.node.create_client(GetParameters, f'{node}/get_parameters')
+    try:
+        assert mon.spin_until(client.service_is_ready, 30.0), f'no {node}/get_parameters'
+        future = client.call_async(GetParameters.Request(names=names))
+        assert mon.spin_until(future.done, 10.0)
+        values = [parameter_value_to_python(v) for v in future.result().values]
+        return {n: list(v) if isinstance(v, (list, tuple)) or hasattr(v, 'tolist') else v
+                for n, v in zip(names, values)}
+    finally:
+        mon.node.destroy_client(client)
+
+
+@needs_launch
+def test_a_namespace_keeps_the_preset_the_launch_arguments_and_the_users_file(tmp_path):
+    mine = tmp_path / 'mine.yaml'  # node sections as a user writes them, and one for all
+    mine.write_text('flatness_controller:\n  ros__parameters:\n    goal_tolerance: 0.04\n'
+                    '/**/plant_simulator:\n  ros__parameters:\n    noise_seed: 5\n')
+    mon = Monitor({'/agv1/diagnostics': DiagnosticArray, '/agv1/trailer/odom': Odometry})
+    proc = _launch('sim.launch.py', 'namespace:=agv1', 'plant:=realistic', 'controller:=mpc',
+                   f'params_file:={mine}')
+    try:
+        ctl = _get_parameters(mon, '/agv1/flatness_controller', [
+            'controller', 'flat_poles', 'fit_plan', 'drive_lag', 'goal_tolerance'])
+        assert ctl == {'controller': 'mpc', 'flat_poles': [-2.0, -2.0, -2.0], 'fit_plan': True,
+                       'drive_lag': 0.05, 'goal_tolerance': 0.04}
+        plant = _get_parameters(mon, '/agv1/plant_simulator', [
+            'odom_delay', 'true_hitch_length', 'odom_noise_xy', 'noise_seed', 'drive_lag'])
+        assert plant == {'odom_delay': 0.03, 'true_hitch_length': 0.525, 'odom_noise_xy': 0.005,
+                         'noise_seed': 5, 'drive_lag': 0.05}
+        assert mon.spin_until(lambda: _status(mon, '/agv1/diagnostics').startswith(
+            'goal reached'), 90.0), 'no "goal reached" on /agv1/diagnostics'
+        p = mon.last['/agv1/trailer/odom'].pose.pose.position
+        assert math.hypot(p.x - 5.0, p.y - 15.0) < 0.05
+    finally:
+        out = _stop(proc)
+        mon.close()
+    assert 'Traceback' not in out
+    assert 'arrived' not in out, 'the mpc plan started before the controller was ready'
+
+
+@needs_launch
+@pytest.mark.parametrize('arg,needle', [
+    ('controller:=nope', "controller must be one of"),
+    ('params_file:=/nonexistent', 'params_file /nonexistent: no such file'),
+    ('plant:=reallistic', 'plant must be one of'),
+    ('route_file:=nowhere', "route_file 'nowhere'"),
+    ('use_sim_time:=maybe', 'use_sim_time must be true or false')])
+def test_a_bad_launch_argument_is_one_line_and_a_non_zero_exit(arg, needle):
+    run = subprocess.run(['ros2', 'launch', 'tractor_trailer_ros', 'sim.launch.py', arg],
+                         capture_output=True, text=True, timeout=60)
+    errors = [line for line in (run.stdout + run.stderr).splitlines() if 'ERROR' in line]
+    assert run.returncode != 0 and len(errors) == 1 and needle in errors[0], errors
+    assert 'process started' not in run.stdout + run.stderr
+
+
+@needs_launch
+def test_use_sim_time_brings_its_own_clock_and_the_plan_runs_on_it():
+    from rosgraph_msgs.msg import Clock
+    mon = Monitor({'/clock': Clock, '/diagnostics': DiagnosticArray})
+    proc = _launch('sim.launch.py', 'use_sim_time:=true')
+    try:
+        assert _get_parameters(mon, '/flatness_controller', ['use_sim_time']) == {
+            'use_sim_time': True}
+        assert mon.spin_until(lambda: _status(mon, '/diagnostics').startswith('goal reached'),
+                              90.0), 'no "goal reached" on sim time'
+        assert mon.count['/clock'] > 100
+    finally:
+        out = _stop(proc)
+        mon.close()
+    assert 'Traceback' not in out

@@ -36,8 +36,9 @@ def test_every_entry_is_complete():
 
 def test_the_config_file_lists_every_parameter_at_its_default_and_nothing_else():
     data = read_params_file(str(CONFIG))
-    assert set(data) <= {'/**', *NODES}
-    sections = {k: v['ros__parameters'] for k, v in data.items()}
+    assert set(data) <= {'/**', *(f'/**/{n}' for n in NODES)}  # (any namespace)
+    sections = {k.rsplit('/', 1)[-1] if k != '/**' else k: v['ros__parameters']
+                for k, v in data.items()}
     shared = sections.get('/**', {})
     for key in shared:
         assert any(key in node_params(n) for n in NODES), f'/**: {key} is no node parameter'

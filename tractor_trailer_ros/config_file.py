@@ -1,8 +1,9 @@
 """Read this package's ROS 2 params files (``config/*.yaml``) without ROS, for ``simulate``."""
 
 import argparse
+import re
 from pathlib import Path
-from typing import Any, Dict, List, Optional, Sequence
+from typing import Any, Dict, List, Optional, Sequence, Tuple
 
 import yaml
 
@@ -27,34 +28,92 @@ def read_params_file(path: str) -> Dict[str, Any]:
     return data
 
 
-def section_keys(node: Optional[str] = None, namespace: str = '') -> List[str]:
-    """
-    Return the section names of a params file that apply to ``node`` in ``namespace``.
-
-    In increasing precedence: ``/**``, then (with a namespace) ``/<ns>/**``, then the node's
-    own ``<node>``, ``/**/<node>`` and (with a namespace) ``/<ns>/<node>``. A bare ``<node>``
-    section applies in every namespace (one file for a whole fleet); the namespaced ones give a
-    vehicle its own values.
-    """
+def node_fqn(node: Optional[str], namespace: str = '') -> str:
+    """Return the fully qualified name ``/<ns>/<node>`` (``node`` None: any node of ``ns``)."""
     ns = namespace.strip('/')
-    keys = ['/**'] + ([f'/{ns}/**'] if ns else [])
-    if node is not None:
-        keys += [node, f'/**/{node}'] + ([f'/{ns}/{node}'] if ns else [])
-    return keys
+    return '/'.join(['', *([ns] if ns else []), '\0' if node is None else node])
 
 
-def load_params(path: str, node: Optional[str] = None, namespace: str = '') -> Dict[str, Any]:
-    """Return the ``ros__parameters`` of the sections that apply (``section_keys``), merged."""
-    data = read_params_file(path)
-    merged: Dict[str, Any] = {}
-    for key in section_keys(node, namespace):
-        if key not in data:
-            continue
-        section = data[key]
-        if not isinstance(section, dict) or not isinstance(section.get('ros__parameters'), dict):
+def key_matches(key: str, fqn: str) -> bool:
+    """
+    Tell whether the section ``key`` of a params file applies to the node ``fqn``, as rcl does.
+
+    A key without a leading ``/`` is rooted at ``/`` (``flatness_controller`` is the node in
+    the root namespace only); ``/*`` stands for one name, ``/**`` for any number of them.
+    """
+    tokens = (key if key.startswith('/') else '/' + key).strip('/').split('/')
+    parts = [r'(/[^/]+)*' if t == '**' else r'/[^/]+' if t == '*' else '/' + re.escape(t)
+             for t in tokens if t]
+    return re.fullmatch(''.join(parts), fqn) is not None
+
+
+def _flatten(values: Dict[str, Any], prefix: str = '') -> Dict[str, Any]:
+    """Nested parameter mappings as ROS names them: ``{'a': {'b': 1}}`` -> ``{'a.b': 1}``."""
+    flat: Dict[str, Any] = {}
+    for name, value in values.items():
+        if isinstance(value, dict):
+            flat.update(_flatten(value, f'{prefix}{name}.'))
+        else:
+            flat[f'{prefix}{name}'] = value
+    return flat
+
+
+def sections(path: str) -> List[Tuple[str, Dict[str, Any]]]:
+    """
+    Return a params file's sections in file order: (node key, its ``ros__parameters``).
+
+    Nested namespaces (``agv1: {flatness_controller: {ros__parameters: ...}}``) are joined into
+    one key (``agv1/flatness_controller``), as rcl reads them.
+    """
+    out: List[Tuple[str, Dict[str, Any]]] = []
+
+    def walk(key: str, body: Any) -> None:
+        if not isinstance(body, dict) or not body:
             raise ConfigError(f'params file {path}: section {key!r} has no ros__parameters')
-        merged.update(section['ros__parameters'])
+        if 'ros__parameters' in body:
+            params = body['ros__parameters']
+            if not isinstance(params, dict):
+                raise ConfigError(f'params file {path}: section {key!r} has no '
+                                  'ros__parameters')
+            out.append((key, _flatten(params)))
+            return
+        for sub, inner in body.items():
+            if not isinstance(inner, dict):
+                raise ConfigError(f'params file {path}: section {key!r} has no '
+                                  'ros__parameters')
+            walk(f'{key.rstrip("/")}/{sub}', inner)
+
+    for key, body in read_params_file(path).items():
+        walk(str(key), body)
+    return out
+
+
+def load_params(path: str, node: Optional[str] = None, namespace: str = '',
+                bare_in_namespace: bool = False) -> Dict[str, Any]:
+    """
+    Return the ``ros__parameters`` of the sections that apply to ``node`` in ``namespace``.
+
+    They are merged in file order, as rcl applies one file (``key_matches``). With
+    ``bare_in_namespace`` a key without a leading ``/`` is read inside ``namespace`` (what
+    Nav2's launch files do to a user's params file with ``RewrittenYaml(root_key=...)``: one
+    file for every vehicle), not at the root. ``node`` None: the sections every node reads.
+    """
+    fqn = node_fqn(node, namespace)
+    ns = namespace.strip('/')
+    merged: Dict[str, Any] = {}
+    for key, params in sections(path):
+        if bare_in_namespace and ns and not key.startswith('/'):
+            key = f'/{ns}/{key}'
+        if key_matches(key, fqn):
+            merged.update(params)
     return merged
+
+
+def sections_missed(path: str, node: str, namespace: str = '') -> List[str]:
+    """Return the keys of ``path`` that name ``node`` but miss it in ``namespace`` (a warning)."""
+    fqn = node_fqn(node, namespace)
+    return [key for key, _ in sections(path)
+            if key.rstrip('/').rsplit('/', 1)[-1] == node and not key_matches(key, fqn)]
 
 
 def config_file(name: str) -> Path:
@@ -104,12 +163,18 @@ def preset_files(preset: str) -> List[str]:
     return files
 
 
-def load_layers(paths: Sequence[str], node: Optional[str] = None,
-                namespace: str = '') -> Dict[str, Any]:
-    """Merge ``load_params`` of several files in order (later files win, as in ROS)."""
+def load_layers(paths: Sequence[str], node: Optional[str] = None, namespace: str = '',
+                bare_in_namespace: bool = False) -> Dict[str, Any]:
+    """
+    Merge ``load_params`` of several files in order: a later file wins.
+
+    (rcl itself lets a node's own section win over a later file's ``/**``; the nodes apply
+    their command line with this rule instead, ``nodes.common.run_node``, so a later file, a
+    launch argument or a ``-p`` always wins.)
+    """
     merged: Dict[str, Any] = {}
     for path in paths:
-        merged.update(load_params(path, node, namespace))
+        merged.update(load_params(path, node, namespace, bare_in_namespace))
     return merged
 
 
@@ -145,10 +210,70 @@ def layer_files(plant: Optional[str], params_files: Optional[Sequence[str]]) -> 
     return files or [str(default_params_file())]
 
 
-def node_values(files: Sequence[str], nodes: Sequence[str],
-                namespace: str = '') -> Dict[str, Any]:
+def node_values(files: Sequence[str], nodes: Sequence[str], namespace: str = '',
+                bare_in_namespace: bool = False) -> Dict[str, Any]:
     """Merge the values every node in ``nodes`` (in ``namespace``) reads from ``files``."""
     values: Dict[str, Any] = {}
     for node in nodes:
-        values.update(load_layers(files, node, namespace))
+        values.update(load_layers(files, node, namespace, bare_in_namespace))
     return values
+
+
+def _yaml_value(text: str) -> Any:
+    """A ``-p name:=value`` value as rcl reads it (YAML; ``1e-3`` is a float there too)."""
+    try:
+        value = yaml.safe_load(text)
+    except yaml.YAMLError:
+        return text
+    if isinstance(value, str):
+        try:
+            return float(value) if re.fullmatch(r'[-+]?(\d+\.?\d*|\.\d+)[eE][-+]?\d+',
+                                                value) else value
+        except ValueError:  # pragma: no cover - the pattern is a float literal
+            return value
+    return value
+
+
+def command_line_params(argv: Sequence[str], node: str) -> Tuple[str, str, Dict[str, Any]]:
+    """
+    Return (namespace, node name, values) that the ``--ros-args`` of ``argv`` give ``node``.
+
+    Every ``--params-file`` and ``-p name:=value`` (or ``-p node:name:=value``) in order, a
+    later one winning: rcl instead lets a node's own section of a file beat a later file's
+    ``/**`` and every ``-p`` (``-p route_file:=dock`` beside the package's file did nothing),
+    so the nodes apply this on top. ``-r __ns:=`` and ``-r __node:=`` set the name matched.
+    """
+    namespace, name = '', node
+    items: List[Tuple[str, str]] = []
+    inside = False
+    it = iter(argv)
+    for arg in it:
+        if arg == '--ros-args':
+            inside = True
+        elif arg == '--':
+            inside = False
+        elif inside and arg in ('-p', '--param', '--params-file', '-r', '--remap'):
+            value = next(it, None)
+            if value is None:
+                break
+            if arg in ('-r', '--remap'):
+                lhs, _, rhs = value.partition(':=')
+                target, _, lhs = lhs.rpartition(':')  # (node:__ns:=... is for one node)
+                if target in ('', node) and lhs == '__ns':
+                    namespace = rhs
+                elif target in ('', node) and lhs == '__node':
+                    name = rhs
+            else:
+                items.append((arg, value))
+    values: Dict[str, Any] = {}
+    for arg, value in items:
+        if arg == '--params-file':
+            values.update(load_params(value, name, namespace))
+            continue
+        lhs, sep, rhs = value.partition(':=')
+        if not sep:
+            continue
+        target, _, pname = lhs.rpartition(':')
+        if target in ('', name, node_fqn(name, namespace)):
+            values[pname] = _yaml_value(rhs)
+    return namespace, name, values

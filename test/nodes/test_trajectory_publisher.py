@@ -14,7 +14,7 @@ from trajectory_msgs.msg import MultiDOFJointTrajectory
 
 
 def _probe(ctx, executor, ns=''):
-    probe = rclpy_node(ctx, 'probe', ns)
+    probe = rclpy_node(ctx, 'flatness_controller', ns)  # (plays the controller: controller_node)
     got = {'traj': [], 'path': [], 'odom': []}
     probe.create_subscription(MultiDOFJointTrajectory, 'reference/trajectory',
                               got['traj'].append, LATCHED_QOS)
@@ -158,3 +158,22 @@ def test_a_path_before_the_trailers_pose_is_planned_when_the_pose_comes(ctx, exe
     assert spin(lambda: got['traj'])
     plan, _ = msg_to_trajectory(got['traj'][-1])
     np.testing.assert_allclose(plan.sample(0.0).z, [1.0, 2.0], atol=1e-9)
+
+
+def test_a_plan_starts_only_once_the_controller_subscribes(ctx, executor, spin):
+    node = TrajectoryPublisherNode(context=ctx, parameter_overrides=[
+        Parameter('start_on_odom', value=False), Parameter('sample_rate', value=20.0)])
+    executor.add_node(node)
+    other = rclpy_node(ctx, 'recorder')  # a subscriber that is not the controller
+    got = []
+    other.create_subscription(MultiDOFJointTrajectory, 'reference/trajectory', got.append,
+                              LATCHED_QOS)
+    executor.add_node(other)
+    assert spin(lambda: node.count_subscribers('reference/trajectory') == 1)
+    for _ in range(50):
+        executor.spin_once(timeout_sec=0.01)
+    assert node.start_ns is None and got == []  # no plan starts before the controller is there
+    subscribed_ns = node.get_clock().now().nanoseconds
+    probe, seen = _probe(ctx, executor)
+    assert spin(lambda: seen['traj'] and got)
+    assert msg_to_trajectory(seen['traj'][-1])[1] >= subscribed_ns

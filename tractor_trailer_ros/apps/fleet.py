@@ -44,13 +44,15 @@ def vehicle_params(i: int, presets: Optional[List[str]] = None,
 
     Layers, later winning: the default params file, the vehicle's plant preset (``presets``
     cycled over the vehicles), ``config/fleet.yaml``, then ``params_files``; in each file the
-    sections ``/**``, ``/agv<i>/**``, the node's and ``/agv<i>/<node>`` (``section_keys``). The
+    sections that match ``/agv<i>/<node>`` as in ROS (``/**``, ``/agv<i>/**``,
+    ``/**/<node>``, ``/agv<i>/<node>``), a bare ``<node>`` read inside ``/agv<i>`` (as Nav2's
+    launch files root a params file in the namespace: one file for the whole fleet). The
     plant's noise seed is ``seed`` (or the files' ``noise_seed``) + i.
     """
     preset = presets[(i - 1) % len(presets)] if presets else None
     files = (preset_files(preset) if preset else [str(default_params_file())]) + [
         str(config_file('fleet.yaml'))] + list(params_files or [])
-    values = node_values(files, NODES, namespace=f'agv{i}')
+    values = node_values(files, NODES, namespace=f'agv{i}', bare_in_namespace=True)
     base = int(values.get('noise_seed', 0)) if seed is None else seed
     values['noise_seed'] = base + i
     values['plant_preset'] = preset or 'ideal'

@@ -248,6 +248,10 @@ SCHEMA: Tuple[Param, ...] = (
           _T, (0.0, 1e6)),
     Param('start_on_odom', True, '', 'start on the first message on start_topic (else at node '
           'start)', _T),
+    Param('controller_node', CONTROLLER, '', 'start a plan only once the node of this name '
+          'subscribes to reference/trajectory (the controller does once its law is ready: '
+          "the mpc problem built), so a plan never starts before it can be tracked; '' = do "
+          'not wait', _T),
     Param('start_topic', 'trailer/odom', '', 'nav_msgs/Odometry topic whose first message '
           'starts the plan', _T),
     Param('sample_rate', 100.0, 'Hz', 'knots per second in reference/trajectory', _T,

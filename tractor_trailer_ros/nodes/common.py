@@ -6,7 +6,7 @@ import gc
 import os
 import signal
 import sys
-from typing import Any, Callable, Iterator, List, Optional
+from typing import Any, Callable, Iterator, List, Optional, Tuple
 
 import rclpy
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
@@ -14,7 +14,8 @@ from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.signals import SignalHandlerOptions
 
-from ..config_file import ConfigError, read_params_file
+from ..config_file import command_line_params, ConfigError, node_fqn, read_params_file
+from ..config_file import sections_missed
 
 #: Latched topics (the plan, the path): late joiners get the last message.
 LATCHED_QOS = QoSProfile(depth=1, history=HistoryPolicy.KEEP_LAST,
@@ -121,8 +122,31 @@ def teardown_watchdog(timeout: float = TEARDOWN_TIMEOUT) -> Iterator[None]:
     yield  # pragma: no cover - no stderr with a file descriptor at all: no watchdog
 
 
+def command_line_overrides(argv: List[str], node_name: str) -> Tuple[List[Any], List[str]]:
+    """
+    Return the Parameters the command line gives ``node_name``, and warnings about its files.
+
+    Later wins (``config_file.command_line_params``): a second ``--params-file``, a launch
+    argument (launch_ros passes it as the last file) and ``-p`` override a node section of an
+    earlier file, which rcl alone would not do. A warning names a section that names the
+    node but misses it in its namespace (``flatness_controller:`` under ``/agv1``).
+    """
+    from .params import overrides  # (rcl_interfaces: imported with the node anyway)
+    namespace, name, values = command_line_params(argv, node_name)
+    warnings = []
+    for i, arg in enumerate(argv[:-1]):
+        if arg == '--params-file':
+            for key in sections_missed(argv[i + 1], name, namespace):
+                warnings.append(
+                    f"params file {argv[i + 1]}: section '{key}' does not apply to "
+                    f"{node_fqn(name, namespace)} (a name without '/' is the root namespace); "
+                    f"'/**/{name}' applies in every namespace")
+    return overrides(values, node_name), warnings
+
+
 def run_node(factory: Callable[..., Node], args: Optional[List[str]] = None,
-             on_shutdown: Optional[Callable[[Node], None]] = None) -> int:
+             on_shutdown: Optional[Callable[[Node], None]] = None,
+             node_name: Optional[str] = None) -> int:
     """
     Init rclpy, spin the node until SIGINT/SIGTERM, clean up; return an exit code.
 
@@ -131,11 +155,19 @@ def run_node(factory: Callable[..., Node], args: Optional[List[str]] = None,
     at its next turn, so no exception is raised inside a callback or ``take_message`` (which
     turned a signal under an odometry flood into a RuntimeError traceback). A parameter
     rejected at start (out of its declared range, bad value) is one error line and exit code 1,
-    not a traceback.
+    not a traceback. With ``node_name`` (the schema's name of the node) the command line's
+    parameters apply with a later one winning (``command_line_overrides``).
     """
-    problem = check_params_files(sys.argv if args is None else args)
+    argv = list(sys.argv if args is None else args)
+    problem = check_params_files(argv)
     if problem:
         print(f'[ERROR] {problem}', file=sys.stderr)
+        return 1
+    try:
+        params, warnings = (command_line_overrides(argv, node_name) if node_name
+                            else ([], []))
+    except ConfigError as exc:
+        print(f'[ERROR] {exc}', file=sys.stderr)
         return 1
     try:
         rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
@@ -148,7 +180,9 @@ def run_node(factory: Callable[..., Node], args: Optional[List[str]] = None,
     node = None
     code = 0
     try:
-        node = factory()
+        node = factory(parameter_overrides=params) if node_name else factory()
+        for line in warnings:
+            node.get_logger().warning(line)
         executor = make_executor(os.environ.get(EXECUTOR_ENV, 'single'))
         executor.add_node(node)
         with frozen_heap():

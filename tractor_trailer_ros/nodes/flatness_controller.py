@@ -431,7 +431,8 @@ class FlatnessControllerNode(Node):
 
 def main(args: Optional[list] = None) -> int:
     """Entry point of ``ros2 run tractor_trailer_ros flatness_controller``."""
-    return run_node(FlatnessControllerNode, args, on_shutdown=lambda n: n.stop(wait=0.5))
+    return run_node(FlatnessControllerNode, args, on_shutdown=lambda n: n.stop(wait=0.5),
+                    node_name=CONTROLLER)
 
 
 if __name__ == '__main__':

@@ -1,6 +1,6 @@
 """ROS parameter declarations derived from the one schema (``core.parameters``)."""
 
-from typing import Any, Callable, Dict, Iterable, Tuple
+from typing import Any, Callable, Dict, Iterable, List, Tuple
 
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 from rcl_interfaces.msg import ParameterType, SetParametersResult
@@ -50,6 +50,36 @@ def declare_parameters(node: Node, node_name: str) -> Dict[str, Any]:
         value = node.declare_parameter(name, p.default, descriptor(p, node_name)).value
         values[name] = p.check(value)
     return values
+
+
+def overrides(values: Dict[str, Any], node_name: str) -> List[Parameter]:
+    """
+    Return ``values`` as Parameters typed as ``node_name`` declares them (others as they are).
+
+    An integer for a double (``v_max: 2``, ``flat_poles: [-2, -2, -2]``) becomes a double,
+    as the declared type asks, instead of a type error at start.
+    """
+    table = node_params(node_name)
+    out = []
+    for name, value in values.items():
+        p = table.get(name)
+        num = (int, float)
+        if p is not None and p.kind is float and isinstance(value, num) and \
+                not isinstance(value, bool):
+            value = float(value)
+        elif p is not None and p.kind is list and isinstance(value, list) and value and all(
+                isinstance(v, num) and not isinstance(v, bool) for v in value):
+            value = [float(v) for v in value]
+        elif p is not None and p.kind is list and value == []:
+            first = p.default[0] if p.default else 0.0
+            out.append(Parameter(name, Parameter.Type.STRING_ARRAY if isinstance(first, str)
+                                 else Parameter.Type.DOUBLE_ARRAY, []))
+            continue
+        try:
+            out.append(Parameter(name, value=value))
+        except TypeError:  # (a value rclpy has no type for: the declaration names it)
+            out.append(Parameter(name, value=str(value)))
+    return out
 
 
 def validated_update(current: Dict[str, Any], params: Iterable[Parameter], node_name: str,

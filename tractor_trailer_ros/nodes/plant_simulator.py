@@ -213,7 +213,7 @@ class PlantSimulatorNode(Node):
 
 def main(args: Optional[list] = None) -> int:
     """Entry point of ``ros2 run tractor_trailer_ros plant_simulator``."""
-    return run_node(PlantSimulatorNode, args)
+    return run_node(PlantSimulatorNode, args, node_name=PLANT)
 
 
 if __name__ == '__main__':

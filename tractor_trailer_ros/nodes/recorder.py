@@ -188,7 +188,7 @@ class RecorderNode(Node):
 
 def main(args: Optional[list] = None) -> int:
     """Entry point of ``ros2 run tractor_trailer_ros recorder``."""
-    return run_node(RecorderNode, args, on_shutdown=lambda n: n.close())
+    return run_node(RecorderNode, args, on_shutdown=lambda n: n.close(), node_name=RECORDER)
 
 
 if __name__ == '__main__':

@@ -76,6 +76,7 @@ class TrajectoryPublisherNode(Node):
         self.odom_pub = self.create_publisher(Odometry, 'reference/odom', 10)
         self._odom_bytes = odometry_packer(self.p['frame_id'], self.p['child_frame_id'])
         self.start_ns: Optional[int] = None
+        self._start_wanted = False  # a start waiting for the controller (controller_node)
         self.sampled = None
         self._encoded: Optional[tuple] = None  # (reference, its plan and path messages)
         warm_up_plan_messages()
@@ -86,7 +87,7 @@ class TrajectoryPublisherNode(Node):
             self.odom_sub = self.create_subscription(Odometry, self.p['start_topic'],
                                                      self._on_odom, 10)
         else:
-            self._start(self.get_clock().now().nanoseconds)
+            self._request_start()
         if self.p['path_topic']:
             self.create_subscription(Path, self.p['path_topic'], self._on_path, 10)
         self.srv = self.create_service(Trigger, '~/restart', self._on_restart)
@@ -94,7 +95,8 @@ class TrajectoryPublisherNode(Node):
         self.get_logger().info(
             f'{what}; ' + ('waiting for a path' if self.p['path_topic'] else
                            f"waiting for {self.p['start_topic']}" if self.odom_sub
-                           else 'started'))
+                           else 'started' if self.start_ns is not None
+                           else f"waiting for {self.p['controller_node']}"))
 
     def _encode(self) -> None:
         """Build the plan's messages now (about 0.1 s for 1001 knots), so the start only stamps."""
@@ -102,6 +104,23 @@ class TrajectoryPublisherNode(Node):
                                 self.p['sample_rate'], self.p['hitch_length'])
         self.sampled, _ = trajectory_from_msg(msg)
         self._encoded = (self.reference, msg, trajectory_to_path(msg))
+
+    def _controller_ready(self) -> bool:
+        """Tell whether ``controller_node`` subscribes to the plan (or nothing to wait for)."""
+        name = self.p['controller_node']
+        return not name or any(info.node_name == name for info in
+                               self.get_subscriptions_info_by_topic(self.traj_pub.topic_name))
+
+    def _request_start(self) -> None:
+        """Start now if the controller is there, else as soon as it subscribes (``_tick``)."""
+        if self._controller_ready():
+            self._start_wanted = False
+            self._start(self.get_clock().now().nanoseconds)
+        elif not self._start_wanted:
+            self._start_wanted = True
+            self.get_logger().info(
+                f"plan ready; it starts once {self.p['controller_node']} subscribes to "
+                f'{self.traj_pub.topic_name} (controller_node)')
 
     def _start(self, now_ns: int) -> None:
         self.start_ns = now_ns + int(round(self.p['start_delay'] * 1e9))
@@ -121,7 +140,7 @@ class TrajectoryPublisherNode(Node):
         if self._pending_path is not None:
             self._on_path(self._pending_path)
         if self.start_ns is None and self.reference is not None:
-            self._start(self.get_clock().now().nanoseconds)
+            self._request_start()
 
     def _on_path(self, msg: Path) -> None:
         """Plan a received path from the trailer's position; start it at once."""
@@ -154,7 +173,7 @@ class TrajectoryPublisherNode(Node):
         self.get_logger().info(f'path of {len(msg.poses)} poses planned in '
                                f'{1e3 * (time.perf_counter() - t0):.0f} ms: '
                                f'{self.reference.duration:.2f} s')
-        self._start(self.get_clock().now().nanoseconds)
+        self._request_start()
 
     def _on_restart(self, request: Trigger.Request, response: Trigger.Response
                     ) -> Trigger.Response:
@@ -168,6 +187,8 @@ class TrajectoryPublisherNode(Node):
         return response
 
     def _tick(self) -> None:
+        if self._start_wanted:
+            self._request_start()
         if self.start_ns is None:
             return
         if self.odom_sub is not None and not self.p['path_topic']:
@@ -192,7 +213,7 @@ class TrajectoryPublisherNode(Node):
 
 def main(args: Optional[list] = None) -> int:
     """Entry point of ``ros2 run tractor_trailer_ros trajectory_publisher``."""
-    return run_node(TrajectoryPublisherNode, args)
+    return run_node(TrajectoryPublisherNode, args, node_name=TRAJECTORY)
 
 
 if __name__ == '__main__':
