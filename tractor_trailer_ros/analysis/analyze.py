@@ -1,7 +1,7 @@
 """Offline analysis of a recorded run: align trailer/odom with the plan, compute Table 3."""
 
 from dataclasses import dataclass, field
-from typing import Any, Dict, List, Optional
+from typing import Any, Dict, List, Optional, Tuple
 
 import numpy as np
 
@@ -12,7 +12,16 @@ from ..decoding import stamp_ns, trajectory_from_msg
 
 DEFAULT_TOPICS = {'trailer': 'trailer/odom', 'tractor': 'tractor/odom',
                   'trajectory': 'reference/trajectory', 'active': 'reference/active',
-                  'reference': 'reference/odom', 'cmd': 'cmd_vel'}
+                  'reference': 'reference/odom', 'cmd': 'cmd_vel', 'diagnostics': 'diagnostics'}
+#: The limits the controller reports on diagnostics (the values in force, set at run time too).
+LIMITS = ('v_max', 'omega_max')
+
+
+def vehicle_namespaces(topics: List[str], trailer: str = DEFAULT_TOPICS['trailer']
+                       ) -> List[str]:
+    """Return the namespaces ('' for none) under which ``topics`` hold a trailer's odometry."""
+    tail = '/' + trailer.strip('/')
+    return sorted({t[:-len(tail)] for t in topics if t.endswith(tail)})
 
 
 @dataclass
@@ -27,6 +36,12 @@ class Analysis:
     hitch_length: Optional[float]
     notes: List[str] = field(default_factory=list)
     complete: bool = True
+    #: The law named on the controller's diagnostics (None: no diagnostics in the bag).
+    controller: Optional[str] = None
+    #: Each limit of ``LIMITS`` as reported over time: (s on the plan's axis, value) pairs.
+    limits: Dict[str, List[Tuple[float, float]]] = field(default_factory=dict)
+    #: The analysis window (s on the plan's axis).
+    window: Tuple[float, float] = (0.0, 0.0)
 
 
 def _stamp(msg: Any) -> int:
@@ -84,6 +99,25 @@ def _retimed_note(published: Any, tracked: Any, start_ns: int) -> List[str]:
     return out
 
 
+def diagnostics_of(msgs: Any, origin_ns: int) -> Tuple[Optional[str], Dict[str, list]]:
+    """Return the controller's law and its limits over time from its DiagnosticArray messages."""
+    law: Optional[str] = None
+    limits: Dict[str, list] = {k: [] for k in LIMITS}
+    for _, msg in msgs:
+        for st in msg.status:
+            values = {kv.key: kv.value for kv in st.values}
+            if 'controller' not in values:
+                continue
+            law = values['controller']
+            t = (stamp_ns(msg) - origin_ns) * 1e-9
+            for k in LIMITS:
+                try:
+                    limits[k].append((t, float(values[k])))
+                except (KeyError, ValueError):
+                    pass
+    return law, {k: v for k, v in limits.items() if v}
+
+
 def analyze(path: str, topics: Optional[Dict[str, str]] = None, t_start: Optional[float] = None,
             t_end: Optional[float] = None, hitch_length: Optional[float] = None) -> Analysis:
     """
@@ -123,7 +157,7 @@ def analyze(path: str, topics: Optional[Dict[str, str]] = None, t_start: Optiona
     else:
         v = np.full(len(stamps), np.nan)
         notes.append(f"no {names['tractor']}: tractor speed error not available")
-    if trajs or active:
+    if len(trajs) or len(active):
         plans, topic = (active, names['active']) if active else (trajs, names['trajectory'])
         if len(plans) > 1:
             notes.append(f'{len(plans)} plans on {topic} (restarts): using the last')
@@ -145,6 +179,7 @@ def analyze(path: str, topics: Optional[Dict[str, str]] = None, t_start: Optiona
         vkr = np.array([s.v_trailer for s in states])
         vr = np.array([s.v for s in states])
         t_rel = tau[keep]
+        origin, window = start_ns, (lo, hi)
     else:
         notes.append(f"no {names['trajectory']}: reference interpolated from {names['reference']}")
         ra = odometry_arrays(refs)
@@ -161,6 +196,8 @@ def analyze(path: str, topics: Optional[Dict[str, str]] = None, t_start: Optiona
         xr, yr, vkr = interp
         vr = vkr
         t_rel = tau[keep]
+        origin = int(t0)
+        window = (t_start or 0.0, (rs[-1] - t0) * 1e-9 if t_end is None else t_end)
     if not keep.any():
         raise BagError(f'{path}: no trailer/odom samples inside the analysis window')
     series = TrackingSeries(t_rel, x[keep], y[keep], xr, yr, v_k[keep], vkr, v[keep], vr)
@@ -174,6 +211,7 @@ def analyze(path: str, topics: Optional[Dict[str, str]] = None, t_start: Optiona
         tw = [m.twist if hasattr(m, 'header') else m for _, m in cmds]
         cmd_v = np.array([m.linear.x for m in tw])
         cmd_w = np.array([m.angular.z for m in tw])
-    if trajs:
-        cmd_t = (cmd_t - start_ns) * 1e-9
-    return Analysis(series, errors, cmd_t, cmd_v, cmd_w, d, notes, contents.complete)
+    cmd_t = (cmd_t - origin) * 1e-9  # (s on the plan's axis, as the series)
+    law, limits = diagnostics_of(contents.messages.get(names['diagnostics'], []), origin)
+    return Analysis(series, errors, cmd_t, cmd_v, cmd_w, d, notes, contents.complete, law,
+                    limits, window)

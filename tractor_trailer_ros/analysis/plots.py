@@ -70,9 +70,17 @@ def write_plots(a: Analysis, out_dir: str, omega_max: Optional[float] = None,
     axs[0].set(ylabel='v (m/s)', title='Commands on cmd_vel against their limits')
     axs[1].step(a.cmd_t, a.cmd_omega, where='post', color='C2')
     axs[1].set(ylabel='omega (rad/s)', xlabel='t (s)')
-    for axi, lim in ((axs[0], v_max), (axs[1], omega_max)):
-        if lim:
+    lo, hi = a.window
+    for axi, key, lim in ((axs[0], 'v_max', v_max), (axs[1], 'omega_max', omega_max)):
+        steps = a.limits.get(key) if lim is None else None
+        if steps:  # the limit in force over time, as the controller reported it
+            t = np.array([min(lo, steps[0][0])] + [s[0] for s in steps] + [max(hi, steps[-1][0])])
+            val = np.array([steps[0][1]] + [s[1] for s in steps] + [steps[-1][1]])
+            axi.step(t, val, where='post', color='r', ls=':', label=f'{key} in force')
+            axi.step(t, -val, where='post', color='r', ls=':')
+        elif lim:
             axi.axhline(lim, color='r', ls=':')
             axi.axhline(-lim, color='r', ls=':')
+    axs[1].set_xlim(lo, hi)  # the plan's window, not the whole bag
     save(fig, 'inputs.png')
     return files

@@ -7,9 +7,9 @@ from pathlib import Path
 import sys
 from typing import Any, Dict, List, Optional
 
-from ..analysis.analyze import Analysis, analyze, DEFAULT_TOPICS
+from ..analysis.analyze import Analysis, analyze, DEFAULT_TOPICS, vehicle_namespaces
 from ..analysis.report import markdown_table, report_dict, to_json
-from ..bag.reader import BagError
+from ..bag.reader import bag_topics, BagError
 from ..core.parameters import default as schema_default
 
 
@@ -24,17 +24,20 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument('--t-end', type=float, help='window end (s from the trajectory start)')
     p.add_argument('--hitch-length', type=float, help='d (m); default: measured in the bag')
     p.add_argument('--scenario', default='recorded', help='label for the report')
-    p.add_argument('--controller', default='unknown', help='label for the report')
+    p.add_argument('--controller', default=None,
+                   help="label for the report (default: the law the bag's diagnostics name)")
     p.add_argument('--control-rate', type=float, default=None, help='label (Hz)')
-    p.add_argument('--omega-max', type=float, default=schema_default('omega_max'),
-                   help='limit drawn in the plots (rad/s)')
-    p.add_argument('--v-max', type=float, default=schema_default('v_max'),
-                   help='limit drawn in the plots (m/s)')
+    p.add_argument('--omega-max', type=float, default=None,
+                   help="limit drawn in the plots (rad/s; default: the bag's diagnostics, "
+                   'as it was in force, else the schema default)')
+    p.add_argument('--v-max', type=float, default=None,
+                   help='limit drawn in the plots (m/s; default as --omega-max)')
     for key, default in DEFAULT_TOPICS.items():
         p.add_argument(f'--{key}-topic', default=default, help=f'(default {default})')
     p.add_argument('--namespace', action='append', default=None,
                    help="a vehicle's namespace (e.g. /agv2): its topics under it; repeat for a "
-                   "fleet's bag: one report per vehicle ('--json': a list)")
+                   "fleet's bag: one report per vehicle ('--json': a list). Default: every "
+                   'namespace with a trailer/odom in the bag')
     return p
 
 
@@ -56,6 +59,22 @@ def write_csv(a: Analysis, path: str) -> None:
             w.writerow([f'{v:.9g}' for v in row])
 
 
+def found_namespaces(bag: str, trailer: str) -> List[str]:
+    """
+    Return the vehicles' namespaces of ``bag`` ('' if its trailer topic is at the root).
+
+    With several (a fleet's bag) each gets its report; ``--namespace`` picks one.
+    """
+    if trailer.startswith('/'):
+        return ['']
+    spaces = vehicle_namespaces(bag_topics(bag), trailer)
+    if not spaces or '' in spaces:
+        return ['']
+    print(f"analyze: note: {trailer} found under {', '.join(spaces)}"
+          + (' (--namespace picks one)' if len(spaces) > 1 else ''), file=sys.stderr)
+    return spaces
+
+
 def main(argv: Optional[List[str]] = None) -> int:
     """Entry point; a user's mistake gives one line on stderr and exit code 1."""
     args = build_parser().parse_args(argv)
@@ -65,15 +84,16 @@ def main(argv: Optional[List[str]] = None) -> int:
               f'{args.hitch_length!r}', file=sys.stderr)
         return 1
     topics = {k: getattr(args, f'{k}_topic') for k in DEFAULT_TOPICS}
-    spaces = args.namespace or ['']
     reports = []
     try:
+        spaces = args.namespace or found_namespaces(args.bag, topics['trailer'])
         for ns in spaces:
             prefix = '/' + ns.strip('/') if ns.strip('/') else ''
             mine = {k: f'{prefix}/{v}' if prefix and not v.startswith('/') else v
                     for k, v in topics.items()}
             a = analyze(args.bag, mine, args.t_start, args.t_end, args.hitch_length)
-            report = report_of(a, args.scenario, args.controller, args.control_rate)
+            report = report_of(a, args.scenario, args.controller or a.controller or 'unknown',
+                               args.control_rate)
             if prefix:
                 report['namespace'] = prefix
             reports.append(report)
@@ -82,7 +102,10 @@ def main(argv: Optional[List[str]] = None) -> int:
             if args.plots:
                 from ..analysis.plots import write_plots
                 out = args.plots if len(spaces) == 1 else str(Path(args.plots) / ns.strip('/'))
-                write_plots(a, out, args.omega_max, args.v_max)
+                write_plots(a, out, *(given if given is not None or key in a.limits
+                                      else schema_default(key)
+                                      for key, given in (('omega_max', args.omega_max),
+                                                         ('v_max', args.v_max))))
             for note in a.notes:
                 print(f'analyze: note: {prefix or "bag"}: {note}', file=sys.stderr)
     except (BagError, ValueError, OSError) as exc:

@@ -64,6 +64,24 @@ def read_bag(path: str, topics: Iterable[str]) -> BagContents:
     return contents
 
 
+def bag_topics(path: str) -> List[str]:
+    """Return the topics a bag holds (from metadata.yaml, else its MCAP records), sorted."""
+    p = Path(path)
+    meta = p / 'metadata.yaml'
+    if p.is_dir() and meta.is_file():
+        import yaml
+        try:
+            info = yaml.safe_load(meta.read_text())['rosbag2_bagfile_information']
+            return sorted({t['topic_metadata']['name']
+                           for t in info['topics_with_message_count']})
+        except (KeyError, TypeError, yaml.YAMLError, UnicodeDecodeError):
+            pass  # (a damaged metadata.yaml: read the records)
+    topics = set()
+    for f in _mcap_files(p):
+        topics.update(topic for topic, *_ in mcap_messages(f, {}))
+    return sorted(topics)
+
+
 def _read_rosbags(p: Path, wanted: set) -> BagContents:
     store = get_typestore(Stores.ROS2_JAZZY)
     files = _mcap_files(p)

@@ -102,6 +102,8 @@ class BagWriter:
         self._writer: Optional[Writer] = None
         self._conns: Dict[Tuple[str, str], object] = {}
         self._first_type: Dict[str, str] = {}
+        #: Per type: whether its messages carry bytes past their end (checked on the first).
+        self._padded: Dict[str, bool] = {}
         self._bytes = 0
         self._first_ns: Optional[int] = None
         self._open()
@@ -146,9 +148,33 @@ class BagWriter:
             self._writer.close()
             self._open()
             self._first_ns = t_ns
-        self._writer.write(self._conns[(topic, msgtype or self._first_type[topic])], t_ns, data)
+        msgtype = msgtype or self._first_type[topic]
+        if self._padded.get(msgtype, True):
+            data = self._exact(msgtype, data)
+        self._writer.write(self._conns[(topic, msgtype)], t_ns, data)
         self._bytes += len(data)
         self.counts[topic] += 1
+
+    def _exact(self, msgtype: str, data: bytes) -> bytes:
+        """
+        Return ``data`` without alignment bytes past the message's end.
+
+        Fast CDR aligns an empty float64 sequence at the end of a message (a JointState without
+        efforts: 4 bytes), and rosbags' reader refuses more than 3 such bytes ("CDR message
+        size mismatch"). The first message of each type is checked; only a type that had them
+        is checked again on every message.
+        """
+        store = self.registry.typestore
+        for cut in (0, 4):
+            exact = data if not cut else data[:len(data) - cut]
+            try:
+                store.deserialize_cdr(bytes(exact), msgtype)
+            except Exception:  # noqa: B902 - any failure: try the next length
+                continue
+            self._padded.setdefault(msgtype, cut > 0)
+            return exact
+        self._padded.setdefault(msgtype, False)  # (not understood: written as it came)
+        return data
 
     def flush(self) -> None:
         """Close the pending chunk and flush it to the OS (survives a SIGKILL from here on)."""

@@ -422,6 +422,7 @@ class FlatnessControllerNode(Node):
         values.append(('missed_periods', str(self.missed_periods)))
         law = self.supervisor.controller
         values.append(('controller', law.name if law else self.config.controller))
+        values += [('v_max', str(self.config.v_max)), ('omega_max', str(self.config.omega_max))]
         values.extend((law.diagnostics() if law is not None else {}).items())
         self.diag_pub.publish(encode_diagnostics(
             self.get_clock().now().nanoseconds,
