@@ -26,14 +26,14 @@ setup(
     tests_require=['pytest'],
     entry_points={
         'console_scripts': [
-            'simulate = tractor_trailer_ros.apps.simulate:main',
-            'trajectory_publisher = tractor_trailer_ros.nodes.trajectory_publisher:main',
-            'flatness_controller = tractor_trailer_ros.nodes.flatness_controller:main',
-            'plant_simulator = tractor_trailer_ros.nodes.plant_simulator:main',
-            'recorder = tractor_trailer_ros.nodes.recorder:main',
-            'demo = tractor_trailer_ros.apps.demo:main',
-            'analyze = tractor_trailer_ros.apps.analyze:main',
-            'fleet = tractor_trailer_ros.apps.fleet:main',
+            'simulate = tractor_trailer_ros.entry:simulate',
+            'trajectory_publisher = tractor_trailer_ros.entry:trajectory_publisher',
+            'flatness_controller = tractor_trailer_ros.entry:flatness_controller',
+            'plant_simulator = tractor_trailer_ros.entry:plant_simulator',
+            'recorder = tractor_trailer_ros.entry:recorder',
+            'demo = tractor_trailer_ros.entry:demo',
+            'analyze = tractor_trailer_ros.entry:analyze',
+            'fleet = tractor_trailer_ros.entry:fleet',
         ],
     },
 )
