@@ -267,6 +267,8 @@ def test_stalled_clock_still_gives_zero_and_a_warning(ctx, executor, spin):
     assert node.status[0] == DiagnosticStatus.WARN and 'clock' in node.status[1]
     assert spin(lambda: any(s.level == DiagnosticStatus.WARN and 'clock' in s.message
                             for a in feed.diags for s in a.status))
+    # the status's name says what it is, not a state ('tracking' while stopped misled)
+    assert {s.name for a in feed.diags for s in a.status} == {'/flatness_controller: controller'}
     assert node.counts['watchdog'] > 0
 
 
@@ -280,7 +282,8 @@ def test_use_sim_time_switched_on_without_clock_gives_zero_and_a_warning(ctx, ex
     assert node.set_parameters([Parameter('use_sim_time', value=True)])[0].successful
     n0 = len(feed.cmds)
     assert spin(lambda: len(feed.cmds) > n0 and feed.cmds[-1][1:] == (0.0, 0.0))
-    assert node.status[0] == DiagnosticStatus.WARN and 'clock' in node.status[1]
+    assert node.status[0] == DiagnosticStatus.WARN
+    assert node.status[1].endswith('(use_sim_time: no /clock received yet)'), node.status[1]
     n1 = len(feed.cmds)
     assert spin(lambda: len(feed.cmds) > n1 + 3)  # the watchdog keeps sending zero
     assert all(c[1:] == (0.0, 0.0) for c in feed.cmds[n1:])
@@ -308,6 +311,54 @@ def test_odometry_trigger_commands_once_per_complete_set(ctx, executor, spin, tr
     feed = Feeder(ctx, executor)  # the timer still runs the loop (here: zero, no plan)
     feed.odom = False
     assert spin(lambda: len(sent) > 5)
+
+
+def _odom_bytes(stamp_ns, child, x=0.0, y=0.0, yaw=0.0):
+    return serialize_message(make_odometry(ns_to_time(stamp_ns), 'odom', child, x, y, yaw,
+                                           0.0, 0.0))
+
+
+def test_odometry_trigger_steps_once_per_fresh_set_whatever_the_stamps(ctx, executor):
+    """Two sources, each with its own stamps (3 ms apart): a step as each set completes."""
+    node = _controller(ctx, executor, trigger='odometry')
+    sent = []
+    node.publish = lambda v, w, now_ns=None: sent.append((v, w))
+    for k in range(1, 6):
+        node._on_trailer(_odom_bytes(k * 10_000_000, 'trailer_link'))
+        node._on_trailer(_odom_bytes(k * 10_000_000 + 1_000_000, 'trailer_link'))  # twice: one
+        node._on_tractor(_odom_bytes(k * 10_000_000 + 3_000_000, 'base_link', D))
+        assert len(sent) == k  # (on main: none; it waited for equal stamps)
+
+
+def test_stamps_far_from_the_clock_or_frozen_are_not_taken_and_named(ctx, executor):
+    node = _controller(ctx, executor, use_sim_time=False)
+    errors, warnings = [], []
+    node.get_logger().error = lambda line, **kw: errors.append(line)
+    node.get_logger().warning = lambda line, **kw: warnings.append(line)
+    now = node.get_clock().now().nanoseconds
+    for stamp in (now - 10_000_000_000, now + 3_600_000_000_000):  # 10 s old, 1 h ahead
+        node._on_trailer(_odom_bytes(stamp, 'trailer_link'))
+    assert node.supervisor.received['trailer/odom'] == -math.inf  # neither was taken
+    assert 'before the node' in errors[0] and 'after the node' in errors[1]
+    assert errors[0].startswith('/trailer/odom rejected: stamped 10.0')
+    node._on_trailer(_odom_bytes(now, 'trailer_link'))
+    taken = node.supervisor.received['trailer/odom']
+    node._on_trailer(_odom_bytes(now, 'trailer_link'))  # frozen: the same stamp again
+    assert node.supervisor.received['trailer/odom'] == taken
+    assert 'does not advance' in warnings[-1]
+
+
+def test_inputs_are_named_as_remapped_in_the_log_and_the_status(ctx):
+    node = FlatnessControllerNode(context=ctx, cli_args=[
+        '--ros-args', '-r', 'trailer/odom:=/robot/trailer_pose', '-r', '__ns:=/agv3'])
+    try:
+        assert node.labels == {'trailer/odom': '/robot/trailer_pose',
+                               'tractor/odom': '/agv3/tractor/odom'}
+        node.supervisor.set_plan(REF)
+        d = node.supervisor.decide(1.0, 0.0, None)
+        assert d.status.message == 'waiting for /robot/trailer_pose, /agv3/tractor/odom'
+    finally:
+        node.destroy_node()
 
 
 def test_markers_show_the_vehicle_its_plan_and_the_trail(ctx, executor, spin):

@@ -34,7 +34,7 @@ the plan starts on arrival instead: the caller shifts its clock by the returned 
 from dataclasses import dataclass
 import enum
 import math
-from typing import Any, Callable, Dict, List, Optional, Sequence, Tuple
+from typing import Any, Callable, Dict, List, Optional, Sequence, Tuple, Union
 
 import numpy as np
 
@@ -118,9 +118,11 @@ class Supervisor:
                  factory: Callable[[ControllerConfig, Reference], Controller] = make_controller,
                  fallback_law: str = 'flat', goal: GoalConfig = GoalConfig(tolerance=0.0),
                  fit_plan: bool = False,
-                 late_start_tolerance: float = default('late_start_tolerance', CONTROLLER)
-                 ) -> None:
+                 late_start_tolerance: float = default('late_start_tolerance', CONTROLLER),
+                 labels: Optional[Dict[str, str]] = None) -> None:
         self.config = config
+        #: How the log names each input (its topic as remapped, or its TF frames).
+        self.labels = dict(labels or {})
         self.late_start_tolerance = float(late_start_tolerance)
         self.u_last = (0.0, 0.0)  # the last decision's (v, omega): zero = at rest
         self.goal = goal
@@ -312,10 +314,12 @@ class Supervisor:
         if stale:
             self.counts['stale'] += 1
             never = [n for n in stale if self.received[n] == -math.inf]
+            name = self.labels.get
             if never and not self.started:
-                return self._zero(Status(Level.OK, 'waiting for ' + ', '.join(never)))
-            return self._zero(Status(Level.WARN, f"stale input: {', '.join(stale)} older than "
-                                     f'{timeout} s'))
+                return self._zero(Status(Level.OK, 'waiting for ' + ', '.join(
+                    name(n, n) for n in never)))
+            return self._zero(Status(Level.WARN, 'stale input: ' + ', '.join(
+                name(n, n) for n in stale) + f' older than {timeout} s'))
         if self.preparing:
             return self._zero(PLANNING if t < 0.0 else PLANNING_LATE)
         if t < 0.0:
@@ -388,12 +392,14 @@ class Supervisor:
         self.status = self._end_status()
         return Decision(cmd.v, cmd.omega, self.status, cmd)
 
-    def watchdog(self, now: float) -> Optional[Decision]:
+    def watchdog(self, now: float, cause: Union[str, Callable[[], str]] = 'ROS clock stalled?'
+                 ) -> Optional[Decision]:
         """
         Return a zero Decision if ``decide`` has not run for ``input_timeout`` s of steady time.
 
         None while the control loop runs; the first call starts the count. (A stalled ROS clock
-        stops the loop's timer.)
+        stops the loop's timer.) ``cause`` (or what it returns, asked only then) is what the
+        caller knows of why, for the status.
         """
         if self.last_decision == -math.inf:
             self.last_decision = now  # count from the first look
@@ -402,4 +408,5 @@ class Supervisor:
         self.counts['watchdog'] += 1
         self.u_last = (0.0, 0.0)
         return self._zero(Status(Level.WARN, 'no control step for more than '
-                                 f'{self.limits.input_timeout} s (ROS clock stalled?)'))
+                                 f'{self.limits.input_timeout} s '
+                                 f'({cause if isinstance(cause, str) else cause()})'))

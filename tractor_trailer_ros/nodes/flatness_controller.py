@@ -53,8 +53,7 @@ from ..core.estimation import HITCH, StateEstimator, TRACTOR, TRAILER
 from ..core.goal import GoalConfig
 from ..core.parameters import CONTROLLER
 from ..core.plant import Drive
-from ..core.supervisor import Decision, Level, SafetyLimits, SATURATED, Status, Supervisor
-from ..core.supervisor import TRACKING
+from ..core.supervisor import Decision, Level, SafetyLimits, Status, Supervisor
 from ..core.timescale import TimeScaled
 from ..decoding import InputError, joint_position, odometry_pose, planar_transform, stamp_ns
 from ..decoding import trajectory_from_msg
@@ -62,6 +61,15 @@ from ..decoding import trajectory_from_msg
 
 #: Seconds (steady) between two markers of the plan and the trail (``_visualize``).
 PATHS_PERIOD = 2.0
+
+
+def directions(reference: Any) -> str:
+    """Say which way a plan drives: 'forward', 'reverse', or a route's segments in order."""
+    segments = getattr(reference, 'segments', None)
+    if not segments:
+        return 'reverse' if reference.reverse else 'forward'
+    ways = ['reverse' if seg.reverse else 'forward' for seg in segments]
+    return ways[0] if len(set(ways)) == 1 else f"{len(ways)} segments: {', '.join(ways)}"
 
 
 def configs(values: Dict[str, Any]) -> tuple:
@@ -82,10 +90,22 @@ class FlatnessControllerNode(Node):
             self.config.hitch_length, self.p['trailer_pose_source'], self.p['heading_source'],
             self.p['predict_latency'], limits.input_timeout, drive=self._drive(self.config),
             filter_time_constant=self.p['filter_time_constant'])
+        from_tf = self.p['pose_source'] == 'tf'
+        frame = self.p['frame_id']
+        tf_frames = {TRAILER: self.p['trailer_frame_id'], TRACTOR: self.p['base_frame_id']}
+        #: Each input as the log names it: its topic as remapped, or its TF frames.
+        self.labels = {name: (f'/tf {frame} -> {tf_frames[name]}' if from_tf and name in tf_frames
+                              else self.resolve_topic_name(name))
+                       for name in self.estimator.required}
         self.supervisor = Supervisor(self.config, limits, self.estimator.required,
                                      goal=GoalConfig.from_params(self.p),
                                      fit_plan=self.p['fit_plan'], factory=self._make_law,
-                                     late_start_tolerance=self.p['late_start_tolerance'])
+                                     late_start_tolerance=self.p['late_start_tolerance'],
+                                     labels=self.labels)
+        self._stamps: Dict[str, int] = {}  # the newest stamp taken of each input (ns)
+        self._fresh: set = set()  # inputs taken since the last step (trigger: odometry)
+        self._status_logged: Dict[str, float] = {}  # status message: steady time logged
+        self._steps: Dict[str, Any] = {}  # the ROS time of the last step, and what it took
         if self.config.controller == MpcController.name:
             t0 = time.monotonic()
             try:
@@ -99,7 +119,6 @@ class FlatnessControllerNode(Node):
         self._planner_law: Any = None
         self._plan_done_ns = 0
         self._logged: Optional[Status] = None
-        self._triggered_stamp = -float('inf')
         self._last_step = -float('inf')
         #: Control periods missed while tracking: a step more than one period late (steady
         #: clock; meaningful on the wall clock).
@@ -117,7 +136,6 @@ class FlatnessControllerNode(Node):
         warm_up_plan_messages()
         callbacks = {TRAILER: (Odometry, self._on_trailer), TRACTOR: (Odometry, self._on_tractor),
                      HITCH: (JointState, self._on_joints)}
-        from_tf = self.p['pose_source'] == 'tf'
         if from_tf:
             if TFMessage is None:
                 raise ValueError('pose_source tf needs tf2_msgs, which is not installed')
@@ -152,7 +170,7 @@ class FlatnessControllerNode(Node):
         self.get_logger().info(
             f'{self.config.controller} controller at {self.config.control_rate} Hz, '
             f'd = {self.config.hitch_length} m, |omega| <= {self.config.omega_max} rad/s, '
-            f'|v| <= {self.config.v_max} m/s; inputs: {", ".join(self.estimator.required)}')
+            f'|v| <= {self.config.v_max} m/s; inputs: {", ".join(self.labels.values())}')
 
     def _cmd_packer(self) -> PackedMessage:
         """cmd_vel as bytes packed in place (packed.py): pack(stamp, v, omega)."""
@@ -210,13 +228,35 @@ class FlatnessControllerNode(Node):
         self.get_logger().error(line, throttle_duration_sec=1.0)
 
     def _take(self, name: str, values: tuple, stamp: int) -> None:
-        """Take a measurement ``values`` of input ``name`` stamped ``stamp`` (ns)."""
+        """
+        Take a measurement ``values`` of input ``name`` stamped ``stamp`` (ns), if it is news.
+
+        Refused with a (throttled) ERROR: a stamp more than ``input_timeout`` before or after
+        the node's clock (a clock out of sync, a stale source). Not taken, so the input goes
+        stale: a stamp that does not advance (a frozen source; out of order). With ``trigger:
+        odometry`` a step follows as soon as every input has brought news since the last one,
+        whatever their stamps.
+        """
+        now_ns = self.get_clock().now().nanoseconds
+        timeout = self.supervisor.limits.input_timeout
+        age = (now_ns - stamp) * 1e-9
+        if now_ns > 0 and abs(age) > timeout:
+            self._reject(self.labels.get(name, name), f"stamped {abs(age):.3f} s "
+                         f"{'before' if age > 0 else 'after'} the node's clock (more than "
+                         f'input_timeout {timeout} s: a clock out of sync, or a stale source)')
+            return
+        last = self._stamps.get(name)
+        if last is not None and last - timeout * 1e9 <= stamp <= last:
+            self.get_logger().warning(
+                f'{self.labels.get(name, name)}: its stamp does not advance (a frozen source, '
+                'or out of order): not taken', throttle_duration_sec=5.0)
+            return
+        self._stamps[name] = stamp
         self.estimator.update(name, values, stamp * 1e-9)
         self.supervisor.received_input(name, time.monotonic())
         if self.p['trigger'] == 'odometry':
-            stamp = self.estimator.complete_set()
-            if stamp is not None and stamp > self._triggered_stamp:
-                self._triggered_stamp = stamp
+            self._fresh.add(name)
+            if len(self._fresh) == len(self.estimator.required):
                 self._tick(triggered=True)
 
     def _on_odometry(self, name: str, raw: bytes) -> None:
@@ -282,7 +322,7 @@ class FlatnessControllerNode(Node):
         self._paths_sent = -math.inf  # (the new plan with the next markers)
         self.get_logger().info(
             f'new trajectory: {len(msg.points)} points, {reference.duration:.3f} s, '
-            f"{'reverse' if reference.reverse else 'forward'}, starts at "
+            f'{directions(reference)}, starts at '
             f'{start_ns * 1e-9:.3f} s')
 
     def _make_law(self, cfg: ControllerConfig, reference: Any) -> Controller:
@@ -330,6 +370,7 @@ class FlatnessControllerNode(Node):
         if not triggered and self.p['trigger'] == 'odometry' and (
                 time.monotonic() - self._last_step < 1.5 * self.config.dt):
             return  # the odometry drives the loop; the timer covers only its silence
+        self._fresh.clear()
         now_m = time.monotonic()
         gap = now_m - self._last_step
         if self.supervisor.started and math.isfinite(gap) and gap > 2.0 * self.config.dt:
@@ -341,9 +382,24 @@ class FlatnessControllerNode(Node):
         self._prepare(now_ns, t)
         decision = self.supervisor.decide(now_m, t, self.measured_state(now_ns))
         self._apply(decision, now_ns)
+        self._steps['at_step'] = now_ns
+        self._steps['step_took'] = time.monotonic() - now_m
+
+    def _stall_cause(self) -> str:
+        """Say what is known of why the control timer has not run (the watchdog's status)."""
+        clock = self.get_clock()
+        now_ns = clock.now().nanoseconds
+        if clock.ros_time_is_active:
+            if now_ns == 0:
+                return 'use_sim_time: no /clock received yet'
+            if now_ns == self._steps.get('at_step'):
+                return 'use_sim_time: the ROS clock (/clock) stands still'
+        if self._steps.get('step_took', 0.0) > self.supervisor.limits.input_timeout:
+            return f"the last control step took {self._steps['step_took']:.2f} s"
+        return 'the executor did not run the control timer'
 
     def _watch(self) -> None:
-        decision = self.supervisor.watchdog(time.monotonic())
+        decision = self.supervisor.watchdog(time.monotonic(), self._stall_cause)
         if decision is not None:
             self._apply(decision)
             self._diagnose()
@@ -354,13 +410,14 @@ class FlatnessControllerNode(Node):
             self._log(level, line)
         st = decision.status
         if st != self._logged:
-            if self._logged is not None and {st, self._logged} <= {TRACKING, SATURATED}:
-                # a law at its limits flips between the two every few periods: throttled
-                self.get_logger().info(f'status: {st.message} (tracking and saturated '
-                                       'alternate; logged at most every 5 s)',
-                                       throttle_duration_sec=5.0)
-            else:
-                self._log(st.level, f'status: {st.message}')
+            # a status that comes back within 5 s (a law at its limits flips between tracking
+            # and saturated every few periods; inputs that come and go) is not logged again
+            steady = time.monotonic()
+            if steady - self._status_logged.get(st.message, -math.inf) >= 5.0:
+                again = st.message in self._status_logged
+                self._log(st.level, f'status: {st.message}' + (
+                    ' (it comes and goes: logged at most every 5 s)' if again else ''))
+                self._status_logged[st.message] = steady
             self._logged = st
 
     def _log(self, level: Level, line: str) -> None:
@@ -426,7 +483,7 @@ class FlatnessControllerNode(Node):
         values.extend((law.diagnostics() if law is not None else {}).items())
         self.diag_pub.publish(encode_diagnostics(
             self.get_clock().now().nanoseconds,
-            [(int(status.level), f'{self.get_fully_qualified_name()}: tracking', status.message,
+            [(int(status.level), f'{self.get_fully_qualified_name()}: controller', status.message,
               'tractor_trailer', values)]))
 
 
