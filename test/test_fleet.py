@@ -68,3 +68,14 @@ def test_a_wrong_preset_or_file_is_a_clear_error_before_any_vehicle_starts(tmp_p
     bad.write_text('/agv2/**:\n  hitch_length: 0.6\n')  # no ros__parameters
     assert main(['--vehicles', '2', '--params-file', str(bad)]) == 1
     assert "section '/agv2/**' has no ros__parameters" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize('args,needle', [
+    (['--timeout', 'nan'], 'must be in [0.1, 1e+06] s, got nan'),
+    (['--timeout', '-1'], 'got -1'), (['--processes', '-3'], 'must be in [1, 100]'),
+    (['--vehicles', '1000'], 'must be in [1, 100], got 1000'), (['--vehicles', 'x'], "'x'")])
+def test_a_bad_number_on_the_fleets_command_line_is_one_line_and_exit_2(capsys, args, needle):
+    with pytest.raises(SystemExit) as exc:
+        main(args)
+    err = capsys.readouterr().err
+    assert exc.value.code == 2 and needle in err and 'Traceback' not in err, err

@@ -1,6 +1,8 @@
 """Read this package's ROS 2 params files (``config/*.yaml``) without ROS, for ``simulate``."""
 
 import argparse
+import functools
+import os
 import re
 from pathlib import Path
 from typing import Any, Dict, List, Optional, Sequence, Tuple
@@ -63,8 +65,20 @@ def sections(path: str) -> List[Tuple[str, Dict[str, Any]]]:
     Return a params file's sections in file order: (node key, its ``ros__parameters``).
 
     Nested namespaces (``agv1: {flatness_controller: {ros__parameters: ...}}``) are joined into
-    one key (``agv1/flatness_controller``), as rcl reads them.
+    one key (``agv1/flatness_controller``), as rcl reads them. Read once per version of the
+    file (a fleet's vehicles read the same files).
     """
+    try:
+        st = os.stat(path)
+        version = (st.st_mtime_ns, st.st_size)
+    except OSError:
+        version = None
+    return [(k, dict(v)) for k, v in _sections(str(path), version)]
+
+
+@functools.lru_cache(maxsize=64)
+def _sections(path: str, version: Any) -> Tuple[Tuple[str, Dict[str, Any]], ...]:
+    """``sections`` of one version of the file (cached)."""
     out: List[Tuple[str, Dict[str, Any]]] = []
 
     def walk(key: str, body: Any) -> None:
@@ -85,7 +99,7 @@ def sections(path: str) -> List[Tuple[str, Dict[str, Any]]]:
 
     for key, body in read_params_file(path).items():
         walk(str(key), body)
-    return out
+    return tuple(out)
 
 
 def load_params(path: str, node: Optional[str] = None, namespace: str = '',

@@ -2,6 +2,7 @@
 
 import math
 from pathlib import Path
+import re
 
 import numpy as np
 import pytest
@@ -126,3 +127,15 @@ def test_the_dock_scenario_is_the_dock_route_file():
         np.testing.assert_array_equal(a.waypoints, b.waypoints)
     sc = make_scenario('dock', 0.5)
     assert sc.reference.duration > 0.0 and len(sc.reference.segments) == 2
+
+
+@pytest.mark.parametrize('data,needle', [
+    ({'segments': [{'waypoints': [[0, 0], [1, 0]], 'final_headng': 1.0}]},
+     "segment 0: unknown key 'final_headng'"),
+    ({'frame': 'odom', 'segments': [{'waypoints': [[0, 0], [1, 0]]}]},
+     "the route: unknown key 'frame'"),
+    ({'segments': [{'waypoints': [[True, 0], [1, 0]]}]}, 'waypoint 0: must be [x, y] numbers'),
+    ({'segments': [{'waypoints': [[0, '1'], [1, 0]]}]}, 'waypoint 0: must be [x, y] numbers')])
+def test_a_typo_or_a_non_number_in_a_route_is_refused_by_name(data, needle):
+    with pytest.raises(RouteError, match=re.escape(needle)):
+        parse_route(data)

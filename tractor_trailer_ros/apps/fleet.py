@@ -166,16 +166,43 @@ def _start_recorder(out_dir: str, n: int) -> subprocess.Popen:
     return proc
 
 
+#: The most vehicles one fleet runs (each is four nodes; the benchmarks go to 20 on 2 cores).
+MAX_VEHICLES = 100
+
+
+def _bounded(kind: type, lo: float, hi: float, unit: str = '') -> Callable[[str], Any]:
+    """An argparse type: a finite ``kind`` in [lo, hi], else one line naming the range."""
+    def parse(text: str) -> Any:
+        try:
+            value = kind(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f'{text!r} is not a number') from None
+        if not (math.isfinite(value) and lo <= value <= hi):
+            raise argparse.ArgumentTypeError(f'must be in [{lo:g}, {hi:g}]{unit}, got {text}')
+        return value
+    return parse
+
+
+def _span(indices: List[int]) -> str:
+    """Name a worker's vehicles briefly: '1-100' for a run of them, else the list."""
+    if len(indices) > 3 and indices == list(range(indices[0], indices[-1] + 1)):
+        return f'{indices[0]}-{indices[-1]}'
+    return str(indices)
+
+
 def build_parser() -> argparse.ArgumentParser:
     """Build the command-line parser."""
     p = argparse.ArgumentParser(prog='fleet', description=__doc__.splitlines()[1])
-    p.add_argument('--vehicles', type=int, default=3, help='N (namespaces /agv1 ... /agvN)')
-    p.add_argument('--processes', type=int, default=None,
+    p.add_argument('--vehicles', type=_bounded(int, 1, MAX_VEHICLES), default=3,
+                   help=f'N (namespaces /agv1 ... /agvN), at most {MAX_VEHICLES}')
+    p.add_argument('--processes', type=_bounded(int, 1, MAX_VEHICLES), default=None,
                    help='worker processes (default: one per CPU, at most N)')
     add_plant_arguments(p, 'plant presets, comma-separated, cycled over the vehicles '
                         '(e.g. realistic,stress; vehicle i: noise seed + i)', several=True)
-    p.add_argument('--spacing', type=float, default=8.0, help='east offset per vehicle (m)')
-    p.add_argument('--timeout', type=float, default=120.0, help='wall seconds')
+    p.add_argument('--spacing', type=_bounded(float, 0.0, 1e4, ' m'), default=8.0,
+                   help='east offset per vehicle (m)')
+    p.add_argument('--timeout', type=_bounded(float, 0.1, 1e6, ' s'), default=120.0,
+                   help='wall seconds')
     p.add_argument('--json', action='store_true')
     p.add_argument('--record', metavar='DIR', default=None,
                    help="record every vehicle's topics into one bag under DIR (analyze it with "
@@ -224,12 +251,14 @@ def main(argv: Optional[List[str]] = None) -> int:
     deadline = t0 + args.timeout + 2 * common.TEARDOWN_TIMEOUT + 30.0
     interrupted = False
     for proc, g, log in zip(procs, groups, logs):
+        killed = False
         while True:
             try:
                 proc.wait(timeout=max(0.0, deadline - time.monotonic()))
             except subprocess.TimeoutExpired:
                 proc.kill()
                 proc.wait()
+                killed = True
             except KeyboardInterrupt:  # Ctrl-C: the workers stop, report and tear down
                 interrupted = True
                 deadline = min(deadline, time.monotonic() + common.TEARDOWN_TIMEOUT + 5.0)
@@ -243,12 +272,15 @@ def main(argv: Optional[List[str]] = None) -> int:
         log.close()
         lines = [ln for ln in out.splitlines() if ln.startswith('[{')]
         if not lines:
-            failed.append(f'worker of vehicles {g}: exit {proc.returncode}: '
-                          f"{(out.strip().splitlines() or [''])[-1]}")
+            why = (f'killed {deadline - t0:.1f} s after the start (--timeout {args.timeout:g} s '
+                   'and its teardown): it had not finished' if killed else
+                   f"exit {proc.returncode}: {(out.strip().splitlines() or [''])[-1]}")
+            failed.append(f'worker of vehicles {_span(g)}: {why}')
             continue
         results += json.loads(lines[-1])
         if proc.returncode != 0:  # its results came; then its teardown failed or hung
-            warnings.append(f'worker of vehicles {g}: exit {proc.returncode} after its results '
+            warnings.append(f'worker of vehicles {_span(g)}: exit {proc.returncode} after its '
+                            'results '
                             '(teardown)')
     if interrupted:
         failed.append('interrupted (SIGINT): the results of the vehicles so far')

@@ -95,6 +95,7 @@ def parse_route(data: Any) -> Tuple[str, List[Segment]]:
     """Return (frame_id, segments) of a route file's content; RouteError naming what is wrong."""
     if not isinstance(data, dict):
         raise RouteError('a route is a mapping with frame_id and segments')
+    _known_keys(data, ROUTE_KEYS, 'the route')
     frame = data.get('frame_id', 'odom')
     if not isinstance(frame, str) or not frame:
         raise RouteError('frame_id must be a non-empty string')
@@ -106,6 +107,7 @@ def parse_route(data: Any) -> Tuple[str, List[Segment]]:
         where = f'segment {k}'
         if not isinstance(seg, dict):
             raise RouteError(f'{where}: must be a mapping with direction and waypoints')
+        _known_keys(seg, SEGMENT_KEYS, where)
         direction = seg.get('direction', 'forward')
         if direction not in ('forward', 'reverse'):
             raise RouteError(f"{where}: direction must be 'forward' or 'reverse', got "
@@ -125,12 +127,26 @@ def parse_route(data: Any) -> Tuple[str, List[Segment]]:
     return frame, segments
 
 
+#: The keys of a route file, and of each of its segments (anything else is a typo: refused).
+ROUTE_KEYS = ('frame_id', 'segments')
+SEGMENT_KEYS = ('direction', 'waypoints', 'final_heading')
+
+
+def _known_keys(mapping: Dict[Any, Any], known: Tuple[str, ...], where: str) -> None:
+    unknown = [k for k in mapping if k not in known]
+    if unknown:
+        raise RouteError(f"{where}: unknown key {', '.join(map(repr, unknown))} (known: "
+                         f"{', '.join(known)})")
+
+
 def _waypoints(raw: Any, where: str) -> np.ndarray:
     if not isinstance(raw, (list, tuple, np.ndarray)) or len(raw) < 2:
         raise RouteError(f'{where}: waypoints must be a list of at least two [x, y] points')
     pts = []
     for i, p in enumerate(raw):
         try:
+            if any(isinstance(v, (bool, str)) for v in p):
+                raise TypeError('not numbers')
             x, y = (float(v) for v in p)
         except (TypeError, ValueError):
             raise RouteError(f'{where} waypoint {i}: must be [x, y] numbers, got {p!r}') \
