@@ -42,12 +42,12 @@ def generate_launch_description() -> LaunchDescription:
     return LaunchDescription([
         DeclareLaunchArgument('namespace', default_value='', description='e.g. agv1'),
         DeclareLaunchArgument('controller', default_value='',
-                              description="tracking law: paper | flat | optimal | mpc ('': the "
-                              'files\', flat by default)'),
+                              description='tracking law: paper | flat | optimal | mpc (empty: '
+                              'the files, flat by default)'),
         DeclareLaunchArgument('plant', default_value='ideal',
                               description='plant preset: ideal | realistic | stress'),
         DeclareLaunchArgument('params_file', default_value='',
-                              description='your params file, over the package\'s and the preset'),
+                              description='your params file, over the package and the preset'),
         DeclareLaunchArgument('use_sim_time', default_value='',
                               description='true: the plant publishes /clock, all use it'),
         DeclareLaunchArgument('record', default_value='false',

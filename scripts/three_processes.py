@@ -126,7 +126,8 @@ def main() -> int:
     from trajectory_msgs.msg import MultiDOFJointTrajectory
     from tractor_trailer_ros.nodes.common import LATCHED_QOS
     state = {'odom': None, 'first': None, 'cmds': 0, 'moving': 0, 'end': None, 'status': '',
-             'start_ns': None, 'first_move_ns': None, 'values': {}, 'ready': False}
+             'start_ns': None, 'first_move_ns': None, 'values': {}, 'ready': False,
+             'at_end': None}
 
     def on_diag(msg: DiagnosticArray) -> None:
         for st in msg.status:
@@ -183,11 +184,18 @@ def main() -> int:
                 plan_pub.publish(path_msg(path_xy))  # once: the planner's path
                 sent = True
             end = state['end']
+            if end is not None and state['at_end'] is None:
+                state['at_end'] = len(trail)
             if end is not None and time.monotonic() - end > 1.0:
-                p = state['odom'].pose.pose.position
-                err = ((p.x - args.goal[0]) ** 2 + (p.y - args.goal[1]) ** 2) ** 0.5
+                # at rest after the end: the mean of a second of odometry, not one noisy sample
+                # (realistic: 5 mm of noise on x and y)
+                rest = trail[state['at_end']:] or trail[-1:]
+                px = sum(x for x, _ in rest) / len(rest)
+                py = sum(y for _, y in rest) / len(rest)
+                err = ((px - args.goal[0]) ** 2 + (py - args.goal[1]) ** 2) ** 0.5
                 result = {'ok': err < args.tolerance and state['moving'] > 0,
-                          'final_position': [p.x, p.y], 'goal': list(args.goal),
+                          'final_position': [px, py], 'goal': list(args.goal),
+                          'final_samples': len(rest),
                           **({'max_cross_track': cross_track(path_xy, trail)}
                              if args.path else {}),
                           'final_error': err, 'cmd_vel_received': state['cmds'],

@@ -194,7 +194,7 @@ def test_a_namespace_keeps_the_preset_the_launch_arguments_and_the_users_file(tm
 
 @needs_launch
 @pytest.mark.parametrize('arg,needle', [
-    ('controller:=nope', "controller must be one of"),
+    ('controller:=nope', 'controller must be one of'),
     ('params_file:=/nonexistent', 'params_file /nonexistent: no such file'),
     ('plant:=reallistic', 'plant must be one of'),
     ('route_file:=nowhere', "route_file 'nowhere'"),

@@ -1,4 +1,4 @@
-"""Ctrl-C at any moment: during the imports of every executable, as ``ros2 run`` starts it."""
+"""Ctrl-C at any moment: during the imports of each executable, as ``ros2 run`` starts it."""
 
 import os
 import signal
@@ -15,8 +15,8 @@ def _executable(name):
 
 @pytest.mark.parametrize('name,module', [
     ('flatness_controller', 'numpy'), ('trajectory_publisher', 'scipy'),
-    ('plant_simulator', 'numpy'), ('recorder', 'rosbags'), ('fleet', 'tractor_trailer_ros'),
-    ('simulate', 'numpy')])
+    ('plant_simulator', 'numpy'), ('recorder', 'rosbags'),
+    ('fleet', 'tractor_trailer_ros.nodes.common'), ('simulate', 'numpy')])
 def test_sigint_while_the_executable_imports_exits_0_without_a_traceback(name, module):
     # python -X importtime reports each import as it finishes: the signal lands inside them
     env = dict(os.environ, PYTHONPROFILEIMPORTTIME='1')

@@ -3,8 +3,8 @@
 import argparse
 import functools
 import os
-import re
 from pathlib import Path
+import re
 from typing import Any, Dict, List, Optional, Sequence, Tuple
 
 import yaml
@@ -234,7 +234,7 @@ def node_values(files: Sequence[str], nodes: Sequence[str], namespace: str = '',
 
 
 def _yaml_value(text: str) -> Any:
-    """A ``-p name:=value`` value as rcl reads it (YAML; ``1e-3`` is a float there too)."""
+    """Read a ``-p name:=value`` value as rcl does (YAML; ``1e-3`` is a float there too)."""
     try:
         value = yaml.safe_load(text)
     except yaml.YAMLError:

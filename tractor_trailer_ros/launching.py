@@ -14,8 +14,8 @@ from typing import Any, Callable, Dict, List
 
 import yaml
 
-from .config_file import ConfigError, config_file, PRESETS, read_params_file, route_path
-from .core.parameters import CONTROLLER, PLANT, RECORDER, TRAJECTORY, param
+from .config_file import config_file, ConfigError, PRESETS, read_params_file, route_path
+from .core.parameters import CONTROLLER, param, PLANT, RECORDER, TRAJECTORY
 
 
 class LaunchError(RuntimeError):
@@ -69,7 +69,7 @@ def params_files(preset: str, user_file: str, namespace: str) -> List[str]:
 
 
 def _checked(name: str, text: str, node: str) -> Any:
-    """A launch argument as the schema's value of ``name`` (one line if it does not fit)."""
+    """Return a launch argument as the schema's value of ``name`` (a line if it does not fit)."""
     p = param(name, node)
     try:
         value = float(text) if p.kind is float else flag(name, text) if p.kind is bool else text

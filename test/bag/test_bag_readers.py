@@ -1,4 +1,4 @@
-"""The package's own bags as other tools read them: rosbags' AnyReader and mcap_ros2, every message."""
+"""The package's bags as other tools read them: rosbags' AnyReader and mcap_ros2, whole."""
 
 import json
 from pathlib import Path
@@ -18,7 +18,7 @@ from tractor_trailer_ros.core.parameters import NODES
 @pytest.fixture(scope='module', params=[('ideal', ''), ('realistic', 'agv1')],
                 ids=['ideal', 'realistic-agv1'])
 def demo_bag(request, tmp_path_factory):
-    """A recorded demo run; (bag, the recorder's written counts, namespace, plant)."""
+    """Record a demo run; give (bag, the recorder's written counts, namespace, plant)."""
     plant, ns = request.param
     out = tmp_path_factory.mktemp('bags')
     ctx = Context()
@@ -64,8 +64,8 @@ def test_mcap_ros2_decodes_every_message_of_every_topic(demo_bag):
     assert counts == {t: n for t, n in written.items() if n}
 
 
-def test_analyze_finds_the_vehicle_names_the_law_and_the_limit_in_force(demo_bag, capsys,
-                                                                         tmp_path):
+def test_analyze_finds_the_vehicle_names_the_law_and_the_limit_in_force(
+        demo_bag, capsys, tmp_path):
     bag, _, ns, _ = demo_bag
     assert analyze_main([str(bag), '--json', '--plots', str(tmp_path)]) == 0  # no flags
     out = capsys.readouterr()

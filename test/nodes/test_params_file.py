@@ -65,7 +65,7 @@ def test_out_of_range_parameter_exits_with_its_name(capsys):
 
 
 def _node_on(argv, cls, name, tmp_path=None):
-    """A node built as run_node builds it from ``argv`` (on its own Context)."""
+    """Build a node as run_node builds it from ``argv`` (on its own Context)."""
     ctx = Context()
     rclpy.init(context=ctx, args=argv)
     params, warnings = command_line_overrides(argv, name)

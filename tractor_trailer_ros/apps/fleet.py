@@ -171,7 +171,7 @@ MAX_VEHICLES = 100
 
 
 def _bounded(kind: type, lo: float, hi: float, unit: str = '') -> Callable[[str], Any]:
-    """An argparse type: a finite ``kind`` in [lo, hi], else one line naming the range."""
+    """Return an argparse type: a finite ``kind`` in [lo, hi], else a line naming the range."""
     def parse(text: str) -> Any:
         try:
             value = kind(text)

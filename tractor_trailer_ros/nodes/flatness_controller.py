@@ -241,9 +241,10 @@ class FlatnessControllerNode(Node):
         timeout = self.supervisor.limits.input_timeout
         age = (now_ns - stamp) * 1e-9
         if now_ns > 0 and abs(age) > timeout:
-            self._reject(self.labels.get(name, name), f"stamped {abs(age):.3f} s "
-                         f"{'before' if age > 0 else 'after'} the node's clock (more than "
-                         f'input_timeout {timeout} s: a clock out of sync, or a stale source)')
+            side = 'before' if age > 0 else 'after'
+            self._reject(self.labels.get(name, name), f'stamped {abs(age):.3f} s {side} the '
+                         f"node's clock (more than input_timeout {timeout} s: a clock out of "
+                         'sync, or a stale source)')
             return
         last = self._stamps.get(name)
         if last is not None and last - timeout * 1e9 <= stamp <= last:
