@@ -9,7 +9,8 @@ jackknifes, non-finite commands, goals reached, goal error median / max (the wor
 the paper scenario's J = integral |p_K - p_r|^2 over the plan (median), with J / J*_acc when
 ``--bound`` computes the drive-limited lower bound (bench/limit.py) in the same run.
 
-    python bench/robustness.py [--seeds 20] [--plants realistic,stress] [--laws paper,flat]
+    python bench/robustness.py [--seeds 20] [--first-seed 100] [--plants realistic,stress]
+        [--laws paper,flat]
                                [--json FILE] [--figure doc/realistic_run.png] [--bound]
 """
 
@@ -151,7 +152,9 @@ def figure(path: str, files: List[str]) -> None:
 def main(argv: Optional[List[str]] = None) -> int:
     """Run the benchmark; print the table (and write JSON / a figure if asked)."""
     p = argparse.ArgumentParser(description=__doc__.splitlines()[1])
-    p.add_argument('--seeds', type=int, default=20)
+    p.add_argument('--seeds', type=int, default=20, help='how many noise seeds per run')
+    p.add_argument('--first-seed', type=int, default=0,
+                   help='the first of them (tuning used 0-19: report on 100 and up)')
     p.add_argument('--plants', default=','.join(PLANTS))
     p.add_argument('--laws', default='paper,flat')
     p.add_argument('--scenarios', default=','.join(SCENARIOS))
@@ -167,9 +170,9 @@ def main(argv: Optional[List[str]] = None) -> int:
             files = plant_files(plant, tmp)
             for law in args.laws.split(','):
                 for scenario in args.scenarios.split(','):
-                    seeds = range(args.seeds) if plant not in ('ideal', 'drive-limits',
-                                                               'lag', 'delay',
-                                                               'hitch-5%') else [0]
+                    noisy = plant not in ('ideal', 'drive-limits', 'lag', 'delay', 'hitch-5%')
+                    seeds = (range(args.first_seed, args.first_seed + args.seeds) if noisy
+                             else [args.first_seed])
                     jobs += [(plant, files, scenario, law, s) for s in seeds]
         t0 = time.perf_counter()
         with ProcessPoolExecutor(args.workers) as pool:

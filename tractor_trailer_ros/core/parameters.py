@@ -309,3 +309,17 @@ def default(name: str, node: str = CONTROLLER) -> Any:
     """Return the default of ``name`` (lists as tuples, so it can be a dataclass default)."""
     value = param(name, node).default
     return tuple(value) if isinstance(value, list) else value
+
+
+def markdown_table() -> str:
+    """Return the schema as the Markdown table of ``doc/parameters.md`` (a test compares)."""
+    rows = ['| parameter | nodes | default | unit | range or choices | run time | description |',
+            '|---|---|---|---|---|---|---|']
+    for p in SCHEMA:
+        limits = (', '.join(p.choices) if p.choices else
+                  f'[{p.bounds[0]:g}, {p.bounds[1]:g}]' if p.bounds else '')
+        default = p.default if not isinstance(p.default, float) else f'{p.default:.6g}'
+        text = p.description.replace('|', '/')
+        rows.append(f"| `{p.name}` | {', '.join(p.nodes)} | `{default}` | {p.unit} | {limits} "
+                    f"| {'yes' if p.runtime else ''} | {text} |")
+    return '\n'.join(rows) + '\n'
