@@ -29,7 +29,7 @@ from rclpy.serialization import serialize_message
 from rosbags.rosbag2 import StoragePlugin, Writer
 from rosbags.typesys import get_typestore, Stores
 
-from tractor_trailer_ros.analysis.analyze import analyze
+from tractor_trailer_ros.analysis.bag_analysis import analyze
 from tractor_trailer_ros.nodes.conversions import make_odometry, ns_to_time
 from tractor_trailer_ros.nodes.recorder import RecorderNode
 

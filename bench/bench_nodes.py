@@ -28,6 +28,7 @@ from tractor_trailer_ros.core.simulation import simulate
 from tractor_trailer_ros.nodes.common import EXECUTOR_ENV, EXECUTORS, LATCHED_QOS
 from tractor_trailer_ros.nodes.common import make_executor
 from tractor_trailer_ros.nodes.conversions import make_odometry, ns_to_time, trajectory_to_msg
+from tractor_trailer_ros.nodes.system import build_system, spin_until_finished
 from trajectory_msgs.msg import MultiDOFJointTrajectory
 
 ECHO = """
@@ -211,8 +212,9 @@ TIMED_CONTROLLER = """
 import atexit, json, os, sys, time
 import tractor_trailer_ros.nodes.flatness_controller as m
 from tractor_trailer_ros.cdr import decode_odometry
+from tractor_trailer_ros.nodes.controller_intake import Intake
 C, rec, sent = m.FlatnessControllerNode, [], [None]
-on_trailer, publish = C._on_trailer, C.publish
+on_trailer, publish = Intake.on_trailer, C.publish
 def timed_trailer(self, raw):
     t_in = time.time_ns()
     sent[0] = None
@@ -222,7 +224,7 @@ def timed_trailer(self, raw):
 def timed_publish(self, *args, **kwargs):
     publish(self, *args, **kwargs)
     sent[0] = time.time_ns()
-C._on_trailer, C.publish = timed_trailer, timed_publish
+Intake.on_trailer, C.publish = timed_trailer, timed_publish
 atexit.register(lambda: open(os.environ['TIMED_OUT'], 'w').write(json.dumps(rec)))
 sys.exit(m.main())
 """
@@ -245,14 +247,15 @@ def hot_path() -> float:
     node = FlatnessControllerNode(context=context, parameter_overrides=[
         Parameter('trigger', value='odometry'), Parameter('visualization_rate', value=0.0)])
     now = node.get_clock().now().nanoseconds
-    node._on_trajectory(trajectory_to_msg(ref, ns_to_time(now), 'odom', 'trailer', 100.0, 0.5))
+    node.plans.on_trajectory(trajectory_to_msg(ref, ns_to_time(now), 'odom', 'trailer', 100.0,
+                                               0.5))
     lags = []
     for _ in range(600):
         tractor, trailer = (serialize_message(m) for m in odometry_pair(
             ref, now, node.get_clock().now().nanoseconds))
-        node._on_tractor(tractor)
+        node.intake.on_tractor(tractor)
         t0 = time.perf_counter()
-        node._on_trailer(trailer)
+        node.intake.on_trailer(trailer)
         lags.append(time.perf_counter() - t0)
     node.destroy_node()
     rclpy.try_shutdown(context=context)
@@ -430,15 +433,15 @@ def period_breakdown(kind: str = 'events') -> tuple:
         context = Context()
         rclpy.init(context=context)
         ex = make_executor(kind, context)
-        system = demo.build_system(context, 'paper', {'controller': 'flat'}, output_dir=tmp,
-                                   parameter_services=False)
+        system = build_system(context, 'paper', {'controller': 'flat'}, output_dir=tmp,
+                              parameter_services=False)
         for n in system.nodes:
             for entity in list(n.subscriptions) + list(n.timers):
                 entity.callback = timed(entity.callback, n.get_name())
             ex.add_node(n)
         t0 = time.perf_counter()
         with frozen_heap():
-            demo.spin_until_finished(ex, [system], 120.0)
+            spin_until_finished(ex, [system], 120.0)
         wall = time.perf_counter() - t0
         periods = system.plant.sim_ns * 1e-9 / 0.01
         system.destroy()

@@ -26,7 +26,7 @@ import numpy as np
 from tractor_trailer_ros.core.controllers import CommandReplay, ControllerConfig, make_controller
 from tractor_trailer_ros.core.metrics import tracking_errors
 from tractor_trailer_ros.core.ocp import solve_tracking_ocp
-from tractor_trailer_ros.core.paper import PAPER_TABLE3
+from tractor_trailer_ros.core.paper_fidelity import PAPER_TABLE3
 from tractor_trailer_ros.core.scenarios import make_scenario
 from tractor_trailer_ros.core.simulation import simulate
 

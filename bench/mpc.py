@@ -2,10 +2,10 @@
 """
 The receding-horizon law (``controller: mpc``): solvers side by side, solve times, the bound.
 
-For each solver of ``core.mpc.SOLVERS`` (Fatrop, IPOPT, SQP with qrqp, one-iteration RTI with
-qrqp), the default horizon (3 s, 0.05 s decisions, re-solved every 0.05 s), in the core loop
-(each solve inline, timed alone): the paper scenario from q(0) = 0 with the realistic drive
-limits (1.0 m/s^2, 2.0 rad/s^2) and without, and the figure-eight with the drive limits. It
+For each solver of ``core.mpc_problem.SOLVERS`` (Fatrop, IPOPT, SQP with qrqp, one-iteration
+RTI with qrqp), the default horizon (3 s, 0.05 s decisions, re-solved every 0.05 s), in the
+core loop (each solve inline, timed alone): the paper scenario from q(0) = 0 with the realistic
+drive limits (1.0 m/s^2, 2.0 rad/s^2) and without, and the figure-eight with the drive limits. It
 prints solve time p50 / p99 / max, failed solves, steps on the flat fallback, J and its ratio to
 the bound solved in the same run (J*_acc with the limits, |phi - theta| <= 85 deg; J* without,
 <= 90 deg, as ``bench/limit.py``), and the per-step cost of the 100 Hz loop between solves.
@@ -32,7 +32,7 @@ sys.path.insert(0, str(ROOT))
 
 from tractor_trailer_ros.core.controllers import ControllerConfig, make_controller  # noqa: E402
 from tractor_trailer_ros.core.metrics import tracking_errors  # noqa: E402
-from tractor_trailer_ros.core.mpc import SOLVERS  # noqa: E402
+from tractor_trailer_ros.core.mpc_problem import SOLVERS  # noqa: E402
 from tractor_trailer_ros.core.ocp import solve_tracking_ocp  # noqa: E402
 from tractor_trailer_ros.core.plant import PlantConfig  # noqa: E402
 from tractor_trailer_ros.core.scenarios import make_scenario  # noqa: E402

@@ -85,3 +85,23 @@ def test_layers_import_one_way():
             other = dep.split('.')[1] if dep.count('.') else None
             if layer in rank and other in rank:
                 assert rank[other] <= rank[layer], f'{mod} ({layer}) imports {dep} ({other})'
+
+
+def test_no_module_name_in_two_rooms():
+    """``core/mpc.py`` beside ``core/controllers/mpc.py`` made a reader ask which one is meant."""
+    seen = {}
+    for p in PKG.rglob('*.py'):
+        if p.name != '__init__.py':
+            seen.setdefault(p.name, []).append(str(p.relative_to(PKG)))
+    assert not {n: ps for n, ps in seen.items() if len(ps) > 1}
+
+
+def test_the_controller_node_stays_a_thin_adapter():
+    path = PKG / 'nodes' / 'flatness_controller.py'
+    tree = ast.parse(path.read_text())
+    node = next(n for n in tree.body if isinstance(n, ast.ClassDef)
+                and n.name == 'FlatnessControllerNode')
+    kinds = (ast.FunctionDef, ast.AsyncFunctionDef)
+    methods = [f.name for f in node.body if isinstance(f, kinds)]
+    assert len(methods) < 15, methods
+    assert len(path.read_text().splitlines()) < 300

@@ -101,7 +101,7 @@ def test_demo_follows_the_dock_route_over_topics(tmp_path, capsys):
     assert out['final_heading_error'] <= 0.05 and out['max_cross_track'] < 0.3
     assert [s['direction'] for s in out['segments']] == ['forward', 'reverse']
     # the bag holds the route: its one cusp at (9, 7), drawn by analyze --plots
-    from tractor_trailer_ros.analysis.analyze import analyze
+    from tractor_trailer_ros.analysis.bag_analysis import analyze
     from tractor_trailer_ros.analysis.plots import write_plots
     from tractor_trailer_ros.core.metrics import cusp_indices
     a = analyze(out['bag'], hitch_length=0.5)

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 from rclpy.executors import SingleThreadedExecutor
 
-from tractor_trailer_ros.analysis.analyze import analyze
+from tractor_trailer_ros.analysis.bag_analysis import analyze
 from tractor_trailer_ros.apps.demo import build_system, spin_until_finished
 from tractor_trailer_ros.core.controllers import ControllerConfig, make_controller
 from tractor_trailer_ros.core.metrics import tracking_errors, TrackingSeries

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 import rclpy
 from rclpy.executors import SingleThreadedExecutor
-from tractor_trailer_ros.analysis.analyze import analyze
+from tractor_trailer_ros.analysis.bag_analysis import analyze
 from tractor_trailer_ros.apps.analyze import main
 from tractor_trailer_ros.apps.demo import build_system, spin_until_finished
 from tractor_trailer_ros.bag.writer import BagWriter

@@ -8,7 +8,7 @@ import rclpy
 from rclpy.context import Context
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.parameter import Parameter
-from tractor_trailer_ros.analysis.analyze import analyze
+from tractor_trailer_ros.analysis.bag_analysis import analyze
 from tractor_trailer_ros.apps.analyze import main as analyze_main
 from tractor_trailer_ros.apps.demo import build_system, spin_until_finished
 from tractor_trailer_ros.config_file import node_values, preset_files

@@ -8,7 +8,7 @@ import pytest
 from tractor_trailer_ros.core.controllers import (
     ControllerConfig, make_controller, reference_heading_rates)
 from tractor_trailer_ros.core.metrics import tracking_errors
-from tractor_trailer_ros.core.paper import PrintedRowsPaperController
+from tractor_trailer_ros.core.paper_fidelity import PrintedRowsPaperController
 from tractor_trailer_ros.core.planner import CubicSCurve, FigureEight
 from tractor_trailer_ros.core.scenarios import make_scenario
 from tractor_trailer_ros.core.simulation import simulate

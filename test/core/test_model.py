@@ -7,7 +7,7 @@ import pytest
 
 from tractor_trailer_ros.core.model import (
     dynamics, hitch_angle, integrate, r_inverse, r_matrix, rk4_step, wrap_angle)
-from tractor_trailer_ros.core.paper import paper_printed_rows
+from tractor_trailer_ros.core.paper_fidelity import paper_printed_rows
 
 RNG = np.random.default_rng(20261213)
 STATES = [(RNG.uniform(-3, 3), RNG.uniform(-3, 3), RNG.uniform(-3, 3), 0.0) for _ in range(6)]

@@ -10,7 +10,7 @@ from tractor_trailer_ros.core.controllers import ControllerConfig, make_controll
 from tractor_trailer_ros.core.controllers.mpc import MAX_AGE_PERIODS, settings_of
 from tractor_trailer_ros.core.metrics import tracking_errors
 from tractor_trailer_ros.core.model import rk4_step
-from tractor_trailer_ros.core.mpc import MpcProblem
+from tractor_trailer_ros.core.mpc_problem import MpcProblem
 from tractor_trailer_ros.core.ocp import solve_tracking_ocp
 from tractor_trailer_ros.core.plant import PlantConfig
 from tractor_trailer_ros.core.scenarios import make_scenario

@@ -11,7 +11,7 @@ from tractor_trailer_ros.core import ocp
 from tractor_trailer_ros.core.controllers import CommandReplay, ControllerConfig, make_controller
 from tractor_trailer_ros.core.controllers import optimal
 from tractor_trailer_ros.core.metrics import tracking_errors
-from tractor_trailer_ros.core.paper import PAPER_TABLE3
+from tractor_trailer_ros.core.paper_fidelity import PAPER_TABLE3
 from tractor_trailer_ros.core.scenarios import make_scenario
 from tractor_trailer_ros.core.simulation import simulate
 

@@ -177,7 +177,7 @@ def test_twist_stamped_and_other_state_sources(ctx, executor, spin, source):
     feed = Feeder(ctx, executor, TwistStamped)
     feed.send_plan()
     assert spin(lambda: feed.t_ns > START_NS + 2_000_000_000 and feed.cmds[-1][1] > 0.3)
-    q = node.measured_state(feed.t_ns)
+    q = node.estimator.state(feed.t_ns * 1e-9)
     st = REF.state((feed.t_ns - START_NS) * 1e-9, D)
     assert q == pytest.approx([st.x, st.y, st.phi, st.theta], abs=0.05)
     t, v, _ = feed.cmds[-1]
@@ -244,13 +244,13 @@ def test_optimal_plans_in_background_and_falls_back_when_late(ctx, executor, spi
     feed = Feeder(ctx, executor)
     assert spin(lambda: node.estimator.complete)
     feed.send_plan()
-    assert spin(lambda: node._planner is not None)
+    assert spin(lambda: node.plans.planner is not None)
     assert spin(lambda: node.status[1].startswith('planning'))
     n0 = len(feed.cmds)
     assert spin(lambda: len(feed.cmds) > n0 + 20)
     assert all(v == 0.0 and w == 0.0 for _, v, w in feed.cmds[n0:])  # executor kept running
     tracking = (DiagnosticStatus.OK, 'tracking')
-    assert spin(lambda: node._planner is None and node.status == tracking, timeout=60.0)
+    assert spin(lambda: node.plans.planner is None and node.status == tracking, timeout=60.0)
     assert node.controller.name == 'flat'  # the plan was late for the 1 s start
     assert spin(lambda: feed.cmds[-1][1] > 0.3)
 
@@ -298,14 +298,14 @@ def test_odometry_trigger_commands_once_per_complete_set(ctx, executor, spin, tr
     st = REF.state(0.0, D)
     for k in range(1, 4):
         stamp = ns_to_time(k * 10_000_000)
-        node._on_trailer(serialize_message(make_odometry(  # (the node takes odometry as CDR)
+        node.intake.on_trailer(serialize_message(make_odometry(  # (the node takes odometry as CDR)
             stamp, 'odom', 'trailer_link', st.x, st.y, st.theta, 0.0, 0.0)))
         n_after_trailer = len(sent)
-        node._on_tractor(serialize_message(make_odometry(
+        node.intake.on_tractor(serialize_message(make_odometry(
             stamp, 'odom', 'base_link', st.x + D, st.y, st.phi, 0.0, 0.0)))
         assert n_after_trailer == (k - 1 if trigger == 'odometry' else 0)
         assert len(sent) == (k if trigger == 'odometry' else 0)
-    node._on_tractor(serialize_message(make_odometry(
+    node.intake.on_tractor(serialize_message(make_odometry(
         ns_to_time(30_000_000), 'odom', 'base_link', st.x + D, st.y, st.phi, 0.0, 0.0)))
     assert len(sent) == (3 if trigger == 'odometry' else 0)  # the same instant again: no step
     feed = Feeder(ctx, executor)  # the timer still runs the loop (here: zero, no plan)
@@ -324,9 +324,9 @@ def test_odometry_trigger_steps_once_per_fresh_set_whatever_the_stamps(ctx, exec
     sent = []
     node.publish = lambda v, w, now_ns=None: sent.append((v, w))
     for k in range(1, 6):
-        node._on_trailer(_odom_bytes(k * 10_000_000, 'trailer_link'))
-        node._on_trailer(_odom_bytes(k * 10_000_000 + 1_000_000, 'trailer_link'))  # twice: one
-        node._on_tractor(_odom_bytes(k * 10_000_000 + 3_000_000, 'base_link', D))
+        node.intake.on_trailer(_odom_bytes(k * 10_000_000, 'trailer_link'))
+        node.intake.on_trailer(_odom_bytes(k * 10_000_000 + 1_000_000, 'trailer_link'))  # (one)
+        node.intake.on_tractor(_odom_bytes(k * 10_000_000 + 3_000_000, 'base_link', D))
         assert len(sent) == k  # (on main: none; it waited for equal stamps)
 
 
@@ -337,13 +337,13 @@ def test_stamps_far_from_the_clock_or_frozen_are_not_taken_and_named(ctx, execut
     node.get_logger().warning = lambda line, **kw: warnings.append(line)
     now = node.get_clock().now().nanoseconds
     for stamp in (now - 10_000_000_000, now + 3_600_000_000_000):  # 10 s old, 1 h ahead
-        node._on_trailer(_odom_bytes(stamp, 'trailer_link'))
+        node.intake.on_trailer(_odom_bytes(stamp, 'trailer_link'))
     assert node.supervisor.received['trailer/odom'] == -math.inf  # neither was taken
     assert 'before the node' in errors[0] and 'after the node' in errors[1]
     assert errors[0].startswith('/trailer/odom rejected: stamped 10.0')
-    node._on_trailer(_odom_bytes(now, 'trailer_link'))
+    node.intake.on_trailer(_odom_bytes(now, 'trailer_link'))
     taken = node.supervisor.received['trailer/odom']
-    node._on_trailer(_odom_bytes(now, 'trailer_link'))  # frozen: the same stamp again
+    node.intake.on_trailer(_odom_bytes(now, 'trailer_link'))  # frozen: the same stamp again
     assert node.supervisor.received['trailer/odom'] == taken
     assert 'does not advance' in warnings[-1]
 
@@ -352,8 +352,8 @@ def test_inputs_are_named_as_remapped_in_the_log_and_the_status(ctx):
     node = FlatnessControllerNode(context=ctx, cli_args=[
         '--ros-args', '-r', 'trailer/odom:=/robot/trailer_pose', '-r', '__ns:=/agv3'])
     try:
-        assert node.labels == {'trailer/odom': '/robot/trailer_pose',
-                               'tractor/odom': '/agv3/tractor/odom'}
+        assert node.intake.labels == {'trailer/odom': '/robot/trailer_pose',
+                                      'tractor/odom': '/agv3/tractor/odom'}
         node.supervisor.set_plan(REF)
         d = node.supervisor.decide(1.0, 0.0, None)
         assert d.status.message == 'waiting for /robot/trailer_pose, /agv3/tractor/odom'
@@ -463,13 +463,13 @@ def test_undecodable_odometry_bytes_are_rejected_and_counted(ctx, executor):
     sent = []
     node.publish = lambda v, w, now_ns=None: sent.append((v, w))
     lines = []
-    node._reject = lambda name, reason: (lines.append((name, reason)),
-                                         node.supervisor.rejected_input(name, reason))
+    node.intake.reject = lambda name, reason: (lines.append((name, reason)),
+                                               node.supervisor.rejected_input(name, reason))
     good = serialize_message(make_odometry(ns_to_time(10_000_000), 'odom', 'trailer_link',
                                            0.0, 0.0, 0.0, 0.0, 0.0))
-    node._on_trailer(good[:40])
-    node._on_tractor(b'\x00\x00\x00\x00' + good[4:])
-    assert [n for n, _ in lines] == ['trailer/odom', 'tractor/odom']
+    node.intake.on_trailer(good[:40])
+    node.intake.on_tractor(b'\x00\x00\x00\x00' + good[4:])
+    assert [n for n, _ in lines] == ['/trailer/odom', '/tractor/odom']  # (as remapped)
     assert all(r.startswith('undecodable Odometry: ') for _, r in lines)
     assert 'big-endian' in lines[1][1]
     assert node.counts['rejected_inputs'] == 2 and sent == []

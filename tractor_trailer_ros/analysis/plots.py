@@ -8,7 +8,7 @@ matplotlib.use('Agg')
 import matplotlib.pyplot as plt  # noqa: E402,I100
 import numpy as np  # noqa: E402
 
-from .analyze import Analysis  # noqa: E402
+from .bag_analysis import Analysis  # noqa: E402
 from ..core.metrics import cusp_indices  # noqa: E402
 
 

@@ -3,7 +3,7 @@
 import json
 from typing import Any, Dict, Optional
 
-from ..core.paper import PAPER_TABLE3
+from ..core.paper_fidelity import PAPER_TABLE3
 
 
 def report_dict(scenario: str, controller: str, hitch_length: float, control_rate: float,

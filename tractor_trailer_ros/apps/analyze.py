@@ -7,7 +7,7 @@ from pathlib import Path
 import sys
 from typing import Any, Dict, List, Optional
 
-from ..analysis.analyze import Analysis, analyze, DEFAULT_TOPICS, vehicle_namespaces
+from ..analysis.bag_analysis import Analysis, analyze, DEFAULT_TOPICS, vehicle_namespaces
 from ..analysis.report import markdown_table, report_dict, to_json
 from ..bag.reader import bag_topics, BagError
 from ..core.parameters import default as schema_default

@@ -75,7 +75,7 @@ def worker(indices: List[int], params_of: Dict[int, Dict[str, Any]], spacing: fl
     from rclpy.context import Context
     from rclpy.executors import ExternalShutdownException
     from rclpy.task import Future
-    from .demo import _ended, build_system
+    from ..nodes.system import build_system, ended
     from ..nodes.common import frozen_heap, make_executor, teardown_watchdog
     ctx = Context()
     rclpy.init(context=ctx)
@@ -106,7 +106,7 @@ def worker(indices: List[int], params_of: Dict[int, Dict[str, Any]], spacing: fl
                 q = s.plant.q
                 sq[k] += (q[0] - z[0]) ** 2 + (q[1] - z[1]) ** 2
                 count[k] += 1
-        if not done.done() and all(_ended(s) for s in systems):
+        if not done.done() and all(ended(s) for s in systems):
             done.set_result(True)
 
     # (the executor spins in C++ between two samples, not back in Python after every event)

@@ -16,8 +16,8 @@ from typing import Deque, Dict, Optional, Tuple
 
 import numpy as np
 
+from .drive import Drive
 from .model import check_positive, hitch_angle, rk4_scalar
-from .plant import Drive
 
 TRAILER, TRACTOR, HITCH = 'trailer/odom', 'tractor/odom', 'joint_states'
 POSE_SOURCES = ('trailer_odom', 'tractor_and_hitch')
@@ -82,12 +82,14 @@ class StateEstimator:
         if name == self.primary or self.estimate is None:
             self._correct()
 
-    def complete_set(self) -> Optional[float]:
-        """Return the stamp (s) if every required input holds a measurement of that instant."""
-        if not self.complete:
-            return None
-        stamps = [v[1] for v in self.latest.values()]
-        return stamps[0] if max(stamps) - min(stamps) < 1e-6 else None
+    def reconfigure(self, hitch_length: float, predict_latency: bool, max_prediction: float,
+                    filter_time_constant: float, drive: Drive) -> None:
+        """Take new settings at run time (``ros2 param set``), keeping the drive's state."""
+        self.d = check_positive('hitch_length', hitch_length)
+        self.predict_latency = predict_latency
+        self.max_prediction = max_prediction
+        self.filter_time_constant = filter_time_constant
+        self.drive.limits, self.drive.lag = drive.limits, drive.lag
 
     def applied(self, v: float, omega: float, t: Optional[float] = None) -> None:
         """Record the command sent at time t (s), v (m/s) and omega (rad/s)."""

@@ -24,9 +24,9 @@ from typing import Any, Callable, Dict, Optional, Tuple
 import numpy as np
 
 from .controllers import Command, Controller, ControllerConfig
+from .drive import rate_limit
 from .parameters import CONTROLLER, default
 from .planner import CubicSCurve, Reference
-from .plant import rate_limit
 
 APPROACHING, REACHED, FAILED = 'approaching', 'reached', 'failed'
 #: Straight back-offs a forward plan may make when it stopped beside its goal.

@@ -144,7 +144,7 @@ SCHEMA: Tuple[Param, ...] = (
           runtime=True),
     Param('drive_lag', 0.0, 's', "time constant of the drive's first-order lag; 0 = none",
           (CONTROLLER, PLANT), (0.0, 10.0), runtime=True),
-    # -- controller 'mpc' (core.mpc) ----------------------------------------------------------
+    # -- controller 'mpc' (core.mpc_problem) --------------------------------------------------
     Param('mpc_horizon', 3.0, 's', "controller 'mpc': the span it optimises ahead", _C,
           (0.2, 30.0)),
     Param('mpc_period', 0.05, 's', "controller 'mpc': re-solved this often from the measured "

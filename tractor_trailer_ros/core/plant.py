@@ -18,10 +18,11 @@ at 0, so :class:`Plant` with the default :class:`PlantConfig` is exactly model (
 from collections import deque
 from dataclasses import dataclass, fields, replace
 import math
-from typing import Any, Deque, Dict, List, Optional, Tuple
+from typing import Any, Deque, Dict, List, Tuple
 
 import numpy as np
 
+from .drive import Drive, rate_limit  # noqa: F401 - (where they were: users import them)
 from .model import check_positive, hitch_angle, rk4_scalar, tractor_position
 from .parameters import param, PLANT
 
@@ -67,73 +68,6 @@ class PlantConfig:
         return all(getattr(self, n) == 0 for n in PLANT_PARAMETERS if n != 'noise_seed')
 
 
-def rate_limit(target: float, current: float, limit: float, dt: float) -> float:
-    """Move ``current`` toward ``target`` by at most ``limit * dt`` (no limit at 0)."""
-    if limit <= 0.0:
-        return target
-    step = limit * dt
-    return min(current + step, max(current - step, target))
-
-
-class Drive:
-    """
-    The velocity limiter and the first-order lag of a differential drive.
-
-    ``limited`` is the command after the limiter, ``actual`` the velocity the wheels realise
-    (both [v, omega]); ``step(command, dt)`` advances both by dt (s).
-    """
-
-    def __init__(self, accel_limit: float = 0.0, angular_accel_limit: float = 0.0,
-                 lag: float = 0.0) -> None:
-        self.limits = (float(accel_limit), float(angular_accel_limit))
-        self.lag = float(lag)
-        self._limited = (0.0, 0.0)  # (in floats: the plant steps them 1000 times a sim second)
-        self._actual = (0.0, 0.0)
-
-    @property
-    def limited(self) -> np.ndarray:
-        """Return the command after the limiter, [v, omega] (m/s, rad/s)."""
-        return np.array(self._limited)
-
-    @property
-    def actual(self) -> np.ndarray:
-        """Return the velocity the wheels realise, [v, omega] (m/s, rad/s)."""
-        return np.array(self._actual)
-
-    @property
-    def passthrough(self) -> bool:
-        """Tell whether the drive realises every command at once (no rate limit, no lag)."""
-        return self.limits[0] <= 0.0 and self.limits[1] <= 0.0 and self.lag <= 0.0
-
-    def copy(self) -> 'Drive':
-        """Return a drive of the same limits, lag and state."""
-        twin = Drive(*self.limits, self.lag)
-        twin._limited, twin._actual = self._limited, self._actual
-        return twin
-
-    def reset(self, u: Optional[np.ndarray] = None) -> None:
-        """Set both velocities to ``u`` (default rest)."""
-        self._limited = (0.0, 0.0) if u is None else (float(u[0]), float(u[1]))
-        self._actual = self._limited
-
-    def step(self, command: np.ndarray, dt: float) -> np.ndarray:
-        """Advance the limiter and the lag by dt (s) toward ``command``; return the actual u."""
-        return np.array(self.advance(float(command[0]), float(command[1]), dt))
-
-    def advance(self, v: float, omega: float, dt: float) -> Tuple[float, float]:
-        """``step`` on floats: the actual (v, omega) (m/s, rad/s) after dt (s) toward them."""
-        (lv, lw), (av, aw) = self._limited, self._actual
-        lv = rate_limit(v, lv, self.limits[0], dt)
-        lw = rate_limit(omega, lw, self.limits[1], dt)
-        self._limited = (lv, lw)
-        if self.lag > 0.0:
-            k = 1.0 - math.exp(-dt / self.lag)
-            self._actual = (av + k * (lv - av), aw + k * (lw - aw))
-        else:
-            self._actual = self._limited
-        return self._actual
-
-
 @dataclass(frozen=True)
 class Measurement:
     """What the robot reports at ``stamp`` (s): trailer pose, tractor pose, hitch angle."""
@@ -160,7 +94,7 @@ class Plant:
         self.config = config
         self.d = check_positive('hitch_length', config.hitch_length(hitch_length))
         self.q = np.asarray(q0, dtype=float).copy()
-        self.drive = Drive(config.accel_limit, config.angular_accel_limit, config.drive_lag)
+        self.drive = Drive.from_config(config)
         self.rng = np.random.default_rng(config.noise_seed)
         self.pending: Deque[Measurement] = deque()
 

@@ -157,7 +157,7 @@ def _supervised(controller: Controller, q0: np.ndarray, t_end: Optional[float],
     reference = controller.reference
     plant = Plant(q0, cfg.hitch_length, plant_cfg)
     est = StateEstimator(cfg.hitch_length, max_prediction=limits.input_timeout,
-                         drive=Drive(cfg.accel_limit, cfg.angular_accel_limit, cfg.drive_lag),
+                         drive=Drive.from_config(cfg),
                          filter_time_constant=filter_time_constant)
     sup = Supervisor(cfg, limits, est.required, goal=goal, fit_plan=fit_plan,
                      late_start_tolerance=late_start_tolerance)

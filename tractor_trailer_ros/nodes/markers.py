@@ -8,14 +8,18 @@ drawn from the hitch length d (m): a tractor 1.2 d long behind and ahead of P, a
 0.3 d behind K to 0.2 d short of P, both 0.5 m wide (pictures, not collision shapes).
 """
 
+from collections import deque
 import math
-from typing import Iterable, List, Sequence, Tuple
+import time
+from typing import Any, Deque, Iterable, List, Optional, Sequence, Tuple
 
 from builtin_interfaces.msg import Time
 from geometry_msgs.msg import Point
+import numpy as np
 from std_msgs.msg import ColorRGBA
 from visualization_msgs.msg import Marker, MarkerArray
 
+from .conversions import ns_to_time
 from .packed import PackedMessage
 
 WIDTH = 0.5  # m
@@ -94,3 +98,55 @@ class VehiclePacker:
         shapes = outlines(q, self.d)
         return self._packed.pack(stamp_ns, *(float(c) for name in self.SHAPES
                                              for point in shapes[name] for c in point))
+
+
+#: Seconds (steady) between two markers of the plan and the trail (``MarkerPublisher``).
+PATHS_PERIOD = 2.0
+
+
+class MarkerPublisher:
+    """
+    The controller's MarkerArray on ``visualization`` at ``rate`` Hz (steady clock).
+
+    The measured vehicle every time, as bytes packed in place (``VehiclePacker``: 8 µs, where
+    building and serializing its message took 0.1 ms and slowed the control step after it);
+    the plan and the trail of K only with a new plan and every ``PATHS_PERIOD`` s (400 and 500
+    points: about 2 ms, during which the executor runs no control step).
+    """
+
+    def __init__(self, node: Any, rate: float) -> None:
+        from rclpy.clock import Clock, ClockType
+        self.node = node
+        self.pub = node.create_publisher(MarkerArray, 'visualization', 1)
+        self.plan_points: List[Tuple[float, float]] = []
+        self.trail: Deque[Tuple[float, float]] = deque(maxlen=2000)
+        self._paths_sent = -math.inf  # steady time of the last plan and trail markers
+        self._packer: Optional[VehiclePacker] = None
+        node.create_timer(1.0 / rate, self.publish, clock=Clock(clock_type=ClockType.STEADY_TIME))
+
+    def set_plan(self, reference: Any) -> None:
+        """Take a new plan's path (drawn with the next markers)."""
+        n = int(min(400, max(2, reference.duration * 20)))
+        self.plan_points = [tuple(reference.sample(float(t)).z)
+                            for t in np.linspace(0.0, reference.duration, n)]
+        self._paths_sent = -math.inf
+
+    def publish(self) -> None:
+        """Publish the markers of the vehicle as the controller measures it now."""
+        node = self.node
+        now_ns = node.get_clock().now().nanoseconds
+        q = node.estimator.state(now_ns * 1e-9)
+        if q is None or not np.all(np.isfinite(q)):
+            return
+        self.trail.append((float(q[0]), float(q[1])))
+        d, frame = node.config.hitch_length, node.p['frame_id']
+        steady = time.monotonic()
+        if steady - self._paths_sent >= PATHS_PERIOD:
+            self._paths_sent = steady
+            trail = list(self.trail)[::max(1, len(self.trail) // 500)]
+            self.pub.publish(vehicle_markers(q, d, frame, ns_to_time(now_ns), self.plan_points,
+                                             trail))
+            return
+        if self._packer is None or (self._packer.d, self._packer.frame) != (d, frame):
+            self._packer = VehiclePacker(d, frame)
+        self.pub.publish(self._packer.pack(now_ns, q))

@@ -7,7 +7,8 @@ nothing imports in a circle. ``make_controller(config, reference)`` builds the l
 ``config.controller`` names.
 """
 
-from typing import Dict, Type
+import time
+from typing import Dict, Optional, Type
 
 from .base import (char_poly, Command, Controller, ControllerConfig, PARAMETERS,
                    reference_heading_rates)
@@ -26,12 +27,35 @@ REGISTRY: Dict[str, Type[Controller]] = {
 CONTROLLERS = tuple(name for name in LAWS if name in REGISTRY)
 
 
-def make_controller(config: ControllerConfig, reference: Reference) -> Controller:
-    """Build the law named by ``config.controller``."""
+def make_controller(config: ControllerConfig, reference: Reference,
+                    background: bool = False) -> Controller:
+    """
+    Build the law named by ``config.controller``.
+
+    ``background``: a law that solves as it goes (``mpc``) solves in a worker thread, so a
+    step never waits for it (the node); else inside the step (the core's lock-step loops).
+    """
+    if config.controller == MpcController.name:
+        return MpcController(config, reference, asynchronous=background)
     return REGISTRY[config.controller](config, reference)
+
+
+def warm_up(config: ControllerConfig) -> Optional[str]:
+    """
+    Build now what the law of ``config`` builds before its first solve; return a line to log.
+
+    ``mpc``: its NLP (seconds; then kept for every plan of the same settings). Raises what the
+    build raises (the law then says so and drives with its fallback).
+    """
+    if config.controller != MpcController.name:
+        return None
+    from .mpc import POOL, settings_of
+    t0 = time.monotonic()
+    POOL.warm(settings_of(config))
+    return f'mpc problem built in {time.monotonic() - t0:.2f} s'
 
 
 __all__ = ['char_poly', 'Command', 'CommandReplay', 'Controller', 'ControllerConfig',
            'CONTROLLERS', 'FlatTracker', 'make_controller', 'MpcController',
            'OptimalPlanController', 'PaperController', 'PARAMETERS', 'reference_heading_rates',
-           'REGISTRY']
+           'REGISTRY', 'warm_up']

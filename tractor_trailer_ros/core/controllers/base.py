@@ -15,10 +15,10 @@ from typing import Any, Dict, List, Optional, Sequence, Tuple
 
 import numpy as np
 
+from ..drive import rate_limit
 from ..flatness import flat_to_state, FlatState, REST_SPEED
 from ..parameters import CONTROLLER, default, param
 from ..planner import FlatSample, Reference
-from ..plant import rate_limit
 
 #: ControllerConfig fields that are also ROS parameters (same names in config/*.yaml).
 PARAMETERS = ('controller', 'hitch_length', 'control_rate', 'omega_max', 'v_max', 'paper_poles',

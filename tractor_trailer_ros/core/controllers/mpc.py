@@ -1,8 +1,8 @@
 """
-Receding-horizon optimal tracking (``controller: mpc``): ``core.mpc`` re-solved every period.
+Receding-horizon optimal tracking (``controller: mpc``): ``core.mpc_problem``, re-solved.
 
 Every ``mpc_period`` s the law solves, from the measured state and the command in force, the
-tracking problem over the next ``mpc_horizon`` s with the drive's limits (``core.mpc``),
+tracking problem over the next ``mpc_horizon`` s with the drive's limits (``core.mpc_problem``),
 warm-started from the previous solution; every control period it sends that solution's command
 sequence (held per period, stepping within the rate limits), through the same clamps and hitch
 guard as the other laws. Synchronous (``asynchronous=False``: the core simulation, lock-step
@@ -25,9 +25,9 @@ import numpy as np
 
 from .base import clamp, Command, Controller, ControllerConfig
 from .flat import FlatTracker
+from ..drive import Drive
 from ..model import hitch_angle
 from ..planner import FlatSample, Reference
-from ..plant import Drive
 
 #: A solution older than this many mpc periods is not used; the flat tracker drives instead.
 MAX_AGE_PERIODS = 10
@@ -38,8 +38,8 @@ GUARD_MARGIN = math.radians(2.0)
 
 
 def settings_of(config: ControllerConfig) -> Any:
-    """Return the ``core.mpc.MpcSettings`` of a configuration."""
-    from ..mpc import MpcSettings
+    """Return the ``core.mpc_problem.MpcSettings`` of a configuration."""
+    from ..mpc_problem import MpcSettings
     step = max(1, round(config.mpc_step / config.dt)) * config.dt
     return MpcSettings(config.hitch_length, config.v_max, config.omega_max, config.hitch_limit,
                        config.accel_limit, config.angular_accel_limit, config.drive_lag,
@@ -59,7 +59,7 @@ class _Pool:
             free = self.free.get(settings)
             if free:
                 return free.pop()
-        from ..mpc import MpcProblem
+        from ..mpc_problem import MpcProblem
         return MpcProblem(settings)
 
     def release(self, problem: Any) -> None:
@@ -178,7 +178,7 @@ class MpcController(Controller):
         self.solution: Optional[Any] = None
         self.last_request = -math.inf
         self.using_fallback = False
-        self.drive = Drive(config.accel_limit, config.angular_accel_limit, config.drive_lag)
+        self.drive = Drive.from_config(config)
         self.stats = {'solves': 0, 'failed': 0, 'late': 0, 'fallback_steps': 0}
         self.solve_times: Deque[float] = deque(maxlen=2000)  # s, the latest solves
 

@@ -25,7 +25,8 @@ class PaperController(Controller):
     S-curve); in omega, v is replaced by +-v_eps where |v| < v_eps (the sign of the reference's
     direction at v = 0); |v| <= v_max is enforced on the integrated state (anti-windup) and
     |omega| <= omega_max on the output. ``rows`` gives lambda_1 and lambda_3; the rows as
-    printed in the paper live in ``core.paper`` (erratum 2), beside the other paper-fidelity code.
+    printed in the paper live in ``core.paper_fidelity`` (erratum 2), beside the other
+    paper-fidelity code.
     """
 
     name = 'paper'
