@@ -11,6 +11,9 @@ from typing import Any, Optional, Tuple
 
 import numpy as np
 
+#: The accelerations (m/s^2, rad/s^2) plans are timed with when the drive has no limit (0).
+DEFAULT_ACCEL = (1.0, 2.0)
+
 
 def rate_limit(target: float, current: float, limit: float, dt: float) -> float:
     """Move ``current`` toward ``target`` by at most ``limit * dt`` (no limit at 0)."""

@@ -24,7 +24,7 @@ from typing import Any, Callable, Dict, Optional, Tuple
 import numpy as np
 
 from .controllers import Command, Controller, ControllerConfig
-from .drive import rate_limit
+from .drive import DEFAULT_ACCEL, rate_limit
 from .parameters import CONTROLLER, default
 from .planner import CubicSCurve, Reference
 
@@ -119,7 +119,7 @@ class GoalApproach:
                 self.reason = f'stopped beside the goal, {abs(lateral):.3f} m off its line'
                 return False
         dist = float(np.linalg.norm(end - start))
-        acc = 0.5 * (self.config.accel_limit or 1.0)
+        acc = 0.5 * (self.config.accel_limit or DEFAULT_ACCEL[0])
         duration = max(1.5 * dist / self.goal.speed, math.sqrt(6.0 * dist / acc), 1.0)
         if dist < 1e-4:
             end = start + (-1.0 if reverse else 1.0) * 1e-4 * self.axis
@@ -137,7 +137,7 @@ class GoalApproach:
         """Bring the tractor to rest (ramped at the drive's limits) before a new segment."""
         cfg = self.config
         if self.settle_until is None:
-            a = cfg.accel_limit or 1.0
+            a = cfg.accel_limit or DEFAULT_ACCEL[0]
             self.settle_until = t + abs(self.u_now[0]) / a + 3.0 * cfg.drive_lag + 0.1
         if t >= self.settle_until:
             return None

@@ -24,8 +24,10 @@ from typing import Any, Dict, Optional, Sequence, Tuple
 
 import numpy as np
 
-#: The solvers measured side by side in ``bench/mpc.py``; the first is the default.
-SOLVERS = ('fatrop', 'ipopt', 'sqp-qrqp', 'rti-qrqp')
+from .parameters import CONTROLLER, default, param
+
+#: The solvers measured side by side in ``bench/mpc.py`` (the schema's choices of mpc_solver).
+SOLVERS = param('mpc_solver', CONTROLLER).choices
 
 
 @dataclass(frozen=True)
@@ -48,13 +50,13 @@ class MpcSettings:
     accel_limit: float = 0.0
     angular_accel_limit: float = 0.0
     drive_lag: float = 0.0
-    horizon: float = 2.0
-    step: float = 0.05
+    horizon: float = default('mpc_horizon', CONTROLLER)
+    step: float = default('mpc_step', CONTROLLER)
     dt: float = 0.01
     exact_intervals: int = 2
     rate_weight: float = 1e-6
     terminal_weight: float = 0.0
-    solver: str = SOLVERS[0]
+    solver: str = default('mpc_solver', CONTROLLER)
 
     @property
     def intervals(self) -> int:

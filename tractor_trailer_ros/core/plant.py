@@ -26,11 +26,6 @@ from .drive import Drive, rate_limit  # noqa: F401 - (where they were: users imp
 from .model import check_positive, hitch_angle, rk4_scalar, tractor_position
 from .parameters import param, PLANT
 
-#: Plant-model fields that are ROS parameters (``plant_simulator``; the same names).
-PLANT_PARAMETERS = ('accel_limit', 'angular_accel_limit', 'drive_lag', 'odom_noise_xy',
-                    'odom_noise_yaw', 'hitch_noise', 'odom_delay', 'true_hitch_length',
-                    'noise_seed')
-
 
 @dataclass(frozen=True)
 class PlantConfig:
@@ -66,6 +61,10 @@ class PlantConfig:
     def ideal(self) -> bool:
         """Tell whether every effect is off."""
         return all(getattr(self, n) == 0 for n in PLANT_PARAMETERS if n != 'noise_seed')
+
+
+#: Plant-model fields that are ROS parameters (``plant_simulator``; the same names).
+PLANT_PARAMETERS = tuple(f.name for f in fields(PlantConfig))
 
 
 @dataclass(frozen=True)

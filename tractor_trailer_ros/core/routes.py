@@ -37,14 +37,13 @@ import numpy as np
 from scipy.interpolate import CubicSpline, make_interp_spline
 from scipy.ndimage import gaussian_filter1d
 
+from .drive import DEFAULT_ACCEL
 from .planner import FlatSample, Reference
 
 #: Fraction of each limit the planned profile may use (the rest is margin for the feedback).
 MARGIN = 0.8
 #: Fraction of hitch_limit the geometry may ask for.
 HITCH_MARGIN = 0.95
-#: Drive limits assumed when the controller's are 0 ("no limit"): m/s^2, rad/s^2.
-DEFAULT_ACCEL = (1.0, 2.0)
 #: A path whose points are closer than this (m, median) is a planner's: it is smoothed along
 #: itself and resampled every RESAMPLE m instead of having its corners blended.
 DENSE = 0.2

@@ -15,6 +15,7 @@ previous plan stays.
 
 import math
 import time
+from types import SimpleNamespace
 from typing import Any, Dict, Optional
 
 from nav_msgs.msg import Odometry, Path
@@ -36,9 +37,7 @@ from ..decoding import InputError, planar_pose, trajectory_from_msg
 
 def route_limits(p: Dict[str, Any]) -> RouteLimits:
     """Return the limits a route is planned within, from the node's parameter values."""
-    return RouteLimits(p['hitch_length'], p['v_max'], p['omega_max'],
-                       p['accel_limit'] or 1.0, p['angular_accel_limit'] or 2.0,
-                       p['hitch_limit'])
+    return RouteLimits.from_config(SimpleNamespace(**p))
 
 
 class TrajectoryPublisherNode(Node):

@@ -17,14 +17,8 @@ import numpy as np
 
 from ..drive import rate_limit
 from ..flatness import flat_to_state, FlatState, REST_SPEED
-from ..parameters import CONTROLLER, default, param
+from ..parameters import CONTROLLER, default, node_params, param
 from ..planner import FlatSample, Reference
-
-#: ControllerConfig fields that are also ROS parameters (same names in config/*.yaml).
-PARAMETERS = ('controller', 'hitch_length', 'control_rate', 'omega_max', 'v_max', 'paper_poles',
-              'flat_poles', 'hitch_limit', 'v_eps', 'accel_limit', 'angular_accel_limit',
-              'drive_lag', 'low_speed_fade', 'mpc_horizon', 'mpc_period', 'mpc_step',
-              'mpc_solver')
 
 
 def _d(name: str) -> Any:
@@ -91,6 +85,12 @@ class ControllerConfig:
     def with_controller(self, controller: str) -> 'ControllerConfig':
         """Return the same settings for another tracking law."""
         return dataclasses.replace(self, controller=controller)
+
+
+#: ControllerConfig fields that are also ROS parameters (same names in config/*.yaml): every
+#: field the controller's schema has (``initial_speed`` is the core's own).
+PARAMETERS = tuple(f.name for f in dataclasses.fields(ControllerConfig)
+                   if f.name in node_params(CONTROLLER))
 
 
 @dataclass(frozen=True)
