@@ -196,10 +196,15 @@ def test_a_namespace_keeps_the_preset_the_launch_arguments_and_the_users_file(tm
 @pytest.mark.parametrize('arg,needle', [
     ('controller:=nope', 'controller must be one of'),
     ('params_file:=/nonexistent', 'params_file /nonexistent: no such file'),
+    ('params_file:=latin1', 'is not UTF-8 text'),
     ('plant:=reallistic', 'plant must be one of'),
     ('route_file:=nowhere', "route_file 'nowhere'"),
     ('use_sim_time:=maybe', 'use_sim_time must be true or false')])
-def test_a_bad_launch_argument_is_one_line_and_a_non_zero_exit(arg, needle):
+def test_a_bad_launch_argument_is_one_line_and_a_non_zero_exit(arg, needle, tmp_path):
+    if arg == 'params_file:=latin1':
+        latin = tmp_path / 'latin1.yaml'
+        latin.write_bytes(b'/**:\n  ros__parameters:\n    frame_id: \xe9\n')
+        arg = f'params_file:={latin}'
     run = subprocess.run(['ros2', 'launch', 'tractor_trailer_ros', 'sim.launch.py', arg],
                          capture_output=True, text=True, timeout=60)
     errors = [line for line in (run.stdout + run.stderr).splitlines() if 'ERROR' in line]

@@ -99,6 +99,13 @@ class Feeder:
         self.last_feed_wall = time.monotonic()
 
 
+try:
+    import tf2_msgs.msg  # noqa: F401
+    TF_MISSING = False
+except ImportError:
+    TF_MISSING = True
+
+
 def _controller(ctx, executor, **over):
     params = {'use_sim_time': True, 'hitch_length': D, 'diagnostics_rate': 50.0}
     params.update(over)
@@ -473,3 +480,39 @@ def test_undecodable_odometry_bytes_are_rejected_and_counted(ctx, executor):
     assert all(r.startswith('undecodable Odometry: ') for _, r in lines)
     assert 'big-endian' in lines[1][1]
     assert node.counts['rejected_inputs'] == 2 and sent == []
+
+
+def test_a_route_is_logged_with_its_directions_segment_by_segment():
+    from tractor_trailer_ros.config_file import route_path
+    from tractor_trailer_ros.core.routes import load_route, plan_route, RouteLimits
+    from tractor_trailer_ros.nodes.controller_plans import directions
+    route = plan_route(load_route(route_path('dock'))[1],
+                       RouteLimits(D, 3.0, 1.0, 1.0, 2.0, 1.48), 1.0, 0.08)
+    assert directions(route) == '2 segments: forward, reverse'  # (main logged 'forward')
+    assert directions(REF) == 'forward'
+
+
+def test_a_status_that_comes_and_goes_is_logged_once_per_5_s(ctx, executor):
+    from tractor_trailer_ros.core.supervisor import Decision, Level, Status
+    node = _controller(ctx, executor)
+    logged = []
+    node._log = lambda level, line: logged.append(line)
+    node.publish = lambda v, w, now_ns=None: None
+    stale = Status(Level.WARN, 'stale input: /trailer/odom older than 0.2 s')
+    reached = Status(Level.OK, 'goal reached: 0.010 m from the goal')
+    for _ in range(50):  # after the goal, odometry that comes and goes
+        node._apply(Decision(0.0, 0.0, stale))
+        node._apply(Decision(0.0, 0.0, reached))
+    assert logged == [f'status: {stale.message}', f'status: {reached.message}']
+
+
+@pytest.mark.skipif(TF_MISSING, reason='tf2_msgs is not installed (not on PyPI)')
+def test_with_poses_from_tf_the_status_names_the_frames(ctx, executor):
+    node = _controller(ctx, executor, pose_source='tf')
+    assert node.intake.labels == {'trailer/odom': '/tf odom -> trailer_link',
+                                  'tractor/odom': '/tf odom -> base_link'}
+    node.supervisor.set_plan(REF)
+    node.supervisor.started = True
+    node.supervisor.received = dict.fromkeys(node.supervisor.received, 0.0)
+    d = node.supervisor.decide(10.0, 0.0, None)
+    assert d.status.message.startswith('stale input: /tf odom -> trailer_link, /tf odom -> ')
