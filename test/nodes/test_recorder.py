@@ -153,12 +153,13 @@ def test_process_killed_keeps_messages_up_to_last_flush(tmp_path):
     assert read_bag(str(out), ['/trailer/odom']).complete
 
 
-@pytest.mark.parametrize('where', ['a_file', 'under_a_file'])
+@pytest.mark.parametrize('where', ['a_file', 'under_a_file', '/proc/no_such', '/proc',
+                                   '/sys/kernel'])
 def test_a_bad_output_dir_is_refused_at_start_in_one_line(ctx, tmp_path, where):
     f = tmp_path / 'file'
     f.write_text('x')
-    out = f if where == 'a_file' else f / 'sub'
-    with pytest.raises(ValueError, match='output_dir') as exc:
+    out = f if where == 'a_file' else f / 'sub' if where == 'under_a_file' else where
+    with pytest.raises(ValueError, match='output_dir|cannot create the bag') as exc:
         RecorderNode(context=ctx, parameter_overrides=[Parameter('output_dir', value=str(out))])
     assert len(str(exc.value).splitlines()) == 1
 

@@ -44,6 +44,9 @@ def new_bag_path(output_dir: str, prefix: str = 'run') -> Path:
     except PermissionError:
         raise ValueError(f'output_dir {output_dir!r} cannot be created: permission denied') \
             from None
+    except OSError as exc:  # (/proc, /sys, a read-only mount, a full disk)
+        raise ValueError(f'output_dir {output_dir!r} cannot be created: '
+                         f'{exc.strerror or exc}') from None
     if not os.access(base, os.W_OK | os.X_OK):
         raise ValueError(f'output_dir {output_dir!r} is not writable')
     stamp = datetime.datetime.now().strftime('%Y%m%d_%H%M%S')
@@ -111,7 +114,13 @@ class BagWriter:
     def _open(self) -> None:
         path = self.base if not self.paths else Path(f'{self.base}_{len(self.paths)}')
         self._writer = Writer(path, version=BAG_VERSION, storage_plugin=StoragePlugin.MCAP)
-        self._writer.open()
+        try:
+            self._writer.open()
+        except OSError as exc:
+            if self.paths:  # (a split under way: the recorder stops with what it wrote)
+                raise
+            # at start (/proc, /sys, a read-only mount, a full disk): one line, nothing written
+            raise ValueError(f'cannot create the bag {path}: {exc.strerror or exc}') from None
         self.paths.append(path)
         self._conns = {}
         self._bytes = 0
