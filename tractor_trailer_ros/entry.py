@@ -7,6 +7,7 @@ right after ``rclpy.init``) a signal ends the process at once with exit code 0: 
 commanded yet, so there is no zero Twist to send.
 """
 
+import functools
 import importlib
 import os
 import signal
@@ -44,41 +45,12 @@ def _run(module: str) -> int:
     return main()
 
 
-def trajectory_publisher() -> int:
-    """``ros2 run tractor_trailer_ros trajectory_publisher``."""
-    return _run('nodes.trajectory_publisher')
-
-
-def flatness_controller() -> int:
-    """``ros2 run tractor_trailer_ros flatness_controller``."""
-    return _run('nodes.flatness_controller')
-
-
-def plant_simulator() -> int:
-    """``ros2 run tractor_trailer_ros plant_simulator``."""
-    return _run('nodes.plant_simulator')
-
-
-def recorder() -> int:
-    """``ros2 run tractor_trailer_ros recorder``."""
-    return _run('nodes.recorder')
-
-
-def simulate() -> int:
-    """``ros2 run tractor_trailer_ros simulate``."""
-    return _run('apps.simulate')
-
-
-def demo() -> int:
-    """``ros2 run tractor_trailer_ros demo``."""
-    return _run('apps.demo')
-
-
-def analyze() -> int:
-    """``ros2 run tractor_trailer_ros analyze``."""
-    return _run('apps.analyze')
-
-
-def fleet() -> int:
-    """``ros2 run tractor_trailer_ros fleet``."""
-    return _run('apps.fleet')
+# Each executable of setup.py's console_scripts: the module whose main() it runs.
+trajectory_publisher = functools.partial(_run, 'nodes.trajectory_publisher')
+flatness_controller = functools.partial(_run, 'nodes.flatness_controller')
+plant_simulator = functools.partial(_run, 'nodes.plant_simulator')
+recorder = functools.partial(_run, 'nodes.recorder')
+simulate = functools.partial(_run, 'apps.simulate')
+demo = functools.partial(_run, 'apps.demo')
+analyze = functools.partial(_run, 'apps.analyze')
+fleet = functools.partial(_run, 'apps.fleet')
