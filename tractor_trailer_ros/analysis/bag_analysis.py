@@ -118,6 +118,60 @@ def diagnostics_of(msgs: Any, origin_ns: int) -> Tuple[Optional[str], Dict[str, 
     return law, {k: v for k, v in limits.items() if v}
 
 
+def _against_plan(plans: Any, topic: str, trajs: Any, d: Optional[float], stamps: np.ndarray,
+                  t_start: Optional[float], t_end: Optional[float], notes: List[str]) -> tuple:
+    """Sample the last plan at ``stamps``: (keep, t, x, y, v_K, v, origin ns, window s)."""
+    if len(plans) > 1:
+        notes.append(f'{len(plans)} plans on {topic} (restarts): using the last')
+    try:
+        ref, start_ns = trajectory_from_msg(plans[-1][1])
+    except ValueError as exc:
+        raise BagError(f'{topic}: {exc}') from None
+    if trajs is not plans and len(trajs):
+        notes.extend(_retimed_note(trajs[-1][1], ref, start_ns))
+    if d is None:
+        raise BagError('hitch length unknown: pass --hitch-length')
+    tau = (stamps - start_ns) * 1e-9
+    lo = 0.0 if t_start is None else t_start
+    hi = ref.duration if t_end is None else t_end
+    keep = (tau >= lo - 1e-9) & (tau <= hi + 1e-9)
+    states = [ref.state(float(s), d) for s in tau[keep]]
+    xr, yr, vkr, vr = (np.array([getattr(s, k) for s in states])
+                       for k in ('x', 'y', 'v_trailer', 'v'))
+    return keep, tau[keep], xr, yr, vkr, vr, start_ns, (lo, hi)
+
+
+def _against_samples(refs: Any, stamps: np.ndarray, t_start: Optional[float],
+                     t_end: Optional[float]) -> tuple:
+    """Interpolate reference/odom at ``stamps``; return as ``_against_plan`` does."""
+    ra = odometry_arrays(refs)
+    o = np.argsort(ra['stamp'])
+    rs = ra['stamp'][o]
+    t0 = int(rs[0])
+    tau = (stamps - t0) * 1e-9
+    keep = (stamps >= rs[0]) & (stamps <= rs[-1])
+    if t_start is not None:
+        keep &= tau >= t_start
+    if t_end is not None:
+        keep &= tau <= t_end
+    xr, yr, vkr = (np.interp(stamps[keep], rs, ra[k][o]) for k in ('x', 'y', 'vx'))
+    window = (t_start or 0.0, (rs[-1] - t0) * 1e-9 if t_end is None else t_end)
+    return keep, tau[keep], xr, yr, vkr, vkr, t0, window
+
+
+def _commands(cmds: Any, origin_ns: int) -> tuple:
+    """Return (t in s from ``origin_ns``, v, omega) of the recorded cmd_vel."""
+    if isinstance(cmds, TwistColumns):
+        t = cmds.times.astype(float)
+        v, w = cmds.cols['linear'][:, 0], cmds.cols['angular'][:, 2]
+    else:
+        t = np.array([t for t, _ in cmds], dtype=float)
+        tw = [m.twist if hasattr(m, 'header') else m for _, m in cmds]
+        v = np.array([m.linear.x for m in tw])
+        w = np.array([m.angular.z for m in tw])
+    return (t - origin_ns) * 1e-9, v, w
+
+
 def analyze(path: str, topics: Optional[Dict[str, str]] = None, t_start: Optional[float] = None,
             t_end: Optional[float] = None, hitch_length: Optional[float] = None) -> Analysis:
     """
@@ -128,6 +182,7 @@ def analyze(path: str, topics: Optional[Dict[str, str]] = None, t_start: Optiona
     reference/trajectory (exact), or interpolated from reference/odom when the bag has no plan.
     The default window is the trajectory's [start, start + duration]; ``t_start``/``t_end`` (s
     from the trajectory start) narrow it. ``hitch_length`` (m) defaults to the one in the bag.
+    Every time of the result is in s on the plan's axis (from its start).
     """
     names = dict(DEFAULT_TOPICS)
     names.update(topics or {})
@@ -158,60 +213,17 @@ def analyze(path: str, topics: Optional[Dict[str, str]] = None, t_start: Optiona
         v = np.full(len(stamps), np.nan)
         notes.append(f"no {names['tractor']}: tractor speed error not available")
     if len(trajs) or len(active):
-        plans, topic = (active, names['active']) if active else (trajs, names['trajectory'])
-        if len(plans) > 1:
-            notes.append(f'{len(plans)} plans on {topic} (restarts): using the last')
-        try:
-            ref, start_ns = trajectory_from_msg(plans[-1][1])
-        except ValueError as exc:
-            raise BagError(f'{topic}: {exc}') from None
-        if active and trajs:
-            notes.extend(_retimed_note(trajs[-1][1], ref, start_ns))
-        if d is None:
-            raise BagError('hitch length unknown: pass --hitch-length')
-        tau = (stamps - start_ns) * 1e-9
-        lo = 0.0 if t_start is None else t_start
-        hi = ref.duration if t_end is None else t_end
-        keep = (tau >= lo - 1e-9) & (tau <= hi + 1e-9)
-        states = [ref.state(float(s), d) for s in tau[keep]]
-        xr = np.array([s.x for s in states])
-        yr = np.array([s.y for s in states])
-        vkr = np.array([s.v_trailer for s in states])
-        vr = np.array([s.v for s in states])
-        t_rel = tau[keep]
-        origin, window = start_ns, (lo, hi)
+        plans, topic = (active, names['active']) if len(active) else (trajs, names['trajectory'])
+        keep, t_rel, xr, yr, vkr, vr, origin, window = _against_plan(
+            plans, topic, trajs, d, stamps, t_start, t_end, notes)
     else:
         notes.append(f"no {names['trajectory']}: reference interpolated from {names['reference']}")
-        ra = odometry_arrays(refs)
-        o = np.argsort(ra['stamp'])
-        rs = ra['stamp'][o]
-        t0 = rs[0]
-        tau = (stamps - t0) * 1e-9
-        keep = (stamps >= rs[0]) & (stamps <= rs[-1])
-        if t_start is not None:
-            keep &= tau >= t_start
-        if t_end is not None:
-            keep &= tau <= t_end
-        interp = [np.interp(stamps[keep], rs, ra[k][o]) for k in ('x', 'y', 'vx')]
-        xr, yr, vkr = interp
-        vr = vkr
-        t_rel = tau[keep]
-        origin = int(t0)
-        window = (t_start or 0.0, (rs[-1] - t0) * 1e-9 if t_end is None else t_end)
+        keep, t_rel, xr, yr, vkr, vr, origin, window = _against_samples(
+            refs, stamps, t_start, t_end)
     if not keep.any():
         raise BagError(f'{path}: no trailer/odom samples inside the analysis window')
     series = TrackingSeries(t_rel, x[keep], y[keep], xr, yr, v_k[keep], vkr, v[keep], vr)
-    errors = tracking_errors(series)
-    cmds = contents.messages[names['cmd']]
-    if isinstance(cmds, TwistColumns):
-        cmd_t = cmds.times.astype(float)
-        cmd_v, cmd_w = cmds.cols['linear'][:, 0], cmds.cols['angular'][:, 2]
-    else:
-        cmd_t = np.array([t for t, _ in cmds], dtype=float)
-        tw = [m.twist if hasattr(m, 'header') else m for _, m in cmds]
-        cmd_v = np.array([m.linear.x for m in tw])
-        cmd_w = np.array([m.angular.z for m in tw])
-    cmd_t = (cmd_t - origin) * 1e-9  # (s on the plan's axis, as the series)
+    cmd_t, cmd_v, cmd_w = _commands(contents.messages[names['cmd']], origin)
     law, limits = diagnostics_of(contents.messages.get(names['diagnostics'], []), origin)
-    return Analysis(series, errors, cmd_t, cmd_v, cmd_w, d, notes, contents.complete, law,
-                    limits, window)
+    return Analysis(series, tracking_errors(series), cmd_t, cmd_v, cmd_w, d, notes,
+                    contents.complete, law, limits, window)
