@@ -43,11 +43,12 @@ def _effect_file(name: str, tmp: str) -> List[str]:
     data = yaml.safe_load(Path(real).read_text())
     keep = EFFECTS[name]
     shared = data['/**']['ros__parameters']
-    plant = data['plant_simulator']['ros__parameters']
+    plant = data['/**/plant_simulator']['ros__parameters']
     out = {'/**': {'ros__parameters': {k: v for k, v in shared.items()
                                        if k not in DRIVE or k in keep}},
-           'plant_simulator': {'ros__parameters': {k: v for k, v in plant.items() if k in keep}},
-           'flatness_controller': data['flatness_controller']}
+           '/**/plant_simulator': {'ros__parameters': {k: v for k, v in plant.items()
+                                                       if k in keep}},
+           '/**/flatness_controller': data['/**/flatness_controller']}
     path = Path(tmp) / f'{name}.yaml'
     path.write_text(yaml.safe_dump(out))
     return [base, str(path)]

@@ -130,3 +130,20 @@ def test_the_command_checker_catches_what_does_not_exist():
     assert _check('ros2 run tractor_trailer_ros teleport')
     assert _check('python -m tractor_trailer_ros.apps.nothing')
     assert _check('ros2 launch tractor_trailer_ros sim.launch.py namespace:=agv1') is None
+
+
+def test_the_robustness_benchmark_builds_every_plant_of_its_grid(tmp_path):
+    """The benchmark reads the presets' sections itself: renaming them broke it once."""
+    import sys
+    from tractor_trailer_ros.config_file import load_layers
+    sys.path.insert(0, str(ROOT / 'bench'))
+    try:
+        import robustness
+    finally:
+        sys.path.pop(0)
+    for plant in robustness.PLANTS:
+        files = robustness.plant_files(plant, str(tmp_path))
+        values = load_layers(files, 'plant_simulator')
+        assert values.get('odom_delay', 0.0) >= 0.0
+    lag = load_layers(robustness.plant_files('lag', str(tmp_path)), 'plant_simulator')
+    assert lag['drive_lag'] == 0.05 and lag.get('odom_delay', 0.0) == 0.0
