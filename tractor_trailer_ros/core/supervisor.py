@@ -169,8 +169,10 @@ class Supervisor:
             # a route runs segment by segment, each a plan of its own direction (they meet at
             # rest); it was planned within the limits, so fit_plan does not apply
             self.route_law = law.name if law is not None else self.config.controller
-            law = self.factory(self.config.with_controller(self.route_law),
-                               self.route.segments[0])
+            first = self.route.segments[0]
+            law = self.factory(self.config.with_controller(self._law_for(first,
+                                                                         self.route_law)),
+                               first)
         elif self.fit_plan:
             rate = fit_rate(reference, self.config)
             if rate < 1.0:
@@ -179,12 +181,27 @@ class Supervisor:
                                     f'times slower ({reference.duration:.2f} s)'))
                 if law is not None:
                     law.reference = reference
-        self.controller = law if law is not None else self.factory(self.config, reference)
+        if law is not None and self.route is None and self._law_for(reference,
+                                                                    law.name) != law.name:
+            law = None  # (the factory builds the law that can back up)
+        if law is None:
+            name = self._law_for(reference, self.config.controller)
+            if name != self.config.controller:
+                self.events.append((Level.WARN, f'the {self.config.controller} law does not back '
+                                    'a trailer (no lateral correction in reverse, erratum 4): '
+                                    f'the {name} law drives this reverse plan'))
+            law = self.factory(self.config.with_controller(name), reference)
+        self.controller = law
         self.reference = reference
         self.approach = None
         self.started = False
         self.preparing = False
         return self.controller
+
+    @staticmethod
+    def _law_for(reference: Reference, name: str) -> str:
+        """Return the law that drives ``reference``: 'flat' backs up for the paper's law."""
+        return 'flat' if name == 'paper' and getattr(reference, 'reverse', False) else name
 
     def late_start(self, late: float) -> float:
         """
@@ -224,7 +241,7 @@ class Supervisor:
             seg = route.segments[self.segment]
             # backing up from a cusp, the exact tracker drives (as in the goal approach): the
             # paper's law has no lateral correction (erratum 4) and lost a third of the docks
-            name = 'flat' if seg.reverse and self.route_law == 'paper' else self.route_law
+            name = self._law_for(seg, self.route_law)
             self.controller = self.factory(self.config.with_controller(name), seg)
             self.controller.start_from(u)
             self.started = False
