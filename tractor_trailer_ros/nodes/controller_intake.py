@@ -78,8 +78,10 @@ class Intake:
         age = (now_ns - stamp) * 1e-9
         if now_ns > 0 and abs(age) > timeout:
             side = 'before' if age > 0 else 'after'
+            why = ('delivered late, a stale source, or a clock out of sync' if age > 0
+                   else 'a clock out of sync')
             self.reject(label, f"stamped {abs(age):.3f} s {side} the node's clock (more than "
-                        f'input_timeout {timeout} s: a clock out of sync, or a stale source)')
+                        f'input_timeout {timeout} s: {why})')
             return
         last = self._stamps.get(name)
         if last is not None and last - timeout * 1e9 <= stamp <= last:
