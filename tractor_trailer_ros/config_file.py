@@ -239,12 +239,8 @@ def _yaml_value(text: str) -> Any:
         value = yaml.safe_load(text)
     except yaml.YAMLError:
         return text
-    if isinstance(value, str):
-        try:
-            return float(value) if re.fullmatch(r'[-+]?(\d+\.?\d*|\.\d+)[eE][-+]?\d+',
-                                                value) else value
-        except ValueError:  # pragma: no cover - the pattern is a float literal
-            return value
+    if isinstance(value, str) and re.fullmatch(r'[-+]?(\d+\.?\d*|\.\d+)[eE][-+]?\d+', value):
+        return float(value)  # (YAML 1.1 reads an exponent without a '.' as a string)
     return value
 
 
