@@ -41,6 +41,7 @@
     trailer_pose_source: trailer_odom  # trailer_odom | tractor_and_hitch
     predict_latency: true         # * predict the state from its stamp to now (model (1))
     diagnostics_rate: 2.0         # (Hz)
+    max_plan_knots: 200000        # a reference/trajectory with more points is refused at once
     plan_in_background: true      # 'optimal', 'mpc': solve in a thread (false: lock-step sim time)
     mpc_horizon: 3.0              # 'mpc': the span it optimises ahead (s)
     mpc_period: 0.05              # * 'mpc': re-solved this often (s)
@@ -88,6 +89,10 @@
     corner_radius: 1.0            # radius of a route's corner blends (m)
     path_tolerance: 0.08          # a route's path may deviate this much from its points (m)
     child_frame_id: trailer_reference  # child frame of reference/odom
+    replan_lead: 0.3              # a path while a plan runs is joined this far ahead of now (s)
+    max_path_length: 2000.0       # longer paths and routes are refused (m)
+    max_plan_duration: 1800.0     # longer plans are refused (s)
+    max_start_offset: 5.0         # a path farther than this from the trailer is refused (m)
 
 /**/recorder:
   ros__parameters:

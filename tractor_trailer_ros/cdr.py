@@ -13,6 +13,7 @@ the same decoder. ``encode_diagnostics`` writes the controller's DiagnosticArray
 """
 
 from collections import namedtuple
+import math
 import struct
 from typing import Any, Optional, Sequence, Tuple
 
@@ -130,4 +131,147 @@ def encode_diagnostics(stamp_ns: int, statuses: Sequence[Tuple[int, str, str, st
         for key, value in values:
             _put_string(out, key)
             _put_string(out, value)
+    return bytes(out)
+
+
+# -- trajectory_msgs/MultiDOFJointTrajectory: the plan, up to 10^5 knots ---------------------
+_D7 = struct.Struct('<7d')
+_D6 = struct.Struct('<6d')
+
+#: A plan as arrays: stamp (ns), frame, joint names, times (s), transforms (n, 7: x y z qx qy
+#: qz qw), velocities and accelerations (n, 6 each: linear, angular; zero where absent).
+Plan = namedtuple('Plan', 'stamp_ns frame_id joint_names times transforms velocities '
+                  'accelerations')
+
+
+def _align(pos: int, size: int) -> int:
+    return (pos + size - 1) & ~(size - 1)
+
+
+def _count(b: memoryview, pos: int, what: str, limit: int) -> Tuple[int, int]:
+    pos = _align(pos, 4)
+    if pos + 4 > len(b):
+        raise CdrError(f'truncated {what} count')
+    (n,) = _U32.unpack_from(b, pos)
+    if n > limit:
+        raise CdrError(f'{what}: {n} entries (at most {limit} taken)')
+    return n, pos + 4
+
+
+def trajectory_header(raw: Any) -> Tuple[int, str, list, int, int]:
+    """
+    Read a MultiDOFJointTrajectory up to its points: (stamp ns, frame, joints, point count, pos).
+
+    Cheap whatever the size: a node can refuse a plan by its count before decoding it.
+    """
+    b = _body(raw)
+    if len(b) < 8:
+        raise CdrError('truncated header')
+    sec, nsec = _TIME.unpack_from(b, 0)
+    frame, pos = _string(b, 8)
+    n_joints, pos = _count(b, pos, 'joint_names', 64)
+    joints = []
+    for _ in range(n_joints):
+        name, pos = _string(b, pos)
+        joints.append(name)
+    n, pos = _count(b, pos, 'points', len(b) // 20 + 1)  # (a point takes 20 bytes at least)
+    return sec * 1_000_000_000 + nsec, frame, joints, n, pos
+
+
+def decode_trajectory(raw: Any, max_points: int) -> Plan:
+    """
+    Decode a MultiDOFJointTrajectory into arrays (first transform, velocity, acceleration).
+
+    A pure-Python loop over the points (it yields the GIL to the control thread, unlike
+    rclpy's conversion, one C call for the whole message); CdrError if malformed or longer
+    than ``max_points``.
+    """
+    import numpy as np
+    stamp, frame, joints, n, pos = trajectory_header(raw)
+    if n > max_points:
+        raise CdrError(f'{n} points, more than max_plan_knots {max_points}')
+    b = _body(raw)
+    size = len(b)
+    times = np.empty(n)
+    tf = np.zeros((n, 7))
+    vel = np.zeros((n, 6))
+    acc = np.zeros((n, 6))
+    unpack_u32, d7, d6, tm = _U32.unpack_from, _D7.unpack_from, _D6.unpack_from, _TIME.unpack_from
+    for i in range(n):
+        for rows, unpack, width in ((tf, d7, 56), (vel, d6, 48), (acc, d6, 48)):
+            pos = (pos + 3) & ~3
+            if pos + 4 > size:
+                raise CdrError(f'point {i} is truncated')
+            (m,) = unpack_u32(b, pos)
+            pos += 4
+            if m:
+                pos = (pos + 7) & ~7
+                if pos + m * width > size:
+                    raise CdrError(f'point {i} is truncated')
+                rows[i] = unpack(b, pos)
+                pos += m * width
+            elif rows is tf:
+                raise CdrError(f'trajectory point {i} has no transform')
+        pos = (pos + 3) & ~3
+        if pos + 8 > size:
+            raise CdrError(f'point {i} is truncated')
+        sec, nsec = tm(b, pos)
+        pos += 8
+        times[i] = sec + nsec * 1e-9
+    return Plan(stamp, frame, joints, times, tf, vel, acc)
+
+
+def encode_trajectory(stamp_ns: int, frame_id: str, joint: str, times: Sequence[float],
+                      transforms: Any, velocities: Any, accelerations: Any) -> bytes:
+    """
+    Serialize a MultiDOFJointTrajectory as rclpy would, from arrays.
+
+    One transform, velocity and acceleration per point ((n, 7), (n, 6), (n, 6) arrays, as
+    ``Plan``), times in s.
+
+    About 100 times faster than building the message objects (1 ms a knot).
+    """
+    out = bytearray(b'\0\x01\0\0')
+    sec, nsec = divmod(int(stamp_ns), 1_000_000_000)
+    out.extend(_TIME.pack(sec, nsec))
+    _put_string(out, frame_id)
+    out.extend(b'\0' * (-len(out) % 4))
+    out.extend(_U32.pack(1))
+    _put_string(out, joint)
+    out.extend(b'\0' * (-len(out) % 4))
+    n = len(times)
+    out.extend(_U32.pack(n))
+    one = _U32.pack(1)
+    pad = b'\0\0\0\0'
+    for i in range(n):
+        for rows, pack in ((transforms, _D7.pack), (velocities, _D6.pack),
+                           (accelerations, _D6.pack)):
+            out.extend(one)  # (aligned to 4 here: every field before is a multiple of 4)
+            if (len(out) - 4) % 8:
+                out.extend(pad)
+            out.extend(pack(*rows[i]))
+        t = float(times[i])
+        s = math.floor(t)
+        ns = int(round((t - s) * 1e9))
+        if ns >= 1_000_000_000:
+            s, ns = s + 1, ns - 1_000_000_000
+        out.extend(_TIME.pack(int(s), ns))
+    return bytes(out)
+
+
+def encode_path(stamp_ns: int, frame_id: str, stamps_ns: Sequence[int], poses: Any) -> bytes:
+    """Serialize a nav_msgs/Path: poses (n, 7: x y z qx qy qz qw), each stamped (ns)."""
+    out = bytearray(b'\0\x01\0\0')
+    out.extend(_TIME.pack(*divmod(int(stamp_ns), 1_000_000_000)))
+    _put_string(out, frame_id)
+    out.extend(b'\0' * (-len(out) % 4))
+    out.extend(_U32.pack(len(stamps_ns)))
+    frame = bytearray()
+    _put_string(frame, frame_id)  # (aligned: every pose header starts on 4)
+    frame = bytes(frame)
+    for stamp, pose in zip(stamps_ns, poses):
+        out.extend(_TIME.pack(*divmod(int(stamp), 1_000_000_000)))
+        out.extend(frame)
+        out.extend(b'\0' * (-(len(out) - 4) % 8))
+        out.extend(_D7.pack(*pose))
     return bytes(out)

@@ -11,7 +11,7 @@ from typing import Any, Sequence, Tuple
 
 import numpy as np
 
-from .core.planner import SampledTrajectory
+from .core.planner import Reference, SampledTrajectory
 
 #: Positions beyond this (m) are no vehicle's (and overflow the flat maps' powers).
 MAX_POSITION = 1e7
@@ -124,18 +124,49 @@ def trajectory_from_msg(msg: Any) -> Tuple[SampledTrajectory, int]:
             dz[i] = pt.velocities[0].linear.x, pt.velocities[0].linear.y
         if len(pt.accelerations):
             ddz[i] = pt.accelerations[0].linear.x, pt.accelerations[0].linear.y
+    return plan_from_knots(t, z, headings, dz, ddz, msg.header.frame_id), stamp_ns(msg)
+
+
+def plan_from_knots(t: np.ndarray, z: np.ndarray, headings: np.ndarray, dz: np.ndarray,
+                    ddz: np.ndarray, frame_id: str = '') -> Reference:
+    """
+    Return the plan of knots (times s, K (n, 2) m, headings rad, z', z''); InputError if bad.
+
+    Reverse where the headings point against the velocities; a plan whose direction flips (a
+    route with cusps) becomes a ``core.routes.Route`` of one segment per direction.
+    """
+    n = len(t)
+    if n < 2:
+        raise InputError('trajectory has fewer than two points')
     try:
         cusps = _cusps(headings, dz)
         if not cusps:
-            return SampledTrajectory(t - t[0], z, dz, ddz, _reverse(headings, dz)), stamp_ns(msg)
+            return SampledTrajectory(t - t[0], z, dz, ddz, _reverse(headings, dz))
         from .core.routes import Route
         bounds = [0] + cusps + [n - 1]
         segments = [SampledTrajectory(t[a:b + 1] - t[a], z[a:b + 1], dz[a:b + 1], ddz[a:b + 1],
                                       _reverse(headings[a:b + 1], dz[a:b + 1]))
                     for a, b in zip(bounds[:-1], bounds[1:])]
-        return Route(segments, frame_id=msg.header.frame_id or 'odom'), stamp_ns(msg)
+        return Route(segments, frame_id=frame_id or 'odom')
     except ValueError as exc:
         raise InputError(str(exc)) from None
+
+
+def plan_from_cdr(plan: Any) -> Reference:
+    """Return the plan of a decoded ``cdr.Plan`` (``cdr.decode_trajectory``); InputError if bad."""
+    q = plan.transforms
+    with np.errstate(all='ignore'):
+        norm = np.sqrt((q[:, 3:] ** 2).sum(axis=1))
+        bad = ~np.isfinite(q).all(axis=1) | ~(np.abs(norm - 1.0) <= QUATERNION_TOLERANCE)
+    if bad.any():
+        i = int(np.argmax(bad))
+        raise InputError(f'trajectory point {i}: quaternion norm {norm[i]:.6g} is not 1 '
+                         f'(tolerance {QUATERNION_TOLERANCE}) or a value is not finite')
+    w, x, y, zq = (q[:, k] / norm for k in (6, 3, 4, 5))
+    headings = np.arctan2(2.0 * (w * zq + x * y), 1.0 - 2.0 * (y * y + zq * zq))
+    return plan_from_knots(plan.times, q[:, :2].copy(), headings,
+                           plan.velocities[:, :2].copy(), plan.accelerations[:, :2].copy(),
+                           plan.frame_id)
 
 
 def _cusps(headings: np.ndarray, dz: np.ndarray) -> list:

@@ -183,8 +183,12 @@ SCHEMA: Tuple[Param, ...] = (
     Param('predict_latency', True, '', 'predict the state from its stamp to now with model (1) '
           'and the last command', _C, runtime=True),
     Param('diagnostics_rate', 2.0, 'Hz', 'rate of diagnostics', _C, (0.01, 100.0)),
-    Param('plan_in_background', True, '', "controllers 'optimal' and 'mpc': solve in a thread "
-          "('optimal': zero Twist meanwhile; false: in the executor, for lock-step sim time)",
+    Param('max_plan_knots', 200000, '', 'a reference/trajectory with more points is refused at '
+          'once (it is decoded off the control thread; 10^5 knots take about 0.3 s)', _C,
+          (2, 10 ** 7)),
+    Param('plan_in_background', True, '', "decode plans and (controllers 'optimal' and 'mpc') "
+          "solve in a thread ('optimal': zero Twist meanwhile; false: in the executor, for "
+          'lock-step sim time)',
           _C),
     Param('base_frame_id', 'base_link', '', "the tractor's frame: of TwistStamped commands, and "
           "its pose with pose_source 'tf'", _C),
@@ -269,6 +273,14 @@ SCHEMA: Tuple[Param, ...] = (
     Param('path_tolerance', 0.08, 'm', "how far a route's path may deviate from the waypoints "
           "besides its corners (a planner's noise is smoothed within it)", _T, (1e-4, 10.0)),
     Param('child_frame_id', 'trailer_reference', '', 'child frame of reference/odom', _T),
+    Param('replan_lead', 0.3, 's', 'a path received while a plan runs is joined onto it this far '
+          'ahead of now (planning and transport take place meanwhile)', _T, (0.05, 10.0)),
+    Param('max_path_length', 2000.0, 'm', 'longer paths and routes are refused (bounded planning '
+          'time and memory)', _T, (1.0, 1e5)),
+    Param('max_plan_duration', 1800.0, 's', 'plans longer than this are refused (their knots at '
+          "sample_rate must fit the controller's max_plan_knots)", _T, (1.0, 1e5)),
+    Param('max_start_offset', 5.0, 'm', 'a path whose nearest point is farther than this from '
+          'the trailer is refused (it was planned for another pose)', _T, (0.01, 1e4)),
     # -- the recorder ------------------------------------------------------------------------
     Param('topics', _RECORDED, '', 'topics to record (relative names resolve in the namespace)',
           _R),

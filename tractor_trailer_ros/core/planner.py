@@ -7,7 +7,7 @@ A reference gives the flat output z(t) = (x_r, y_r) with derivatives up to third
 import bisect
 from dataclasses import dataclass
 import math
-from typing import Sequence
+from typing import Sequence, Tuple
 
 import numpy as np
 
@@ -50,6 +50,12 @@ class Reference:
     def sample(self, t: float) -> FlatSample:  # pragma: no cover - interface
         """Flat output and derivatives at time t (s)."""
         raise NotImplementedError
+
+    def samples(self, times: np.ndarray) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """z, z', z'' ((n, 2) each) at ``times`` (s); laws with many knots vectorise it."""
+        out = [self.sample(float(t)) for t in times]
+        return (np.array([s.z for s in out]), np.array([s.dz for s in out]),
+                np.array([s.ddz for s in out]))
 
     def rest_heading(self, t: float) -> float:
         """Heading (rad) of K where the reference is at rest, from a neighbouring instant."""
@@ -253,7 +259,5 @@ def sample_reference(reference: Reference, rate: float) -> SampledTrajectory:
     if offsets is not None:
         times = np.unique(np.concatenate([times, offsets]))
         times = times[np.concatenate([[True], np.diff(times) > 1e-6])]
-    samples = [reference.sample(t) for t in times]
-    return SampledTrajectory(times, np.array([s.z for s in samples]),
-                             np.array([s.dz for s in samples]),
-                             np.array([s.ddz for s in samples]), reference.reverse)
+    z, dz, ddz = reference.samples(times)
+    return SampledTrajectory(times, z, dz, ddz, reference.reverse)

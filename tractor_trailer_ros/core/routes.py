@@ -275,11 +275,17 @@ def _dedupe(pts: np.ndarray) -> np.ndarray:
 class Curve:
     """A quintic spline C(p) in (nearly) arc length p in [0, length], straight at its ends."""
 
-    def __init__(self, points: np.ndarray) -> None:
+    def __init__(self, points: np.ndarray, start: Optional[Tuple[np.ndarray, float]] = None
+                 ) -> None:
         p = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(points, axis=0).T))])
-        # straight at both ends (C'' = C''' = 0): the trailer at rest has beta = 0
+        # straight at both ends (C'' = C''' = 0): the trailer at rest has beta = 0; or, joining
+        # a plan in motion, ``start`` = (unit tangent, curvature in 1/m) there
         ends = [(2, np.zeros(2)), (3, np.zeros(2))]
-        self.spline = make_interp_spline(p, points, k=5, bc_type=(ends, ends))
+        first = ends
+        if start is not None:
+            u, kappa = np.asarray(start[0], dtype=float), float(start[1])
+            first = [(1, u), (2, kappa * np.array([-u[1], u[0]]))]
+        self.spline = make_interp_spline(p, points, k=5, bc_type=(first, ends))
         self.length = float(p[-1])
         self.derivs = [self.spline.derivative(k) for k in (1, 2, 3)]
 
@@ -314,6 +320,12 @@ def geometry(seg: Segment, limits: RouteLimits, corner_radius: float, tolerance:
                                  'hairpin (it turns back on itself); split it into a forward '
                                  'and a reverse segment')
         curve = Curve(blend_corners(simple, corner_radius))
+    check_hitch(curve, limits, where, seg.waypoints)
+    return curve
+
+
+def check_hitch(curve: Curve, limits: RouteLimits, where: str, waypoints: np.ndarray) -> None:
+    """Raise RouteError naming the waypoint where ``curve`` needs over HITCH_MARGIN x limit."""
     p = np.linspace(0.0, curve.length, max(200, int(curve.length / 0.01)))
     _, c1, c2, _ = curve.at(p)
     kappa = (c1[:, 0] * c2[:, 1] - c1[:, 1] * c2[:, 0]) / np.hypot(c1[:, 0], c1[:, 1]) ** 3
@@ -322,11 +334,10 @@ def geometry(seg: Segment, limits: RouteLimits, corner_radius: float, tolerance:
     if beta[worst] > HITCH_MARGIN * limits.hitch_limit:
         xy = curve.at(p[worst])[0]
         raise RouteError(
-            f'{where} waypoint {_nearest(seg.waypoints, xy)}: the turn needs |phi - theta| = '
+            f'{where} waypoint {_nearest(waypoints, xy)}: the turn needs |phi - theta| = '
             f'{math.degrees(beta[worst]):.1f} deg > {HITCH_MARGIN:g} x hitch_limit '
             f'{math.degrees(limits.hitch_limit):.1f} deg (radius {1.0 / abs(kappa[worst]):.3f} '
             f'm; widen the turn or lower corner_radius only where the legs are short)')
-    return curve
 
 
 def _nearest(points: np.ndarray, xy: np.ndarray) -> int:
@@ -374,8 +385,14 @@ def _accel_bounds(x: float, i: int, pr: Profile, lim: RouteLimits, m: float
     return lo, hi
 
 
-def topp(pr: Profile, lim: RouteLimits, m: float, sign: float = 1.0) -> np.ndarray:
-    """Time-optimal p'^2 on the grid, rest to rest, within m times each limit (and reverse)."""
+def topp(pr: Profile, lim: RouteLimits, m: float, sign: float = 1.0, x0: float = 0.0
+         ) -> np.ndarray:
+    """
+    Time-optimal p'^2 on the grid within m times each limit (and reverse), ending at rest.
+
+    It starts at rest, or at p'^2 = ``x0`` (m^2/s^2: a plan joined in motion) where the limits
+    allow it.
+    """
     n = len(pr.p)
     dp = pr.p[1] - pr.p[0]
     xmax = np.minimum((m * lim.v_max / np.maximum(pr.G, 1e-9)) ** 2,
@@ -386,7 +403,7 @@ def topp(pr: Profile, lim: RouteLimits, m: float, sign: float = 1.0) -> np.ndarr
     x = xmax.copy()
     if sign < 0.0:
         x = np.minimum(x, (REVERSE_RATE * lim.hitch_length / np.maximum(pr.G, 1e-9)) ** 2)
-    x[0] = 0.0
+    x[0] = min(float(x0), float(x[0]))
     for i in range(n - 1):
         _, hi = _accel_bounds(x[i], i, pr, lim, m)
         x[i + 1] = min(x[i + 1], max(0.0, x[i] + 2.0 * dp * max(hi, 0.0)))
@@ -407,11 +424,11 @@ def duration_of(p: np.ndarray, x: np.ndarray) -> float:
 
 
 def _odd_smooth(x: np.ndarray, width: float) -> np.ndarray:
-    """Gaussian smoothing with odd extensions at both ends (keeps x(0) = x(end) = 0)."""
+    """Gaussian smoothing with odd extensions about both end values (keeps x(0), x(end))."""
     if width <= 0.0:
         return x
     n = len(x)
-    ext = np.concatenate([-x[:0:-1], x, -x[-2::-1]])
+    ext = np.concatenate([2.0 * x[0] - x[:0:-1], x, 2.0 * x[-1] - x[-2::-1]])
     return gaussian_filter1d(ext, width, mode='nearest')[n - 1:2 * n - 1]
 
 
@@ -430,7 +447,7 @@ class SegmentTrajectory(Reference):
         self.curve, self.reverse = curve, bool(reverse)
         self.p = p
         self.x = np.maximum(x, 0.0)
-        self.x[0] = self.x[-1] = 0.0
+        self.x[-1] = 0.0  # (it may start in motion: a plan joined mid-run)
         self.law = CubicSpline(p, self.x)
         self.dlaw = self.law.derivative(1)
         r = np.sqrt(self.x)
@@ -443,8 +460,9 @@ class SegmentTrajectory(Reference):
         """Return p(t) and its first three derivatives (built on first use)."""
         if self._time_law is None:
             a0, a1 = (0.5 * float(self.dlaw(v)) for v in (self.p[0], self.p[-1]))
+            v0 = math.sqrt(float(self.x[0]))
             spline = make_interp_spline(self.times, self.p, k=5,
-                                        bc_type=([(1, 0.0), (2, a0)], [(1, 0.0), (2, a1)]))
+                                        bc_type=([(1, v0), (2, a0)], [(1, 0.0), (2, a1)]))
             self._time_law = [spline] + [spline.derivative(k) for k in (1, 2, 3)]
         return self._time_law
 
@@ -459,13 +477,25 @@ class SegmentTrajectory(Reference):
         """Flat output and its derivatives at t (s), held at the ends."""
         p = self._p_at(t)
         c0, c1, c2, c3 = self.curve.at(p)
-        if 0.0 < t < self.duration:
+        if 0.0 < t < self.duration or (t == 0.0 and self.x[0] > 0.0):
             _, dl, ddl, dddl = self._law()
             v, a, j = float(dl(t)), float(ddl(t)), float(dddl(t))
         else:
             v = a = j = 0.0
         return FlatSample(t, np.asarray(c0, dtype=float), c1 * v, c2 * v * v + c1 * a,
                           c3 * v ** 3 + 3.0 * c2 * v * a + c1 * j)
+
+    def samples(self, times: np.ndarray) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """z, z', z'' ((n, 2) each) at ``times`` (s), vectorised (a plan of 10^5 knots)."""
+        t = np.asarray(times, dtype=float)
+        law, dl, ddl, _ = self._law()
+        inside = ((t > 0.0) & (t < self.duration)) | ((t == 0.0) & (self.x[0] > 0.0))
+        inner = np.clip(law(np.clip(t, 0.0, self.duration)), 0.0, self.p[-1])
+        p = np.where(t <= 0.0, 0.0, np.where(t >= self.duration, self.p[-1], inner))
+        v = np.where(inside, dl(np.clip(t, 0.0, self.duration)), 0.0)[:, None]
+        a = np.where(inside, ddl(np.clip(t, 0.0, self.duration)), 0.0)[:, None]
+        c0, c1, c2, _ = self.curve.at(p)
+        return np.asarray(c0, dtype=float), c1 * v, c2 * v * v + c1 * a
 
     def rest_heading(self, t: float) -> float:
         """Trailer heading (rad) where slow: the curve's tangent there (reversed in reverse)."""
@@ -474,13 +504,19 @@ class SegmentTrajectory(Reference):
         return math.atan2(sign * c1[1], sign * c1[0])
 
 
-def time_segment(curve: Curve, sign: float, lim: RouteLimits, smoothing: float = 0.3
-                 ) -> Tuple[SegmentTrajectory, float]:
-    """(trajectory within the limits, time-optimal duration at the full limits) of a curve."""
+def time_segment(curve: Curve, sign: float, lim: RouteLimits, smoothing: float = 0.3,
+                 speed: float = 0.0) -> Tuple[SegmentTrajectory, float]:
+    """
+    (trajectory within the limits, time-optimal duration at the full limits) of a curve.
+
+    From rest, or from ``speed`` (m/s of K along the curve: a plan joined in motion), which
+    is kept while the rest of the profile is slowed down to fit the limits.
+    """
     n = int(min(3000, max(300, curve.length / 0.01)))
     pr = profile_of(curve, lim.hitch_length, sign, n)
-    optimal = duration_of(pr.p, topp(pr, lim, 1.0, sign))
-    x = topp(pr, lim, MARGIN, sign)
+    x0 = float(speed) ** 2
+    optimal = duration_of(pr.p, topp(pr, lim, 1.0, sign, x0))
+    x = topp(pr, lim, MARGIN, sign, x0)
     width = smoothing / (pr.p[1] - pr.p[0])
     feasible = x.copy()
     for _ in range(4):  # smooth, keep under the feasible profile, smooth again
@@ -490,12 +526,31 @@ def time_segment(curve: Curve, sign: float, lim: RouteLimits, smoothing: float =
     # dock route on the realistic plant then missed its goal (tracking too near the limits)
     traj = SegmentTrajectory(curve, pr.p, x, sign < 0.0)
     for _ in range(20):
-        worst = float(grid_ratios(traj, pr, lim).max()) / 0.98  # (2 % between grid points)
+        ratios = grid_ratios(traj, pr, lim) / 0.98  # (2 % between grid points)
+        worst = float(ratios.max())
         if worst <= 1.0:
             break
-        x = x / max(worst, 1.001) ** 2
+        x = x * _slow_down(pr, x, max(worst, 1.001), lim, ratios)
         traj = SegmentTrajectory(curve, pr.p, x, sign < 0.0)
     return traj, optimal
+
+
+def _slow_down(pr: Profile, x: np.ndarray, worst: float, lim: RouteLimits,
+               ratios: np.ndarray) -> np.ndarray:
+    """
+    Factors on p'^2 that slow a profile by ``worst``; a start in motion keeps its speed.
+
+    From rest the factor is uniform (1 / worst^2). In motion it goes from 1 at the start to
+    1 / worst^2 over the distance the drive needs to shed the difference at half of
+    ``accel_limit`` (a smoothstep: the acceleration stays continuous); uniform again when the
+    limits are exceeded within that distance (``ratios``: value / limit per grid point).
+    """
+    k = 1.0 / worst ** 2
+    span = max(x[0] * (1.0 - k) / (0.5 * lim.accel_limit), 5.0 * (pr.p[1] - pr.p[0]))
+    if x[0] <= 0.0 or float(ratios[pr.p <= span].max()) > 1.0:
+        return np.full_like(x, k)
+    s = np.clip(pr.p / span, 0.0, 1.0)
+    return 1.0 - (1.0 - k) * s ** 3 * (10.0 - 15.0 * s + 6.0 * s * s)
 
 
 def grid_ratios(traj: SegmentTrajectory, pr: Profile, lim: RouteLimits) -> np.ndarray:
@@ -554,6 +609,18 @@ class Route(Reference):
         k, tl = self.locate(t)
         s = self.segments[k].sample(tl)
         return FlatSample(t, s.z, s.dz, s.ddz, s.dddz)
+
+    def samples(self, times: np.ndarray) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """z, z', z'' ((n, 2) each) at route times (s), segment by segment."""
+        t = np.asarray(times, dtype=float)
+        ks = np.clip(np.searchsorted(self.offsets, t, side='right') - 1, 0,
+                     len(self.segments) - 1)
+        out = [np.zeros((len(t), 2)) for _ in range(3)]
+        for k in np.unique(ks):
+            m = ks == k
+            for arr, part in zip(out, self.segments[k].samples(t[m] - self.offsets[k])):
+                arr[m] = part
+        return out[0], out[1], out[2]
 
     def rest_heading(self, t: float) -> float:
         """Trailer heading (rad) at rest at route time t."""

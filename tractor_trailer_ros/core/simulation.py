@@ -9,7 +9,7 @@ controller node's estimator and supervisor (safety rules, the goal approach) -> 
 
 from dataclasses import dataclass
 import math
-from typing import Optional, Tuple
+from typing import Callable, Optional, Tuple
 
 import numpy as np
 
@@ -21,7 +21,11 @@ from .model import check_positive, dynamics, hitch_angle, rk4_step
 from .parameters import CONTROLLER, default
 from .planner import Reference
 from .plant import Drive, Plant, PlantConfig
+from .replan import PlanQueue
 from .supervisor import SafetyLimits, Supervisor
+
+#: A re-planner for ``simulate``: (t, the plan running) -> (new plan, its start) or None.
+Planner = Callable[[float, Reference], Optional[Tuple[Reference, float]]]
 
 
 @dataclass(frozen=True)
@@ -85,8 +89,8 @@ def simulate(controller: Controller, q0: np.ndarray, t_end: Optional[float] = No
              goal: Optional[GoalConfig] = None, filter_time_constant: float = 0.0,
              limits: SafetyLimits = SafetyLimits(), fit_plan: bool = False,
              plan_late: float = 0.0,
-             late_start_tolerance: float = default('late_start_tolerance', CONTROLLER)
-             ) -> SimResult:
+             late_start_tolerance: float = default('late_start_tolerance', CONTROLLER),
+             planner: Optional['Planner'] = None) -> SimResult:
     """
     Run ``controller`` against model (1) from ``q0`` over [0, t_end] s.
 
@@ -100,16 +104,21 @@ def simulate(controller: Controller, q0: np.ndarray, t_end: Optional[float] = No
     (``late_start_tolerance``, the node's parameter). ``t`` is always the run's own clock.
     A ``core.routes.Route`` as the controller's reference always runs supervised: segment by
     segment, each with its own direction.
+    ``planner`` (supervised) is asked every control period, with the run's time t (s) and the
+    plan running then, for a new plan: ``(plan, start)`` (start in s of the run's clock) or
+    None; new plans are handed over as the node does (``core.replan.PlanQueue``): a robot stack
+    that re-plans.
     """
     cfg = controller.config
     plant_dt = check_positive('plant_dt', plant_dt)
     sub = _substeps(cfg.dt, cfg.control_rate, plant_dt)
-    if plant is not None or goal is not None or getattr(controller.reference, 'segments', None):
+    if (plant is not None or goal is not None or planner is not None
+            or getattr(controller.reference, 'segments', None)):
         # (a route runs segment by segment: in the supervisor)
         return _supervised(controller, q0, t_end, plant_dt, sub, plant or PlantConfig(),
                            goal or GoalConfig(tolerance=0.0), filter_time_constant, limits,
                            fit_plan, _non_negative('plan_late', plan_late),
-                           late_start_tolerance)
+                           late_start_tolerance, planner)
     reference = controller.reference
     t_end = reference.duration if t_end is None else check_positive('t_end', t_end)
     n = int(math.floor(t_end / plant_dt + 1e-9)) + 1
@@ -151,7 +160,8 @@ def _non_negative(name: str, value: float) -> float:
 def _supervised(controller: Controller, q0: np.ndarray, t_end: Optional[float],
                 plant_dt: float, sub: int, plant_cfg: PlantConfig, goal: GoalConfig,
                 filter_time_constant: float, limits: SafetyLimits, fit_plan: bool,
-                plan_late: float, late_start_tolerance: float) -> SimResult:
+                plan_late: float, late_start_tolerance: float,
+                planner: Optional['Planner'] = None) -> SimResult:
     """Run the loop of a robot: plant, sensors, estimator, supervisor (see ``simulate``)."""
     cfg = controller.config
     reference = controller.reference
@@ -163,7 +173,10 @@ def _supervised(controller: Controller, q0: np.ndarray, t_end: Optional[float],
                      late_start_tolerance=late_start_tolerance)
     sup.set_plan(reference, controller)
     reference = sup.reference  # (stretched to fit the limits with fit_plan)
-    offset = plan_late - sup.late_start(plan_late)  # plan time - the run's time (s)
+    queue = PlanQueue(sup)
+    if planner is not None:
+        planner.queue = queue  # (what it can read: how each plan was taken)
+    queue.start = sup.late_start(plan_late) - plan_late  # (the plan's start on the run's clock)
     settle = 1.0
     if t_end is None:
         t_end = reference.duration + (goal.timeout + settle if goal.tolerance > 0 else 0.0)
@@ -181,7 +194,12 @@ def _supervised(controller: Controller, q0: np.ndarray, t_end: Optional[float],
     k = 0
     for k in range(n):
         tk = float(t[k])
-        tp = tk + offset  # plan time
+        if k % sub == 0 and planner is not None:
+            offer = planner(tk, sup.reference)
+            if offer is not None:
+                queue.offer(offer[0], offer[1], tk, tk)
+        tp = queue.plan_time(tk, tk)  # plan time
+        reference = sup.reference
         if k % sub == 0:
             for m in plant.measure(tk):
                 est.update(TRAILER, m.trailer, m.stamp)
@@ -189,11 +207,14 @@ def _supervised(controller: Controller, q0: np.ndarray, t_end: Optional[float],
                 for name in est.required:
                     sup.received_input(name, tk)
             qm = est.state(tk)
-            if controller.needs_preparation and not controller.prepared and qm is not None:
+            law = sup.controller
+            if law.needs_preparation and not law.prepared and qm is not None:
                 # from the first measurement (with odom_delay it comes after the start): sim
                 # time stands still while the law prepares, as if it had been ready
-                controller.prepare(tp, qm)
+                law.prepare(tp, qm)
             decision = sup.decide(tk, tp, qm)
+            queue.settle()
+            tp = queue.plan_time(tk, tk)
             u = np.array([decision.v, decision.omega])
             est.applied(u[0], u[1], tk)
             limited = decision.command is not None and decision.command.limited
@@ -203,7 +224,7 @@ def _supervised(controller: Controller, q0: np.ndarray, t_end: Optional[float],
                 stop_at = tk + settle
         sample = reference.sample(tp)
         rs = (reference.state(tp, cfg.hitch_length) if sup.route is not None
-              else controller.reference_state(sample))
+              else sup.controller.reference_state(sample))
         q[k], cmd[k], ref_z[k] = plant.q, plant.drive.actual, sample.z
         ref_vk[k], ref_v[k], sat[k] = rs.v_trailer, rs.v, limited
         if tk >= stop_at:

@@ -24,6 +24,12 @@ time, simulated or not). The rules, in order (README, "Safety behaviour"):
 ``watchdog(now)`` covers a control loop that stopped being called (a stalled ROS clock: the
 timer that calls ``decide`` never fires): zero, WARN, once ``input_timeout`` has passed.
 
+``switch_plan(plan, join, now)`` hands over to a new plan while one runs (``core.replan``):
+a plan that continues the running one at the join keeps the law and its state; one that does
+not, with the tractor in motion, brakes it to rest first (WARN "braking"), then starts from rest;
+with the tractor at rest it simply starts. ``take_shift()`` tells the caller how far to move the
+plan's start after a braking.
+
 ``late_start(late)`` covers a plan that reaches the controller ``late`` s after its start (a
 controller started after a latched plan, a process stalled, a slow link): chased from rest, the
 reference is already metres ahead, the law saturates and overshoots the goal. When the last
@@ -39,10 +45,12 @@ from typing import Any, Callable, Dict, List, Optional, Sequence, Tuple, Union
 import numpy as np
 
 from .controllers import Command, Controller, ControllerConfig, make_controller
+from .drive import DEFAULT_ACCEL
 from .goal import FAILED, GoalApproach, GoalConfig, REACHED
 from .model import hitch_angle
 from .parameters import CONTROLLER, default
 from .planner import Reference
+from .replan import continues, Shifted
 from .timescale import fit_rate, TimeScaled
 
 
@@ -139,6 +147,10 @@ class Supervisor:
         self.route: Optional[Any] = None  # a core.routes.Route, run segment by segment
         self.segment = 0
         self.route_law = config.controller
+        #: Law time - plan time (s): a law that joined a new plan keeps its own clock.
+        self.law_offset = 0.0
+        self.braking: Optional[Tuple[float, str]] = None  # (steady time at rest, why)
+        self._shift = 0.0  # s to move the plan's start by (after braking)
         self.status = WAITING_PLAN
         self.last_decision = -math.inf
         self.events: List[Tuple[Level, str]] = []
@@ -196,7 +208,65 @@ class Supervisor:
         self.approach = None
         self.started = False
         self.preparing = False
+        self.law_offset = 0.0
+        self.braking = None
         return self.controller
+
+    def running(self, t: float) -> bool:
+        """Tell whether a plan drives now (plan time t, s): started, not ended or braking."""
+        return (self.reference is not None and self.controller is not None and self.started
+                and self.braking is None and (t <= self.reference.duration or (
+                    self.approach is not None and self.approach.phase == 'approaching')))
+
+    def switch_plan(self, reference: Reference, join: float, now: float) -> str:
+        """
+        Hand over to ``reference``, which starts at ``join`` (s, in the running plan's time).
+
+        Steady time ``now`` (s). Returns how: 'joined', 'braking' or 'started' (module
+        docstring); the line for the log is an event.
+        """
+        law, u = self.controller, self.u_last
+        moving = max(abs(u[0]), abs(u[1])) > 1e-3
+        old = self.reference
+        one_way = self.route is None or len(self.route.segments) == 1
+        if (old is not None and law is not None and self.started and one_way
+                and not getattr(reference, 'segments', None) and law.follows_new_plans
+                and self.approach is None and continues(old, join, reference)):
+            tl = join - self.segment_offset + self.law_offset  # the law's time at the join
+            law.follow_reference(Shifted(reference, tl))
+            self.reference, self.law_offset, self.route = reference, tl, None
+            self.events.append((Level.OK, f'new plan joined in motion ({reference.duration:.2f}'
+                                f' s, {"reverse" if reference.reverse else "forward"}'
+                                f'{self._gap(old, join, reference, 0.01)})'))
+            return 'joined'
+        self.set_plan(reference)
+        if not moving:
+            return 'started'
+        gap = self._gap(old, join, reference)
+        a = self.config.accel_limit or DEFAULT_ACCEL[0]
+        rest = now + abs(u[0]) / a + 3.0 * self.config.drive_lag + 0.2
+        why = ('the new plan does not continue the running one' + gap
+               + ': braking to rest, then it starts')
+        self.braking = (rest, why)
+        self.events.append((Level.WARN, why))
+        return 'braking'
+
+    @staticmethod
+    def _gap(old: Optional[Reference], join: float, new: Reference, least: float = 0.0
+             ) -> str:
+        """Say how far apart two plans are at a join (m, m/s; '' below ``least``)."""
+        if old is None:
+            return ''
+        a, b = old.sample(join), new.sample(0.0)
+        dz, dv = float(np.hypot(*(a.z - b.z))), float(np.hypot(*(a.dz - b.dz)))
+        if max(dz, dv) < least:
+            return ''
+        return f' ({dz:.2f} m and {dv:.2f} m/s apart at the join)'
+
+    def take_shift(self) -> float:
+        """Return (and clear) how far (s) the caller moves the plan's start: after braking."""
+        out, self._shift = self._shift, 0.0
+        return out
 
     @staticmethod
     def _law_for(reference: Reference, name: str) -> str:
@@ -337,6 +407,12 @@ class Supervisor:
                     name(n, n) for n in never)))
             return self._zero(Status(Level.WARN, 'stale input: ' + ', '.join(
                 name(n, n) for n in stale) + f' older than {timeout} s'))
+        if self.braking is not None:
+            if now < self.braking[0]:
+                return self._zero(Status(Level.WARN, self.braking[1]))
+            self.braking = None  # at rest: the plan starts now, from rest
+            self._shift, t = t, 0.0
+            self.started = False
         if self.preparing:
             return self._zero(PLANNING if t < 0.0 else PLANNING_LATE)
         if t < 0.0:
@@ -362,9 +438,12 @@ class Supervisor:
         if (self.controller.needs_preparation and self.controller.preparation_required
                 and not self.controller.prepared):
             self._fall_back(f'the {self.controller.name} law was never prepared')
-        tl = t - self.segment_offset  # the law's time: from its segment's start
+        tl = t - self.segment_offset + self.law_offset  # the law's time
         if not self.started:
-            self.controller.reset(tl, q)
+            if max(abs(self.u_last[0]), abs(self.u_last[1])) > 1e-3:
+                self.controller.take_over(tl, q, self.u_last)  # (in motion: no step)
+            else:
+                self.controller.reset(tl, q)
             self.started = True
         cmd = self.controller.step(tl, q, self.controller.reference.sample(tl))
         for warning, line in self.controller.take_notes():

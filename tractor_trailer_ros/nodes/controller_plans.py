@@ -1,28 +1,48 @@
 """
 The controller's one owner of the plan: taking it, publishing it as tracked, preparing the law.
 
-It takes ``reference/trajectory``, publishes the plan as tracked on ``reference/active``, and
+It takes ``reference/trajectory`` as bytes: the point count is read at once (more than
+``max_plan_knots``: refused in one line), the knots are decoded in a thread (``cdr``: 10^5 knots
+in about 0.3 s, yielding to the control step), and the plan is taken at the next control step.
+It publishes the plan as tracked on ``reference/active``, and
 prepares the law (``optimal``'s plan from the measured state: seconds, in a thread with
 ``plan_in_background``).
 
-A plan in another frame, or one that does not decode, is refused with a line and the previous
-plan stays. A plan that arrives after its start with the tractor at rest starts on arrival
-(``late_start_tolerance``); ``reference/active`` carries the start and the times tracked, so
+A plan that comes while another runs waits for its start, then takes over
+(``core.replan.PlanQueue``: joined in motion when it continues the running plan, as
+``trajectory_publisher``'s re-plans do). A plan in another frame, or one that does not decode,
+is refused with a line and the previous plan stays. A plan that arrives after its start with
+the tractor at rest starts on arrival (``late_start_tolerance``); ``reference/active`` carries
+the start and the times tracked, so
 ``analyze`` measures against them.
 """
 
+from collections import deque
+import struct
 import threading
 import time
-from typing import Any, Callable, Optional
+from typing import Any, Callable, Deque, Optional
 
 from trajectory_msgs.msg import MultiDOFJointTrajectory
 
 from .common import LATCHED_QOS
 from .conversions import retimed_trajectory
+from ..cdr import CdrError, decode_trajectory, encode_trajectory, trajectory_header
 from ..core.estimation import StateEstimator
+from ..core.replan import PlanQueue
 from ..core.supervisor import Supervisor
 from ..core.timescale import TimeScaled
-from ..decoding import InputError, trajectory_from_msg
+from ..decoding import InputError, plan_from_cdr, trajectory_from_msg
+
+
+class _NoLock:
+    """A stand-in for the lock when decoding inline (the caller holds it)."""
+
+    def __enter__(self) -> None:
+        return None
+
+    def __exit__(self, *exc: Any) -> None:
+        return None
 
 
 def directions(reference: Any) -> str:
@@ -37,47 +57,140 @@ def directions(reference: Any) -> str:
 class PlanKeeper:
     """The plan of the controller ``node`` (module docstring); ``start_ns`` its start (ns)."""
 
+    @property
+    def start_ns(self) -> int:
+        """Return the start of the plan that runs (ns, the node's clock)."""
+        return self.queue.start
+
     def __init__(self, node: Any, supervisor: Supervisor, estimator: StateEstimator,
                  reject: Callable[[str, str], None],
                  on_plan: Optional[Callable[[Any], None]] = None) -> None:
         self.node, self.supervisor, self.estimator = node, supervisor, estimator
         self.reject, self.on_plan = reject, on_plan
-        self.start_ns = 0
+        self.queue = PlanQueue(supervisor, 1e-9)
         self.planner: Optional[threading.Thread] = None  # the law's preparation, when running
         self._law: Any = None  # the law it prepares
         self._done_ns = 0
         #: The plan as tracked: its start after a late arrival, its times after fit_plan.
         self.active_pub = node.create_publisher(MultiDOFJointTrajectory, 'reference/active',
                                                 LATCHED_QOS)
+        self._waiting: Optional[bytes] = None  # the newest plan not yet decoded
+        self._decoded: Deque[tuple] = deque()  # (reference, start ns, republish) or (None, why)
+        self._lock = threading.Lock()
+        self._decoder: Optional[threading.Thread] = None
         node.create_subscription(MultiDOFJointTrajectory, 'reference/trajectory',
-                                 self.on_trajectory, LATCHED_QOS)
+                                 self.on_raw, LATCHED_QOS, raw=True)
+
+    def _refuse(self, why: str) -> None:
+        self.reject('reference/trajectory', f'{why}; keeping the previous plan')
+
+    def _frame_ok(self, frame: str) -> bool:
+        mine = self.node.p['frame_id']
+        if frame and frame != mine:
+            self._refuse(f"plan in frame '{frame}', odometry in '{mine}'")
+            return False
+        return True
+
+    def on_raw(self, raw: bytes) -> None:
+        """Take a plan as bytes: refused at once by its header, or decoded in a thread."""
+        limit = self.node.p['max_plan_knots']
+        inline = False
+        try:
+            _, frame, _, n, _ = trajectory_header(raw)
+        except CdrError as exc:
+            self._refuse(f'undecodable: {exc}')
+            return
+        if not self._frame_ok(frame):
+            return
+        if n > limit:
+            self._refuse(f'{n} points, more than max_plan_knots {limit}')
+            return
+        with self._lock:
+            self._waiting = bytes(raw)  # (a newer plan replaces one not yet decoded)
+            if not self.node.p['plan_in_background']:  # (lock-step sim time: deterministic)
+                self._decoder = threading.current_thread()
+                self._decode()
+                inline = True
+            elif self._decoder is None:
+                self._decoder = threading.Thread(target=self._decode, name='plan-decoder',
+                                                 daemon=True)
+                self._decoder.start()
+        if inline:
+            self.poll()
+
+    def _decode(self) -> None:
+        inline = not self.node.p['plan_in_background']
+        while True:
+            with self._lock if not inline else _NoLock():
+                raw, self._waiting = self._waiting, None
+                if raw is None:
+                    self._decoder = None
+                    return
+            try:
+                plan = decode_trajectory(raw, self.node.p['max_plan_knots'])
+                self._decoded.append((plan_from_cdr(plan), plan.stamp_ns, (plan, raw)))
+            except (CdrError, InputError) as exc:
+                self._decoded.append((None, str(exc), None))
+
+    def poll(self) -> None:
+        """Take the plans decoded since the last step (called by the control step)."""
+        while self._decoded:
+            reference, start, plan = self._decoded.popleft()
+            if reference is None:
+                self._refuse(start)
+            else:
+                self.take(reference, start, plan)
 
     def on_trajectory(self, msg: MultiDOFJointTrajectory) -> None:
-        """Take a new plan (or refuse it, keeping the previous one)."""
-        frame, mine = msg.header.frame_id, self.node.p['frame_id']
-        if frame and frame != mine:
-            self.reject('reference/trajectory', f"plan in frame '{frame}', odometry in "
-                        f"'{mine}'; keeping the previous plan")
+        """Take a plan given as a message object, at once (tests, tools)."""
+        if not self._frame_ok(msg.header.frame_id):
             return
         try:
             reference, start_ns = trajectory_from_msg(msg)
         except InputError as exc:
-            self.reject('reference/trajectory', f'{exc}; keeping the previous plan')
+            self._refuse(str(exc))
             return
+        self.take(reference, start_ns, msg)
+
+    def take(self, reference: Any, start_ns: int, source: Any) -> None:
+        """
+        Take a decoded plan starting at ``start_ns`` (ns).
+
+        ``source``: its message, or (its ``cdr.Plan``, its bytes).
+        """
         now_ns = self.node.get_clock().now().nanoseconds
-        shift = self.supervisor.late_start((now_ns - start_ns) * 1e-9)  # (before set_plan)
-        self.supervisor.set_plan(reference)
-        if shift > 0.0:
-            start_ns = now_ns
-        self.start_ns = start_ns
-        tracked = self.supervisor.reference
-        self.active_pub.publish(retimed_trajectory(
-            msg, start_ns, tracked.rate if isinstance(tracked, TimeScaled) else 1.0))
+        sup = self.supervisor
+        if not sup.running((now_ns - self.queue.start) * 1e-9):
+            if sup.late_start((now_ns - start_ns) * 1e-9) > 0.0:
+                start_ns = now_ns
+        how = self.queue.offer(reference, start_ns, now_ns, time.monotonic())
+        tracked = sup.reference if how != 'queued' else reference
+        rate = tracked.rate if isinstance(tracked, TimeScaled) else 1.0
+        if isinstance(source, MultiDOFJointTrajectory):
+            self.active_pub.publish(retimed_trajectory(source, start_ns, rate))
+            n = len(source.points)
+        elif rate == 1.0:  # the bytes received, restamped (no encoding on the control path)
+            raw = bytearray(source[1])
+            raw[4:12] = struct.pack('<iI', *divmod(start_ns, 1_000_000_000))
+            self.active_pub.publish(bytes(raw))
+            n = len(source[0].times)
+        else:
+            plan = source[0]
+            self.active_pub.publish(encode_trajectory(
+                start_ns, plan.frame_id, (plan.joint_names or ['trailer'])[0],
+                plan.times / rate, plan.transforms, plan.velocities * rate,
+                plan.accelerations * rate * rate))
+            n = len(plan.times)
         if self.on_plan is not None:
             self.on_plan(reference)
         self.node.get_logger().info(
-            f'new trajectory: {len(msg.points)} points, {reference.duration:.3f} s, '
-            f'{directions(reference)}, starts at {start_ns * 1e-9:.3f} s')
+            f'new trajectory: {n} points, {reference.duration:.3f} s, '
+            f'{directions(reference)}, starts at {start_ns * 1e-9:.3f} s'
+            + (' (it takes over then)' if how == 'queued' else ''))
+
+    def plan_time(self, now_ns: int) -> float:
+        """Time (s) from the running plan's start, after a switch that is due (every step)."""
+        return self.queue.plan_time(now_ns, time.monotonic())
 
     def prepare(self, now_ns: int, t: float) -> None:
         """Prepare the law when the supervisor asks (once per plan), from the measured state."""

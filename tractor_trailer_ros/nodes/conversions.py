@@ -8,11 +8,14 @@ import math
 from typing import Optional
 
 from builtin_interfaces.msg import Duration, Time
-from geometry_msgs.msg import (Point, Pose, PoseStamped, Quaternion, Transform,
-                               TransformStamped, Twist, TwistStamped, Vector3)
+from geometry_msgs.msg import (Point, Pose, PoseStamped, Quaternion, TransformStamped, Twist,
+                               TwistStamped, Vector3)
 from nav_msgs.msg import Odometry, Path
+import numpy as np
 from trajectory_msgs.msg import MultiDOFJointTrajectory, MultiDOFJointTrajectoryPoint
 
+from ..cdr import encode_path, encode_trajectory, Plan
+from ..core.flatness import REST_SPEED
 from ..core.planner import Reference, sample_reference
 
 
@@ -92,31 +95,57 @@ def make_twist(v: float, omega: float, stamp: Optional[Time] = None,
     return msg
 
 
+def plan_arrays(reference: Reference, sample_rate: float, d: float) -> Plan:
+    """
+    Return the plan's knots as arrays (``cdr.Plan``, stamp 0): K, the trailer heading, z', z''.
+
+    Vectorised (``Reference.samples``): 10^5 knots in well under a second. The heading is the
+    trailer's (against the velocity in reverse, which is how a receiver recognises reverse).
+    """
+    knots = sample_reference(reference, sample_rate)
+    times, dz = knots.times, knots.dz
+    offsets = getattr(reference, 'offsets', None)
+    if offsets is not None:
+        ks = np.clip(np.searchsorted(offsets, times, side='right') - 1, 0,
+                     len(reference.segments) - 1)
+        reverse = np.array([seg.reverse for seg in reference.segments])[ks]
+    else:
+        reverse = np.full(len(times), bool(reference.reverse))
+    sign = np.where(reverse, -1.0, 1.0)
+    heading = np.arctan2(sign * dz[:, 1], sign * dz[:, 0])
+    for i in np.flatnonzero(np.hypot(dz[:, 0], dz[:, 1]) < REST_SPEED):
+        heading[i] = reference.state(float(times[i]), d).theta
+    n = len(times)
+    tf = np.zeros((n, 7))
+    tf[:, :2] = knots.z
+    tf[:, 5], tf[:, 6] = np.sin(0.5 * heading), np.cos(0.5 * heading)
+    vel, acc = np.zeros((n, 6)), np.zeros((n, 6))
+    vel[:, :2], acc[:, :2] = dz, knots.ddz
+    return Plan(0, '', [], times, tf, vel, acc)
+
+
+def plan_bytes(plan: Plan, start_ns: int, frame_id: str, joint: str = 'trailer') -> bytes:
+    """reference/trajectory (MultiDOFJointTrajectory) of ``plan`` as CDR, starting at start_ns."""
+    return encode_trajectory(start_ns, frame_id, joint, plan.times, plan.transforms,
+                             plan.velocities, plan.accelerations)
+
+
+def path_bytes(plan: Plan, start_ns: int, frame_id: str) -> bytes:
+    """reference/path (nav_msgs/Path) of ``plan`` as CDR, poses stamped at their times."""
+    stamps = start_ns + np.round(plan.times * 1e9).astype(np.int64)
+    return encode_path(start_ns, frame_id, stamps.tolist(), plan.transforms)
+
+
 def trajectory_to_msg(reference: Reference, start: Time, frame_id: str, joint: str,
                       sample_rate: float, d: float) -> MultiDOFJointTrajectory:
     """
     Encode the whole plan as knots: transforms (x, y, heading), velocities, accelerations.
 
-    header.stamp is the trajectory's start time; the heading is the trailer's (for a reversing
-    plan it points against the velocity, which is how a receiver recognises reverse).
+    header.stamp is the trajectory's start time (``plan_arrays``, as message objects).
     """
-    knots = sample_reference(reference, sample_rate)
-    msg = MultiDOFJointTrajectory()
-    msg.header.stamp = start
-    msg.header.frame_id = frame_id
-    msg.joint_names = [joint]
-    for i, t in enumerate(knots.times):
-        heading = reference.state(float(t), d).theta
-        pt = MultiDOFJointTrajectoryPoint()
-        pt.transforms = [Transform(
-            translation=Vector3(x=float(knots.z[i, 0]), y=float(knots.z[i, 1]), z=0.0),
-            rotation=yaw_to_quaternion(heading))]
-        pt.velocities = [Twist(linear=Vector3(x=float(knots.dz[i, 0]), y=float(knots.dz[i, 1])))]
-        pt.accelerations = [Twist(linear=Vector3(x=float(knots.ddz[i, 0]),
-                                                 y=float(knots.ddz[i, 1])))]
-        pt.time_from_start = seconds_to_duration(float(t))
-        msg.points.append(pt)
-    return msg
+    from rclpy.serialization import deserialize_message
+    raw = plan_bytes(plan_arrays(reference, sample_rate, d), time_to_ns(start), frame_id, joint)
+    return deserialize_message(raw, MultiDOFJointTrajectory)
 
 
 def warm_up_plan_messages() -> None:

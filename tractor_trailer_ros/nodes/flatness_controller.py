@@ -11,14 +11,16 @@ pose and the hitch angle (``trailer_pose_source: tractor_and_hitch``); the plan 
 ros2_control's diff_drive_controller takes in Jazzy) at ``control_rate``, ``diagnostics``,
 ``reference/active`` (the plan as tracked) and ``visualization`` (MarkerArray).
 
-The control step runs on the ROS clock (sim time if ``use_sim_time``); a watchdog and the
-diagnostics run on the steady clock, so a stalled ``/clock`` still gives a zero Twist and a WARN
-that says why.
+The control step runs on the ROS clock (sim time if ``use_sim_time``); the diagnostics run
+on the steady clock, and a watchdog in a thread of its own (``step_watchdog``), so a stalled
+``/clock`` or a callback that blocks the executor still gives a zero Twist and a WARN that says
+why.
 """
 
 from collections import deque
 import functools
 import math
+import threading
 import time
 from typing import Any, Deque, Dict, List, Optional
 
@@ -41,6 +43,7 @@ from .controller_plans import directions, PlanKeeper  # noqa: F401 - directions:
 from .conversions import make_twist, ns_to_time, warm_up_plan_messages
 from .packed import PackedMessage
 from .params import declare_parameters, validated_update
+from .step_watchdog import StepWatchdog
 from ..cdr import encode_diagnostics
 from ..core.controllers import ControllerConfig, make_controller, warm_up
 from ..core.drive import Drive
@@ -116,7 +119,8 @@ class FlatnessControllerNode(Node):
         self.add_on_set_parameters_callback(self._on_set_parameters)
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.timer = self.create_timer(self.config.dt, self._tick)
-        self.watchdog_timer = self.create_timer(self.config.dt, self._watch, clock=steady)
+        self._step_lock = threading.Lock()
+        self.watchdog = StepWatchdog(self.config.dt, self._watch)
         self.diag_timer = self.create_timer(1.0 / p['diagnostics_rate'], self._diagnose,
                                             clock=steady)
         log.info(f'{self.config.controller} controller at {self.config.control_rate} Hz, '
@@ -151,7 +155,8 @@ class FlatnessControllerNode(Node):
         if result.successful:
             cfg, limits = configs(new)
             try:
-                self.supervisor.reconfigure(cfg, limits, GoalConfig.from_params(new))
+                with self._step_lock:
+                    self.supervisor.reconfigure(cfg, limits, GoalConfig.from_params(new))
             except (ValueError, ArithmeticError) as exc:
                 return SetParametersResult(successful=False, reason=str(exc))
             self.p, self.config = new, cfg
@@ -169,38 +174,50 @@ class FlatnessControllerNode(Node):
         if not triggered and self.p['trigger'] == 'odometry' and (
                 time.monotonic() - steps['last'] < 1.5 * self.config.dt):
             return  # the odometry drives the loop; the timer covers only its silence
-        self.intake.stepped()
-        now_m = time.monotonic()
-        gap = now_m - steps['last']
-        if self.supervisor.started and math.isfinite(gap) and gap > 2.0 * self.config.dt:
-            self.missed_periods += int(gap / self.config.dt) - 1
-            self.missed_log.append((now_m, gap))
-        steps['last'] = now_m
-        now_ns = self.get_clock().now().nanoseconds
-        t = (now_ns - self.plans.start_ns) * 1e-9
-        self.plans.prepare(now_ns, t)
-        decision = self.supervisor.decide(now_m, t, self.estimator.state(now_ns * 1e-9))
-        self._apply(decision, now_ns)
-        steps['at'], steps['took'] = now_ns, time.monotonic() - now_m
-
-    def _stall_cause(self) -> str:
-        """Say what is known of why the control timer has not run (the watchdog's status)."""
-        clock = self.get_clock()
-        now_ns = clock.now().nanoseconds
-        if clock.ros_time_is_active:
-            if now_ns == 0:
-                return 'use_sim_time: no /clock received yet'
-            if now_ns == self._steps.get('at'):
-                return 'use_sim_time: the ROS clock (/clock) stands still'
-        if self._steps.get('took', 0.0) > self.supervisor.limits.input_timeout:
-            return f"the last control step took {self._steps['took']:.2f} s"
-        return 'the executor did not run the control timer'
+        with self._step_lock:  # (the watchdog thread waits for a step to end)
+            steps['began'] = time.monotonic()
+            self.intake.stepped()
+            self.plans.poll()
+            now_m = time.monotonic()
+            gap = now_m - steps['last']
+            if self.supervisor.started and math.isfinite(gap) and gap > 2.0 * self.config.dt:
+                self.missed_periods += int(gap / self.config.dt) - 1
+                self.missed_log.append((now_m, gap))
+            steps['last'] = now_m
+            now_ns = self.get_clock().now().nanoseconds
+            t = self.plans.plan_time(now_ns)
+            self.plans.prepare(now_ns, t)
+            decision = self.supervisor.decide(now_m, t, self.estimator.state(now_ns * 1e-9))
+            self.plans.queue.settle()
+            self._apply(decision, now_ns)
+            steps['at'], steps['took'] = now_ns, time.monotonic() - now_m
+            steps['began'] = None
 
     def _watch(self) -> None:
-        decision = self.supervisor.watchdog(time.monotonic(), self._stall_cause)
-        if decision is not None:
-            self._apply(decision)
-            self._diagnose()
+        """Check for the watchdog thread: a zero command if no step ran (or one hangs)."""
+        if not self.context.ok():
+            return
+        if not self._step_lock.acquire(timeout=0.5 * self.config.dt):
+            began = self._steps.get('began')
+            if began is not None and time.monotonic() - began > (
+                    self.supervisor.limits.input_timeout):
+                self.publish(0.0, 0.0)  # (a step that hangs: zero without the supervisor)
+                self.get_logger().warning('a control step has run for more than input_timeout:'
+                                          ' zero command', throttle_duration_sec=5.0)
+            return
+        try:
+            decision = self.supervisor.watchdog(time.monotonic(),
+                                                functools.partial(stall_cause, self))
+            if decision is not None:
+                self._apply(decision)
+                self._diagnose()
+        finally:
+            self._step_lock.release()
+
+    def destroy_node(self) -> None:
+        """Stop the watchdog thread, then destroy the node."""
+        self.watchdog.stop()
+        super().destroy_node()
 
     def _apply(self, decision: Decision, now_ns: Optional[int] = None) -> None:
         self.publish(decision.v, decision.omega, now_ns)
@@ -252,6 +269,20 @@ class FlatnessControllerNode(Node):
             self.get_clock().now().nanoseconds,
             [(int(status.level), f'{self.get_fully_qualified_name()}: controller', status.message,
               'tractor_trailer', values)]))
+
+
+def stall_cause(node: Any) -> str:
+    """Say what is known of why the control timer has not run (the watchdog's status)."""
+    clock = node.get_clock()
+    now_ns = clock.now().nanoseconds
+    if clock.ros_time_is_active:
+        if now_ns == 0:
+            return 'use_sim_time: no /clock received yet'
+        if now_ns == node._steps.get('at'):
+            return 'use_sim_time: the ROS clock (/clock) stands still'
+    if node._steps.get('took', 0.0) > node.supervisor.limits.input_timeout:
+        return f"the last control step took {node._steps['took']:.2f} s"
+    return 'the executor did not run the control timer'
 
 
 def main(args: Optional[list] = None) -> int:

@@ -130,14 +130,20 @@ def clamp(value: float, limit: float) -> Tuple[float, bool]:
 REVERSE_GUARD = 0.5
 
 
-def clamp_speed(v: float, beta: float, cfg: ControllerConfig) -> Tuple[float, bool]:
+def clamp_speed(v: float, beta: float, cfg: ControllerConfig,
+                reverse: Optional[bool] = None) -> Tuple[float, bool]:
     """
     Clamp v to [-v_max, v_max] and, in reverse, to what keeps the hitch controllable.
 
     Backing up, the hitch angle grows by itself at |v sin(beta)| / d; once that exceeds
     omega_max no steering can stop a jackknife. So |v| <= REVERSE_GUARD omega_max d /
     |sin(beta)| when v < 0 (no limit at beta = 0; forward the swing is restoring).
+    With ``reverse`` (the plan's direction) v never takes the other sign: a law that falls
+    behind or overshoots at low speed waits instead of backing the trailer on a forward plan
+    (or pulling it on a reverse one), where a hitch angle diverges unseen by the plan.
     """
+    if reverse is not None and (v < 0.0 if not reverse else v > 0.0):
+        return clamp_speed(0.0, beta, cfg)[0], True
     v_out, sat = clamp(v, cfg.v_max)
     if v_out < 0.0:
         sb = abs(math.sin(beta))
@@ -271,6 +277,23 @@ class Controller:
     def reset(self, t: float, q: np.ndarray) -> None:  # pragma: no cover - interface
         """Initialise the internal state at time t (s) from the measured state q."""
         raise NotImplementedError
+
+    #: False for laws whose plan is made once for their reference (``optimal``).
+    follows_new_plans = True
+
+    def take_over(self, t: float, q: np.ndarray, u: Sequence[float]) -> None:
+        """
+        Start at t (s) from q with the vehicle in motion under command u = (v, omega).
+
+        A law that takes over from another plan (or law) starts from what the drive does, not
+        from its reference's speed, so the command goes on without a step.
+        """
+        self.reset(t, q)
+        self.start_from(u)
+
+    def follow_reference(self, reference: Reference) -> None:
+        """Track ``reference`` from now on, keeping the internal state (joined in motion)."""
+        self.reference = reference
 
     def reconfigure(self, config: ControllerConfig) -> None:
         """Take new gains and limits at run time, keeping the internal (extension) state."""

@@ -1,6 +1,7 @@
 """The exact flat tracker on z = (x, y): dynamic feedback linearisation (``controller: flat``)."""
 
 import math
+from typing import Sequence
 
 import numpy as np
 
@@ -41,6 +42,12 @@ class FlatTracker(Controller):
             self.v_k = float(self.config.initial_speed) * math.cos(beta)
             self.a = 0.0
             self.start_from((self.config.initial_speed, 0.0))
+
+    def take_over(self, t: float, q: np.ndarray, u: Sequence[float]) -> None:
+        """Start at t from q in motion under u = (v, omega): v_K from v, no acceleration."""
+        self.reset(t, q)
+        self.start_from(u)
+        self.v_k, self.a = float(u[0]) * math.cos(hitch_angle(float(q[2]), float(q[3]))), 0.0
 
     def follow(self, v: float, beta: float) -> None:
         """
@@ -92,7 +99,7 @@ class FlatTracker(Controller):
         cos_b = math.cos(beta)
         v_hold = v_k + 0.5 * a * dt + jerk * dt * dt / 6.0
         lead = cfg.drive_lag * (a + v_k * math.tan(beta) * (omega - theta_dot)) / cos_b
-        v_cmd, v_sat = clamp_speed(v_hold / cos_b + lead, beta, cfg)
+        v_cmd, v_sat = clamp_speed(v_hold / cos_b + lead, beta, cfg, self.reference.reverse)
         omega, w_sat2, limited2 = self.hitch_guard(omega, v_cmd, beta)
         w_sat, limited = w_sat or w_sat2, limited or limited2
         v_cmd, omega, v_lim, w_lim = self.drive_limit(v_cmd, omega)

@@ -18,7 +18,7 @@ import dataclasses
 import math
 import os
 import threading
-from typing import Any, Deque, Dict, List, Optional, Tuple
+from typing import Any, Deque, Dict, List, Optional, Sequence, Tuple
 import weakref
 
 import numpy as np
@@ -248,6 +248,18 @@ class MpcController(Controller):
         if self.solution is not None and abs(self.solution.t0 - t) > self.config.mpc_period:
             self.solution = None  # prepared for another start
         self.last_request = -math.inf if self.solution is None else self.solution.t0
+
+    def take_over(self, t: float, q: np.ndarray, u: Sequence[float]) -> None:
+        """Start at t from q in motion under u: the fallback from u too, no stale solution."""
+        self.start_from(u)
+        self.solution = None
+        self.reset(t, q)
+        self.fallback.take_over(t, q, u)
+
+    def follow_reference(self, reference: Reference) -> None:
+        """Track ``reference`` from now on (the warm start stays: the plans meet)."""
+        self.reference = reference
+        self.fallback.follow_reference(reference)
 
     def _due(self, t: float, q: np.ndarray) -> None:
         if self.worker is not None:

@@ -26,6 +26,8 @@ class OptimalPlanController(Controller):
 
     name = 'optimal'
     needs_preparation = True
+    #: Its plan is made once, from rest, for its reference: a re-plan in motion goes to flat.
+    follows_new_plans = False
 
     def __init__(self, config: ControllerConfig, reference: Reference,
                  max_plan_time: float = 60.0, max_deviation: float = 0.25,

@@ -1,7 +1,7 @@
 """The paper's law, eqs (3)-(8), with errata 2 and 3 corrected (``controller: paper``)."""
 
 import math
-from typing import Tuple
+from typing import Sequence, Tuple
 
 import numpy as np
 
@@ -53,6 +53,12 @@ class PaperController(Controller):
         else:
             self.v = self.reference_state(self.reference.sample(t)).v
 
+    def take_over(self, t: float, q: np.ndarray, u: Sequence[float]) -> None:
+        """Start at t from q in motion under u = (v, omega): the internal speed is v."""
+        self.reset(t, q)
+        self.start_from(u)
+        self.v = float(u[0])
+
     def command(self, q: np.ndarray, sample: FlatSample) -> Command:
         """One control period of the corrected law."""
         cfg = self.config
@@ -80,11 +86,12 @@ class PaperController(Controller):
         # Mean of v over the hold interval (zero-order-hold compensation, as in FlatTracker);
         # with a drive lag tau, lead by tau v'.
         lead = cfg.drive_lag * v_dot
-        v_cmd, v_sat = clamp_speed(v + 0.5 * v_dot * cfg.dt + lead, beta, cfg)
+        v_cmd, v_sat = clamp_speed(v + 0.5 * v_dot * cfg.dt + lead, beta, cfg,
+                                   self.reference.reverse)
         omega, w_sat, limited = self.hitch_guard(omega, v_cmd, hitch_angle(phi, theta))
         v_cmd, omega, v_lim, w_lim = self.drive_limit(v_cmd, omega)
         w_sat = w_sat or w_lim
         if v_lim:
             v, v_sat = v_cmd - lead - 0.5 * v_dot * cfg.dt, True
-        self.v, _ = clamp_speed(v + v_dot * cfg.dt, beta, cfg)
+        self.v, _ = clamp_speed(v + v_dot * cfg.dt, beta, cfg, self.reference.reverse)
         return Command(v_cmd, omega, v_sat, w_sat, limited)
