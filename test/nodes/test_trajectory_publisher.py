@@ -177,3 +177,52 @@ def test_a_plan_starts_only_once_the_controller_subscribes(ctx, executor, spin):
     probe, seen = _probe(ctx, executor)
     assert spin(lambda: seen['traj'] and got)
     assert msg_to_trajectory(seen['traj'][-1])[1] >= subscribed_ns
+
+
+def _path(points, frame='odom'):
+    from geometry_msgs.msg import PoseStamped
+    msg = Path()
+    msg.header.frame_id = frame
+    for x, y in points:
+        ps = PoseStamped()
+        ps.pose.position.x, ps.pose.position.y = float(x), float(y)
+        ps.pose.orientation.w = 1.0
+        msg.poses.append(ps)
+    return msg
+
+
+@pytest.mark.parametrize('points,why', [
+    ([], 'no poses'), ([(40.0, 2.0), (41.0, 2.0)], 'max_start_offset'),
+    ([(1.0, 2.0), (3000.0, 2.0)], 'max_path_length')])
+def test_a_path_it_cannot_plan_in_bounded_time_is_refused_in_one_line(ctx, executor, spin,
+                                                                      points, why):
+    node, got, _, send_pose, path_pub = _path_node(ctx, executor, spin)
+    send_pose()
+    assert spin(lambda: node.pose is not None)
+    lines = []
+    node.get_logger().error = lambda line, **kw: lines.append(line)
+    path_pub.publish(_path(points))
+    assert spin(lambda: lines)
+    assert len(lines) == 1 and why in lines[0] and 'refused' in lines[0]
+    assert node.reference is None and not got['traj']
+
+
+def test_a_path_while_a_plan_runs_is_joined_onto_it_ahead(ctx, executor, spin):
+    """Nav2 re-plans: the new plan starts replan_lead s ahead, where the running one is then."""
+    node, got, _, send_pose, path_pub = _path_node(ctx, executor, spin)
+    send_pose()
+    assert spin(lambda: node.pose is not None)
+    line = [(1.0 + 0.25 * k, 2.0) for k in range(80)]
+    path_pub.publish(_path(line))
+    assert spin(lambda: got['traj'])
+    first, start = msg_to_trajectory(got['traj'][-1])
+    assert spin(lambda: node.get_clock().now().nanoseconds > start + 2_000_000_000)
+    path_pub.publish(_path([(x, y + 0.4) for x, y in line]))
+    assert spin(lambda: len(got['traj']) == 2)
+    second, start2 = msg_to_trajectory(got['traj'][-1])
+    t_join = (start2 - start) * 1e-9
+    assert 2.0 + 0.3 <= t_join < 2.0 + 0.3 + 1.0  # (replan_lead ahead of the path's arrival)
+    a, b = first.sample(t_join), second.sample(0.0)
+    assert np.hypot(*(a.z - b.z)) < 1e-3  # where the running plan is at the join
+    assert np.hypot(*b.dz) > 0.1 and float(a.dz @ b.dz) > 0.0  # in motion, the same way
+    assert abs(second.sample(second.duration).z[1] - 2.4) < 0.05

@@ -542,8 +542,8 @@ def _slow_down(pr: Profile, x: np.ndarray, worst: float, lim: RouteLimits,
 
     From rest the factor is uniform (1 / worst^2). In motion it goes from 1 at the start to
     1 / worst^2 over the distance the drive needs to shed the difference at half of
-    ``accel_limit`` (a smoothstep: the acceleration stays continuous); uniform again when the
-    limits are exceeded within that distance (``ratios``: value / limit per grid point).
+    ``accel_limit`` (a smoothstep: the acceleration stays continuous); uniform when the limits
+    are exceeded within that span (``ratios``: value / limit per grid point).
     """
     k = 1.0 / worst ** 2
     span = max(x[0] * (1.0 - k) / (0.5 * lim.accel_limit), 5.0 * (pr.p[1] - pr.p[0]))
@@ -687,6 +687,8 @@ def load_route(path: str) -> Tuple[str, List[Segment]]:
             data = yaml.safe_load(fh.read().decode('utf-8'))
     except (OSError, UnicodeDecodeError, yaml.YAMLError) as exc:
         raise RouteError(f'route file {path}: {exc}'.splitlines()[0]) from None
+    except RecursionError:
+        raise RouteError(f'route file {path}: nested too deeply to be a route') from None
     try:
         return parse_route(data)
     except RouteError as exc:

@@ -10,7 +10,11 @@ e.g. Nav2's ``plan``) planned from the trailer's position at once. Publishes the
 ``start_on_odom``; ``~/restart`` (std_srvs/Trigger) starts it again now. Routes are planned
 within ``v_max``, ``omega_max``, ``accel_limit``, ``angular_accel_limit`` and ``hitch_limit``
 (the controller's); a path that cannot be driven is refused with one ERROR line, and the
-previous plan stays.
+previous plan stays. So is one that cannot be planned in bounded time and memory: empty, longer
+than ``max_path_length`` or ``max_plan_duration``, or farther than ``max_start_offset`` from the
+trailer. A path received while a plan runs is joined onto it ``replan_lead`` s ahead
+(``core.replan``): the controller takes it over in motion, without a stop (Nav2 re-plans about
+once a second). A plan is stamped with its start once it is ready to send.
 """
 
 import math
@@ -19,20 +23,21 @@ from types import SimpleNamespace
 from typing import Any, Dict, Optional
 
 from nav_msgs.msg import Odometry, Path
+import numpy as np
 from rclpy.node import Node
 from std_srvs.srv import Trigger
 from trajectory_msgs.msg import MultiDOFJointTrajectory
 
 from .common import LATCHED_QOS, run_node
-from .conversions import ns_to_time, stamp_path, trajectory_to_msg
-from .conversions import trajectory_to_path, warm_up_plan_messages
+from .conversions import path_bytes, plan_arrays, plan_bytes, warm_up_plan_messages
 from .packed import odometry_packer
 from .params import declare_parameters
 from ..config_file import route_path
 from ..core.parameters import TRAJECTORY
 from ..core.planner import CubicSCurve, Reference
+from ..core.replan import join_segment
 from ..core.routes import load_route, parse_route, plan_route, RouteError, RouteLimits
-from ..decoding import InputError, planar_pose, trajectory_from_msg
+from ..decoding import InputError, plan_from_cdr, planar_pose
 
 
 def route_limits(p: Dict[str, Any]) -> RouteLimits:
@@ -54,6 +59,11 @@ class TrajectoryPublisherNode(Node):
         elif self.p['route_file']:
             path = route_path(self.p['route_file'])
             frame, segments = load_route(path)
+            length = sum(float(np.hypot(*np.diff(s.waypoints, axis=0).T).sum())
+                         for s in segments)
+            if length > self.p['max_path_length']:
+                raise ValueError(f'route file {path}: {length:.0f} m of waypoints > '
+                                 f"max_path_length {self.p['max_path_length']:g} m")
             if frame != self.p['frame_id']:
                 raise ValueError(f"route file {path}: frame_id '{frame}', the plan's frame_id "
                                  f"is '{self.p['frame_id']}'")
@@ -98,11 +108,10 @@ class TrajectoryPublisherNode(Node):
                            else f"waiting for {self.p['controller_node']}"))
 
     def _encode(self) -> None:
-        """Build the plan's messages now (about 0.1 s for 1001 knots), so the start only stamps."""
-        msg = trajectory_to_msg(self.reference, ns_to_time(0), self.p['frame_id'], 'trailer',
-                                self.p['sample_rate'], self.p['hitch_length'])
-        self.sampled, _ = trajectory_from_msg(msg)
-        self._encoded = (self.reference, msg, trajectory_to_path(msg))
+        """Sample the plan's knots now (10^5 in well under a second), so the start only stamps."""
+        plan = plan_arrays(self.reference, self.p['sample_rate'], self.p['hitch_length'])
+        self.sampled = plan_from_cdr(plan._replace(frame_id=self.p['frame_id']))
+        self._encoded = (self.reference, plan)
 
     def _controller_ready(self) -> bool:
         """Tell whether ``controller_node`` subscribes to the plan (or nothing to wait for)."""
@@ -125,10 +134,9 @@ class TrajectoryPublisherNode(Node):
         self.start_ns = now_ns + int(round(self.p['start_delay'] * 1e9))
         if self._encoded is None or self._encoded[0] is not self.reference:
             self._encode()  # (a new path's plan)
-        _, msg, path = self._encoded
-        msg.header.stamp = ns_to_time(self.start_ns)
-        self.traj_pub.publish(msg)
-        self.path_pub.publish(stamp_path(path, msg))
+        plan, frame = self._encoded[1], self.p['frame_id']
+        self.traj_pub.publish(plan_bytes(plan, self.start_ns, frame))
+        self.path_pub.publish(path_bytes(plan, self.start_ns, frame))
         self.get_logger().info(f'trajectory starts at t = {self.start_ns * 1e-9:.3f} s')
 
     def _on_odom(self, msg: Odometry) -> None:
@@ -155,6 +163,15 @@ class TrajectoryPublisherNode(Node):
         self._pending_path = None
         x, y, theta = self.pose
         pts = [(float(ps.pose.position.x), float(ps.pose.position.y)) for ps in msg.poses]
+        why = self._unplannable(pts, (x, y))
+        if why:
+            self.get_logger().error(f'path of {len(msg.poses)} poses refused: {why}; keeping '
+                                    'the previous plan')
+            return
+        now = self.get_clock().now().nanoseconds
+        if self._running(now):
+            self._join(pts, now, len(msg.poses))
+            return
         sign = -1.0 if self.p['path_direction'] == 'reverse' else 1.0
         lead = (x + sign * 0.2 * math.cos(theta), y + sign * 0.2 * math.sin(theta))
         if pts and math.hypot(pts[0][0] - x, pts[0][1] - y) < 0.2:
@@ -164,15 +181,81 @@ class TrajectoryPublisherNode(Node):
             seg = parse_route({'segments': [{'direction': self.p['path_direction'],
                                              'waypoints': [(x, y), lead] + pts}]})[1]
             t0 = time.perf_counter()
-            self.reference = plan_route(seg, route_limits(self.p), self.p['corner_radius'],
-                                        self.p['path_tolerance'])
+            plan = plan_route(seg, route_limits(self.p), self.p['corner_radius'],
+                              self.p['path_tolerance'])
         except RouteError as exc:
             self.get_logger().error(f'path of {len(msg.poses)} poses refused: {exc}')
             return
+        if plan.duration > self.p['max_plan_duration']:
+            self.get_logger().error(
+                f'path of {len(msg.poses)} poses refused: its plan takes {plan.duration:.0f} s '
+                f"> max_plan_duration {self.p['max_plan_duration']:g} s")
+            return
+        self.reference = plan
         self.get_logger().info(f'path of {len(msg.poses)} poses planned in '
                                f'{1e3 * (time.perf_counter() - t0):.0f} ms: '
                                f'{self.reference.duration:.2f} s')
         self._request_start()
+
+    def _unplannable(self, pts: list, at: tuple) -> str:
+        """Say why a path cannot be planned in bounded time and memory ('' if it can)."""
+        if not pts:
+            return 'it has no poses'
+        arr = np.asarray(pts, dtype=float)
+        if not np.all(np.isfinite(arr)):
+            return 'a pose is not finite'
+        length = float(np.hypot(*np.diff(arr, axis=0).T).sum()) if len(arr) > 1 else 0.0
+        if length > self.p['max_path_length']:
+            return f"{length:.0f} m long > max_path_length {self.p['max_path_length']:g} m"
+        near = float(np.hypot(*(arr - np.asarray(at)).T).min())
+        if near > self.p['max_start_offset']:
+            return (f'its nearest pose is {near:.1f} m from the trailer > max_start_offset '
+                    f"{self.p['max_start_offset']:g} m")
+        return ''
+
+    def _running(self, now_ns: int) -> bool:
+        """Tell whether a plan of this node is under way (started, not past its end)."""
+        return (self.start_ns is not None and self.reference is not None
+                and self.start_ns <= now_ns < self.start_ns + int(self.reference.duration * 1e9))
+
+    def _join(self, pts: list, now_ns: int, poses: int) -> None:
+        """Join a path onto the plan that runs, replan_lead s ahead; stamp it when ready."""
+        lead = self.p['replan_lead']
+        for attempt in range(3):
+            join_ns = now_ns + int(lead * 1e9)
+            t0 = time.perf_counter()
+            try:
+                plan = join_segment(self.reference, (join_ns - self.start_ns) * 1e-9,
+                                    np.asarray(pts, dtype=float), route_limits(self.p),
+                                    self.p['corner_radius'], self.p['path_tolerance'])
+            except RouteError as exc:
+                self.get_logger().error(f'path of {poses} poses refused: {exc}; keeping the '
+                                        'previous plan')
+                return
+            if plan.duration > self.p['max_plan_duration']:
+                self.get_logger().error(
+                    f'path of {poses} poses refused: its plan takes {plan.duration:.0f} s > '
+                    f"max_plan_duration {self.p['max_plan_duration']:g} s")
+                return
+            previous = (self.reference, self._encoded)
+            self.reference = plan
+            self._encode()
+            now_ns = self.get_clock().now().nanoseconds
+            if now_ns < join_ns - 20_000_000:  # ready before the join, with room to send
+                self.start_ns = join_ns
+                _, plan_k = self._encoded
+                frame = self.p['frame_id']
+                self.traj_pub.publish(plan_bytes(plan_k, join_ns, frame))
+                self.path_pub.publish(path_bytes(plan_k, join_ns, frame))
+                self.get_logger().info(
+                    f'path of {poses} poses joined onto the running plan in '
+                    f'{1e3 * (time.perf_counter() - t0):.0f} ms: {plan.duration:.2f} s, from '
+                    f'{join_ns * 1e-9:.3f} s')
+                return
+            self.reference, self._encoded = previous  # too late for its join: later, again
+            lead *= 2.0
+        self.get_logger().error(f'path of {poses} poses refused: planning it took longer than '
+                                f'{lead / 2.0:.2f} s (replan_lead); keeping the previous plan')
 
     def _on_restart(self, request: Trigger.Request, response: Trigger.Response
                     ) -> Trigger.Response:
