@@ -54,7 +54,6 @@ class Replanner:
         self.plan: Optional[Any] = None
         self.start = 0.0
         self.sent = self.refused = 0
-        self.queue: Any = None  # (set by simulate: the plan queue)
 
     def __call__(self, t: float, running: Any) -> Optional[tuple]:
         """Return (plan, start) when a re-plan is due at t (s), else None."""
@@ -106,11 +105,9 @@ def run(law: str, period: float, seed: int, direction: str) -> Dict[str, Any]:
             'goal_error': float(np.hypot(*(res.q[-1, :2] - goal))),
             'goal_reached': o.goal_reached, 'jackknifed': o.jackknifed,
             'plans': replanner.sent, 'refused': replanner.refused, 'status': o.status,
-            'joined': replanner.queue.counts['joined'],
-            'braking': replanner.queue.counts['braking'],
+            'joined': o.plan_switches['joined'], 'braking': o.plan_switches['braking'],
             'max_dv': float(np.abs(np.diff(res.v)).max()),
-            'max_dw': float(np.abs(np.diff(res.omega)).max()),
-            'law_stats': getattr(replanner.queue.supervisor.controller, 'stats', {})}
+            'max_dw': float(np.abs(np.diff(res.omega)).max())}
 
 
 def main(argv: Optional[List[str]] = None) -> int:

@@ -68,3 +68,39 @@ def test_bad_bytes_are_a_cdr_error_never_another_exception():
                 decode(bytes(b))
             except CdrError:
                 pass
+
+
+def test_plans_and_paths_encode_as_rclpy_serializes_and_decode_back():
+    from geometry_msgs.msg import PoseStamped
+    from nav_msgs.msg import Path
+    from rclpy.serialization import deserialize_message, serialize_message
+    from tractor_trailer_ros.cdr import decode_path, decode_trajectory, restamp
+    from tractor_trailer_ros.core.planner import CubicSCurve
+    from tractor_trailer_ros.nodes.conversions import EncodedPlan, ns_to_time
+    from tractor_trailer_ros.nodes.conversions import trajectory_to_msg, trajectory_to_path
+    ref = CubicSCurve((0.0, 0.0), (5.0, 15.0), 10.0)
+    start = 1_700_000_000_123_456_789
+    enc = EncodedPlan.of(ref, 50.0, 0.5, 'odom')
+    traj, path = enc.stamped(start)
+    msg = trajectory_to_msg(ref, ns_to_time(start), 'odom', 'trailer', 50.0, 0.5)
+    assert deserialize_message(traj, type(msg)) == msg
+    assert deserialize_message(path, Path) == trajectory_to_path(msg)  # (stamps: at their times)
+    plan = decode_trajectory(traj, 10_000)
+    assert plan.stamp_ns == start and plan.frame_id == 'odom' and len(plan.times) == 501
+    np.testing.assert_array_equal(plan.transforms[:, 0], [p.transforms[0].translation.x
+                                                          for p in msg.points])
+    with pytest.raises(CdrError, match='max_plan_knots'):
+        decode_trajectory(traj, 500)
+    assert deserialize_message(restamp(traj, [4], [7]), type(msg)).header.stamp.nanosec == 7
+    other = Path()
+    other.header.frame_id = 'map'
+    for i, frame in enumerate(['', 'a', 'odom', 'a_long_frame_name']):  # every padding
+        ps = PoseStamped()
+        ps.header.frame_id = frame
+        ps.pose.position.x, ps.pose.position.y = 0.5 * i, -1.0 * i
+        other.poses.append(ps)
+    _, frame, xy = decode_path(bytes(serialize_message(other)), 10)
+    assert frame == 'map'
+    np.testing.assert_array_equal(xy, [[0.0, 0.0], [0.5, -1.0], [1.0, -2.0], [1.5, -3.0]])
+    with pytest.raises(CdrError):
+        decode_path(bytes(serialize_message(other))[:-9], 10)

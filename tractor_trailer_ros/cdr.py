@@ -137,6 +137,7 @@ def encode_diagnostics(stamp_ns: int, statuses: Sequence[Tuple[int, str, str, st
 # -- trajectory_msgs/MultiDOFJointTrajectory: the plan, up to 10^5 knots ---------------------
 _D7 = struct.Struct('<7d')
 _D6 = struct.Struct('<6d')
+_XY = struct.Struct('<2d')
 
 #: A plan as arrays: stamp (ns), frame, joint names, times (s), transforms (n, 7: x y z qx qy
 #: qz qw), velocities and accelerations (n, 6 each: linear, angular; zero where absent).
@@ -259,9 +260,17 @@ def encode_trajectory(stamp_ns: int, frame_id: str, joint: str, times: Sequence[
     return bytes(out)
 
 
-def encode_path(stamp_ns: int, frame_id: str, stamps_ns: Sequence[int], poses: Any) -> bytes:
-    """Serialize a nav_msgs/Path: poses (n, 7: x y z qx qy qz qw), each stamped (ns)."""
+def encode_path(stamp_ns: int, frame_id: str, stamps_ns: Sequence[int], poses: Any,
+                offsets: Optional[list] = None) -> bytes:
+    """
+    Serialize a nav_msgs/Path: poses (n, 7: x y z qx qy qz qw), each stamped (ns).
+
+    ``offsets``: a list to which the byte offset of every stamp is appended (the header's
+    first), for ``restamp``.
+    """
     out = bytearray(b'\0\x01\0\0')
+    where = offsets if offsets is not None else []
+    where.append(len(out))
     out.extend(_TIME.pack(*divmod(int(stamp_ns), 1_000_000_000)))
     _put_string(out, frame_id)
     out.extend(b'\0' * (-len(out) % 4))
@@ -270,8 +279,53 @@ def encode_path(stamp_ns: int, frame_id: str, stamps_ns: Sequence[int], poses: A
     _put_string(frame, frame_id)  # (aligned: every pose header starts on 4)
     frame = bytes(frame)
     for stamp, pose in zip(stamps_ns, poses):
+        where.append(len(out))
         out.extend(_TIME.pack(*divmod(int(stamp), 1_000_000_000)))
         out.extend(frame)
         out.extend(b'\0' * (-(len(out) - 4) % 8))
         out.extend(_D7.pack(*pose))
     return bytes(out)
+
+
+def restamp(raw: bytes, offsets: Any, stamps_ns: Any) -> bytes:
+    """Return ``raw`` with the builtin_interfaces/Time at each byte offset set (ns), at once."""
+    import numpy as np
+    stamps = np.asarray(stamps_ns, dtype=np.int64)
+    both = np.empty((len(stamps), 2), dtype='<u4')
+    both[:, 0] = (stamps // 1_000_000_000).astype('<i4').view('<u4')
+    both[:, 1] = stamps % 1_000_000_000
+    buf = np.frombuffer(bytearray(raw), dtype=np.uint8)
+    at = np.asarray(offsets, dtype=np.int64)[:, None] + np.arange(8)
+    buf[at] = both.view(np.uint8).reshape(-1, 8)
+    return buf.tobytes()
+
+
+def decode_path(raw: Any, max_poses: int) -> Tuple[int, str, Any]:
+    """
+    Decode a nav_msgs/Path: (stamp ns, frame, positions (n, 2) m); CdrError if malformed.
+
+    The poses' own headers and orientations are skipped. A pure-Python loop (it yields the GIL,
+    unlike rclpy's conversion of 10^5 PoseStamped in one C call); more than ``max_poses``
+    poses are refused before any is read.
+    """
+    import numpy as np
+    b = _body(raw)
+    if len(b) < 8:
+        raise CdrError('truncated header')
+    sec, nsec = _TIME.unpack_from(b, 0)
+    frame, pos = _string(b, 8)
+    n, pos = _count(b, pos, 'poses', max_poses)
+    xy = np.empty((n, 2))
+    size = len(b)
+    unpack_u32 = _U32.unpack_from
+    for i in range(n):
+        pos = ((pos + 3) & ~3) + 8  # the pose's stamp
+        if pos + 4 > size:
+            raise CdrError(f'pose {i} is truncated')
+        (m,) = unpack_u32(b, pos)  # its frame_id
+        pos = (pos + 4 + m + 7) & ~7
+        if pos + 56 > size:
+            raise CdrError(f'pose {i} is truncated')
+        xy[i] = _XY.unpack_from(b, pos)
+        pos += 56
+    return sec * 1_000_000_000 + nsec, frame, xy

@@ -124,3 +124,16 @@ def test_a_route_nested_too_deeply_is_refused_in_one_line(tmp_path):
     with pytest.raises(RouteError, match='nested too deeply'):
         load_route(str(f))
     assert math.isfinite(LIM.v_max)
+
+
+def test_the_optimal_law_hands_a_plan_joined_in_motion_to_the_exact_tracker():
+    plan = _plan(PATH)
+    cfg = ControllerConfig(controller='optimal')
+    sup = Supervisor(cfg, SafetyLimits(), ('trailer',))
+    sup.set_plan(plan)
+    assert sup.controller.name == 'optimal' and not sup.controller.follows_new_plans
+    sup.started, sup.u_last = True, (0.8, 0.0)  # (tracking, in motion)
+    new = join_segment(plan, 3.0, PATH + np.array([0.0, 0.5]), LIM)
+    assert sup.switch_plan(new, 3.0, 3.0) == 'joined'
+    assert sup.controller.name == 'flat' and sup.braking is None
+    assert any('joined in motion' in line for _, line in sup.events)

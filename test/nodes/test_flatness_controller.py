@@ -516,3 +516,19 @@ def test_with_poses_from_tf_the_status_names_the_frames(ctx, executor):
     node.supervisor.received = dict.fromkeys(node.supervisor.received, 0.0)
     d = node.supervisor.decide(10.0, 0.0, None)
     assert d.status.message.startswith('stale input: /tf odom -> trailer_link, /tf odom -> ')
+
+
+def test_a_plan_over_max_plan_knots_is_refused_by_its_count_and_the_previous_kept(ctx, executor,
+                                                                                 spin):
+    node = _controller(ctx, executor, max_plan_knots=1500)
+    feed = Feeder(ctx, executor)
+    feed.send_plan()  # 1001 knots: taken (decoded in the thread)
+    assert spin(lambda: node.supervisor.reference is not None)
+    kept = node.supervisor.reference
+    lines = []
+    node.get_logger().error = lambda line, **kw: lines.append(line)
+    feed.traj_pub.publish(trajectory_to_msg(REF, ns_to_time(START_NS), 'odom', 'trailer',
+                                            200.0, D))  # 2001 knots
+    assert spin(lambda: lines)
+    assert len(lines) == 1 and '2001 points, more than max_plan_knots 1500' in lines[0]
+    assert node.supervisor.reference is kept

@@ -224,5 +224,6 @@ def test_a_path_while_a_plan_runs_is_joined_onto_it_ahead(ctx, executor, spin):
     assert 2.0 + 0.3 <= t_join < 2.0 + 0.3 + 1.0  # (replan_lead ahead of the path's arrival)
     a, b = first.sample(t_join), second.sample(0.0)
     assert np.hypot(*(a.z - b.z)) < 1e-3  # where the running plan is at the join
-    assert np.hypot(*b.dz) > 0.1 and float(a.dz @ b.dz) > 0.0  # in motion, the same way
+    assert np.hypot(*(a.dz - b.dz)) < 0.05  # at its speed (it was accelerating hard)
+    assert np.hypot(*a.dz) > 0.1  # in motion: no stop
     assert abs(second.sample(second.duration).z[1] - 2.4) < 0.05

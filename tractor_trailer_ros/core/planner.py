@@ -225,10 +225,14 @@ class SampledTrajectory(Reference):
         coef = np.stack([p0, v0, 0.5 * a0, c3, c4, c5], axis=1)  # (n-1, 6, 2)
         if not np.all(np.isfinite(coef)):
             raise ValueError('trajectory knots are too close in time for their values')
-        # the same in floats, per axis (sample: scalar arithmetic on (2,) arrays is slow)
+        # the same in floats, per axis (sample: scalar arithmetic on (2,) arrays is slow); in
+        # chunks, so that a plan of 10^5 knots built in a thread leaves the GIL to others
         self._times = t.tolist()
-        self._rows = [tuple(tuple(axis) for axis in seg)
-                      for seg in np.transpose(coef, (0, 2, 1)).tolist()]
+        rows = np.transpose(coef, (0, 2, 1))
+        self._rows = []
+        for k in range(0, len(rows), 2048):
+            self._rows.extend(tuple(tuple(axis) for axis in seg)
+                              for seg in rows[k:k + 2048].tolist())
 
     def sample(self, t: float) -> FlatSample:
         """Flat output and derivatives at time t (s from the trajectory start)."""

@@ -200,8 +200,9 @@ def join_segment(reference: Reference, t_join: float, path: np.ndarray, limits: 
             raise last_error or RouteError('the path ends behind the trailer or at it: '
                                            'nothing to join')
         g1 = _geometry_at(pts, k) if k < len(pts) - 1 else (_geometry_at(pts, k)[0], 0.0, 0.0)
-        # at the path's own spacing: a spline through points whose spacing jumps wiggles
-        merge = resample(_merge(p0, (u0, kappa0, dkappa0), p1, g1), spacing)
+        # points on the merge itself (interpolated ones ring in the spline's third
+        # derivative), at about the path's own spacing (a jump in spacing rings too)
+        merge = _merge(p0, (u0, kappa0, dkappa0), p1, g1, step=1.5 * spacing)
         line = np.concatenate([merge, pts[k + 1:]])
         line = line[np.concatenate([[True], np.hypot(*np.diff(line, axis=0).T) > 1e-6])]
         try:

@@ -9,7 +9,7 @@ controller node's estimator and supervisor (safety rules, the goal approach) -> 
 
 from dataclasses import dataclass
 import math
-from typing import Callable, Optional, Tuple
+from typing import Callable, Dict, Optional, Tuple
 
 import numpy as np
 
@@ -35,7 +35,8 @@ class Outcome:
 
     ``goal_error`` (m): K to the plan's last point when the run ends; ``max_hitch_angle``
     (rad): the largest true |phi - theta|; ``jackknifed``: it reached ``jackknife_limit``;
-    ``goal_reached``: the supervisor reported it; ``non_finite_commands``: as counted.
+    ``goal_reached``: the supervisor reported it; ``non_finite_commands``: as counted;
+    ``plan_switches``: with a ``planner``, how the new plans were taken (``PlanQueue.counts``).
     """
 
     status: str
@@ -45,6 +46,7 @@ class Outcome:
     max_hitch_angle: float
     jackknifed: bool
     non_finite_commands: int
+    plan_switches: Optional[Dict[str, int]] = None
 
 
 @dataclass(frozen=True)
@@ -174,8 +176,6 @@ def _supervised(controller: Controller, q0: np.ndarray, t_end: Optional[float],
     sup.set_plan(reference, controller)
     reference = sup.reference  # (stretched to fit the limits with fit_plan)
     queue = PlanQueue(sup)
-    if planner is not None:
-        planner.queue = queue  # (what it can read: how each plan was taken)
     queue.start = sup.late_start(plan_late) - plan_late  # (the plan's start on the run's clock)
     settle = 1.0
     if t_end is None:
@@ -238,7 +238,8 @@ def _supervised(controller: Controller, q0: np.ndarray, t_end: Optional[float],
     outcome = Outcome(st.message, int(st.level), float(np.hypot(*(q[m - 1, :2] - goal_xy))),
                       st.message.startswith('goal reached'), float(beta.max()),
                       bool(beta.max() >= limits.jackknife_limit or sup.counts['jackknifes']),
-                      sup.counts['non_finite_commands'])
+                      sup.counts['non_finite_commands'],
+                      dict(queue.counts) if planner is not None else None)
     return SimResult(t[:m], q[:m], cmd[:m, 0], cmd[:m, 1], ref_z[:m], ref_vk[:m], ref_v[:m],
                      sat[:m], outcome)
 

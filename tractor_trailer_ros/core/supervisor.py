@@ -229,9 +229,18 @@ class Supervisor:
         moving = max(abs(u[0]), abs(u[1])) > 1e-3
         old = self.reference
         one_way = self.route is None or len(self.route.segments) == 1
-        if (old is not None and law is not None and self.started and one_way
-                and not getattr(reference, 'segments', None) and law.follows_new_plans
-                and self.approach is None and continues(old, join, reference)):
+        joins = (old is not None and law is not None and self.started and one_way
+                 and not getattr(reference, 'segments', None) and self.approach is None
+                 and continues(old, join, reference))
+        if joins and not law.follows_new_plans:
+            # (its plan is made once, from rest): the exact tracker takes over in motion
+            self.set_plan(reference, self.factory(
+                self.config.with_controller(self.fallback_law), reference))
+            self.events.append((Level.WARN, f'the {law.name} law plans once per plan, from '
+                                f'rest: the {self.fallback_law} law tracks this plan, joined '
+                                'in motion'))
+            return 'joined'
+        if joins:
             tl = join - self.segment_offset + self.law_offset  # the law's time at the join
             law.follow_reference(Shifted(reference, tl))
             self.reference, self.law_offset, self.route = reference, tl, None

@@ -17,32 +17,21 @@ the start and the times tracked, so
 ``analyze`` measures against them.
 """
 
-from collections import deque
-import struct
 import threading
 import time
-from typing import Any, Callable, Deque, Optional
+from typing import Any, Callable, Optional
 
+from rclpy.serialization import serialize_message
 from trajectory_msgs.msg import MultiDOFJointTrajectory
 
 from .common import LATCHED_QOS
-from .conversions import retimed_trajectory
-from ..cdr import CdrError, decode_trajectory, encode_trajectory, trajectory_header
+from .latest_worker import LatestWorker
+from ..cdr import CdrError, decode_trajectory, encode_trajectory, restamp, trajectory_header
 from ..core.estimation import StateEstimator
 from ..core.replan import PlanQueue
 from ..core.supervisor import Supervisor
 from ..core.timescale import TimeScaled
-from ..decoding import InputError, plan_from_cdr, trajectory_from_msg
-
-
-class _NoLock:
-    """A stand-in for the lock when decoding inline (the caller holds it)."""
-
-    def __enter__(self) -> None:
-        return None
-
-    def __exit__(self, *exc: Any) -> None:
-        return None
+from ..decoding import InputError, plan_from_cdr
 
 
 def directions(reference: Any) -> str:
@@ -74,10 +63,7 @@ class PlanKeeper:
         #: The plan as tracked: its start after a late arrival, its times after fit_plan.
         self.active_pub = node.create_publisher(MultiDOFJointTrajectory, 'reference/active',
                                                 LATCHED_QOS)
-        self._waiting: Optional[bytes] = None  # the newest plan not yet decoded
-        self._decoded: Deque[tuple] = deque()  # (reference, start ns, republish) or (None, why)
-        self._lock = threading.Lock()
-        self._decoder: Optional[threading.Thread] = None
+        self.decoder = LatestWorker(self._decode, 'plan-decoder')
         node.create_subscription(MultiDOFJointTrajectory, 'reference/trajectory',
                                  self.on_raw, LATCHED_QOS, raw=True)
 
@@ -91,10 +77,14 @@ class PlanKeeper:
             return False
         return True
 
-    def on_raw(self, raw: bytes) -> None:
-        """Take a plan as bytes: refused at once by its header, or decoded in a thread."""
+    def on_raw(self, raw: bytes, inline: bool = False) -> None:
+        """
+        Take a plan as bytes: refused at once by its header, or decoded in a thread.
+
+        ``inline`` (or ``plan_in_background`` false: lock-step sim time, deterministic):
+        decoded and taken now.
+        """
         limit = self.node.p['max_plan_knots']
-        inline = False
         try:
             _, frame, _, n, _ = trajectory_header(raw)
         except CdrError as exc:
@@ -105,37 +95,23 @@ class PlanKeeper:
         if n > limit:
             self._refuse(f'{n} points, more than max_plan_knots {limit}')
             return
-        with self._lock:
-            self._waiting = bytes(raw)  # (a newer plan replaces one not yet decoded)
-            if not self.node.p['plan_in_background']:  # (lock-step sim time: deterministic)
-                self._decoder = threading.current_thread()
-                self._decode()
-                inline = True
-            elif self._decoder is None:
-                self._decoder = threading.Thread(target=self._decode, name='plan-decoder',
-                                                 daemon=True)
-                self._decoder.start()
-        if inline:
+        if inline or not self.node.p['plan_in_background']:
+            self.decoder.put(self._decode(raw))
             self.poll()
+        else:
+            self.decoder.submit(bytes(raw))  # (a newer plan replaces one not yet decoded)
 
-    def _decode(self) -> None:
-        inline = not self.node.p['plan_in_background']
-        while True:
-            with self._lock if not inline else _NoLock():
-                raw, self._waiting = self._waiting, None
-                if raw is None:
-                    self._decoder = None
-                    return
-            try:
-                plan = decode_trajectory(raw, self.node.p['max_plan_knots'])
-                self._decoded.append((plan_from_cdr(plan), plan.stamp_ns, (plan, raw)))
-            except (CdrError, InputError) as exc:
-                self._decoded.append((None, str(exc), None))
+    def _decode(self, raw: bytes) -> tuple:
+        """Return (reference, start ns, (cdr.Plan, bytes)), or (None, why, None)."""
+        try:
+            plan = decode_trajectory(raw, self.node.p['max_plan_knots'])
+            return plan_from_cdr(plan), plan.stamp_ns, (plan, raw)
+        except (CdrError, InputError) as exc:
+            return None, str(exc), None
 
     def poll(self) -> None:
         """Take the plans decoded since the last step (called by the control step)."""
-        while self._decoded:
-            reference, start, plan = self._decoded.popleft()
+        for reference, start, plan in self.decoder.take():
             if reference is None:
                 self._refuse(start)
             else:
@@ -143,20 +119,13 @@ class PlanKeeper:
 
     def on_trajectory(self, msg: MultiDOFJointTrajectory) -> None:
         """Take a plan given as a message object, at once (tests, tools)."""
-        if not self._frame_ok(msg.header.frame_id):
-            return
-        try:
-            reference, start_ns = trajectory_from_msg(msg)
-        except InputError as exc:
-            self._refuse(str(exc))
-            return
-        self.take(reference, start_ns, msg)
+        self.on_raw(serialize_message(msg), inline=True)
 
     def take(self, reference: Any, start_ns: int, source: Any) -> None:
         """
         Take a decoded plan starting at ``start_ns`` (ns).
 
-        ``source``: its message, or (its ``cdr.Plan``, its bytes).
+        ``source``: (its ``cdr.Plan``, its bytes).
         """
         now_ns = self.node.get_clock().now().nanoseconds
         sup = self.supervisor
@@ -166,21 +135,16 @@ class PlanKeeper:
         how = self.queue.offer(reference, start_ns, now_ns, time.monotonic())
         tracked = sup.reference if how != 'queued' else reference
         rate = tracked.rate if isinstance(tracked, TimeScaled) else 1.0
-        if isinstance(source, MultiDOFJointTrajectory):
-            self.active_pub.publish(retimed_trajectory(source, start_ns, rate))
-            n = len(source.points)
-        elif rate == 1.0:  # the bytes received, restamped (no encoding on the control path)
-            raw = bytearray(source[1])
-            raw[4:12] = struct.pack('<iI', *divmod(start_ns, 1_000_000_000))
-            self.active_pub.publish(bytes(raw))
-            n = len(source[0].times)
+        plan = source[0]
+        n = len(plan.times)
+        if rate == 1.0:  # the bytes received (restamped): no encoding on the control path
+            same = start_ns == plan.stamp_ns
+            self.active_pub.publish(source[1] if same else restamp(source[1], [4], [start_ns]))
         else:
-            plan = source[0]
             self.active_pub.publish(encode_trajectory(
                 start_ns, plan.frame_id, (plan.joint_names or ['trailer'])[0],
                 plan.times / rate, plan.transforms, plan.velocities * rate,
                 plan.accelerations * rate * rate))
-            n = len(plan.times)
         if self.on_plan is not None:
             self.on_plan(reference)
         self.node.get_logger().info(

@@ -4,8 +4,9 @@ Builders of ROS messages from the core's numbers (REP-103: m, rad, m/s, rad/s).
 Reading messages is ``tractor_trailer_ros.decoding``'s job (shared with the bag analysis).
 """
 
+from dataclasses import dataclass
 import math
-from typing import Optional
+from typing import Optional, Tuple
 
 from builtin_interfaces.msg import Duration, Time
 from geometry_msgs.msg import (Point, Pose, PoseStamped, Quaternion, TransformStamped, Twist,
@@ -14,7 +15,7 @@ from nav_msgs.msg import Odometry, Path
 import numpy as np
 from trajectory_msgs.msg import MultiDOFJointTrajectory, MultiDOFJointTrajectoryPoint
 
-from ..cdr import encode_path, encode_trajectory, Plan
+from ..cdr import encode_path, encode_trajectory, Plan, restamp
 from ..core.flatness import REST_SPEED
 from ..core.planner import Reference, sample_reference
 
@@ -130,10 +131,35 @@ def plan_bytes(plan: Plan, start_ns: int, frame_id: str, joint: str = 'trailer')
                              plan.velocities, plan.accelerations)
 
 
-def path_bytes(plan: Plan, start_ns: int, frame_id: str) -> bytes:
-    """reference/path (nav_msgs/Path) of ``plan`` as CDR, poses stamped at their times."""
-    stamps = start_ns + np.round(plan.times * 1e9).astype(np.int64)
-    return encode_path(start_ns, frame_id, stamps.tolist(), plan.transforms)
+@dataclass(frozen=True)
+class EncodedPlan:
+    """
+    A plan's knots and its two messages as CDR, encoded once: ``stamped`` only sets the start.
+
+    Encoding 10^5 knots takes about a second; a node does it where it plans (a thread), and
+    stamps the bytes when it sends them.
+    """
+
+    knots: Plan
+    trajectory: bytes  # reference/trajectory, stamped 0
+    path: bytes  # reference/path, poses stamped at their times from 0
+    path_offsets: np.ndarray  # where the path's stamps are (bytes)
+
+    @classmethod
+    def of(cls, reference: Reference, sample_rate: float, d: float, frame_id: str,
+           joint: str = 'trailer') -> 'EncodedPlan':
+        """Sample and encode ``reference`` (``plan_arrays``) in ``frame_id``."""
+        knots = plan_arrays(reference, sample_rate, d)._replace(frame_id=frame_id)
+        offsets: list = []
+        path = encode_path(0, frame_id, np.round(knots.times * 1e9).astype(np.int64).tolist(),
+                           knots.transforms, offsets)
+        return cls(knots, plan_bytes(knots, 0, frame_id, joint), path, np.array(offsets))
+
+    def stamped(self, start_ns: int) -> Tuple[bytes, bytes]:
+        """Return (reference/trajectory, reference/path) starting at ``start_ns`` (ns)."""
+        traj = restamp(self.trajectory, [4], [start_ns])
+        stamps = np.concatenate([[0], np.round(self.knots.times * 1e9).astype(np.int64)])
+        return traj, restamp(self.path, self.path_offsets, start_ns + stamps)
 
 
 def trajectory_to_msg(reference: Reference, start: Time, frame_id: str, joint: str,

@@ -14,13 +14,12 @@ previous plan stays. So is one that cannot be planned in bounded time and memory
 than ``max_path_length`` or ``max_plan_duration``, or farther than ``max_start_offset`` from the
 trailer. A path received while a plan runs is joined onto it ``replan_lead`` s ahead
 (``core.replan``): the controller takes it over in motion, without a stop (Nav2 re-plans about
-once a second). A plan is stamped with its start once it is ready to send.
+once a second). Paths are decoded and planned in a thread (``path_planning``); a plan is
+stamped with its start once it is ready to send.
 """
 
 import math
-import time
-from types import SimpleNamespace
-from typing import Any, Dict, Optional
+from typing import Any, Optional
 
 from nav_msgs.msg import Odometry, Path
 import numpy as np
@@ -29,20 +28,15 @@ from std_srvs.srv import Trigger
 from trajectory_msgs.msg import MultiDOFJointTrajectory
 
 from .common import LATCHED_QOS, run_node
-from .conversions import path_bytes, plan_arrays, plan_bytes, warm_up_plan_messages
+from .conversions import EncodedPlan, warm_up_plan_messages
 from .packed import odometry_packer
 from .params import declare_parameters
+from .path_planning import Job, PathPlanner, route_limits
 from ..config_file import route_path
 from ..core.parameters import TRAJECTORY
 from ..core.planner import CubicSCurve, Reference
-from ..core.replan import join_segment
-from ..core.routes import load_route, parse_route, plan_route, RouteError, RouteLimits
+from ..core.routes import load_route, plan_route, RouteError
 from ..decoding import InputError, plan_from_cdr, planar_pose
-
-
-def route_limits(p: Dict[str, Any]) -> RouteLimits:
-    """Return the limits a route is planned within, from the node's parameter values."""
-    return RouteLimits.from_config(SimpleNamespace(**p))
 
 
 class TrajectoryPublisherNode(Node):
@@ -53,7 +47,7 @@ class TrajectoryPublisherNode(Node):
         self.p = declare_parameters(self, TRAJECTORY)
         self.reference: Optional[Reference] = None
         self.pose: Optional[tuple] = None  # the trailer's (x, y, theta), for paths
-        self._pending_path: Optional[Path] = None  # a path that came before the pose
+        self._pending_path: Optional[bytes] = None  # a path that came before the pose
         if self.p['path_topic']:
             what = f"paths on {self.resolve_topic_name(self.p['path_topic'])}"
         elif self.p['route_file']:
@@ -98,7 +92,8 @@ class TrajectoryPublisherNode(Node):
         else:
             self._request_start()
         if self.p['path_topic']:
-            self.create_subscription(Path, self.p['path_topic'], self._on_path, 10)
+            self.create_subscription(Path, self.p['path_topic'], self._on_path, 10, raw=True)
+        self.planner = PathPlanner(self)
         self.srv = self.create_service(Trigger, '~/restart', self._on_restart)
         self.timer = self.create_timer(1.0 / self.p['reference_rate'], self._tick)
         self.get_logger().info(
@@ -109,9 +104,10 @@ class TrajectoryPublisherNode(Node):
 
     def _encode(self) -> None:
         """Sample the plan's knots now (10^5 in well under a second), so the start only stamps."""
-        plan = plan_arrays(self.reference, self.p['sample_rate'], self.p['hitch_length'])
-        self.sampled = plan_from_cdr(plan._replace(frame_id=self.p['frame_id']))
-        self._encoded = (self.reference, plan)
+        enc = EncodedPlan.of(self.reference, self.p['sample_rate'], self.p['hitch_length'],
+                             self.p['frame_id'])
+        self.sampled = plan_from_cdr(enc.knots)
+        self._encoded = (self.reference, enc)
 
     def _controller_ready(self) -> bool:
         """Tell whether ``controller_node`` subscribes to the plan (or nothing to wait for)."""
@@ -131,13 +127,17 @@ class TrajectoryPublisherNode(Node):
                 f'{self.traj_pub.topic_name} (controller_node)')
 
     def _start(self, now_ns: int) -> None:
-        self.start_ns = now_ns + int(round(self.p['start_delay'] * 1e9))
         if self._encoded is None or self._encoded[0] is not self.reference:
-            self._encode()  # (a new path's plan)
-        plan, frame = self._encoded[1], self.p['frame_id']
-        self.traj_pub.publish(plan_bytes(plan, self.start_ns, frame))
-        self.path_pub.publish(path_bytes(plan, self.start_ns, frame))
+            self._encode()
+        self._publish_plan(now_ns + int(round(self.p['start_delay'] * 1e9)))
         self.get_logger().info(f'trajectory starts at t = {self.start_ns * 1e-9:.3f} s')
+
+    def _publish_plan(self, start_ns: int) -> None:
+        """Send the encoded plan and its path, starting at ``start_ns``."""
+        self.start_ns = start_ns
+        traj, path = self._encoded[1].stamped(start_ns)
+        self.traj_pub.publish(traj)
+        self.path_pub.publish(path)
 
     def _on_odom(self, msg: Odometry) -> None:
         try:
@@ -149,113 +149,47 @@ class TrajectoryPublisherNode(Node):
         if self.start_ns is None and self.reference is not None:
             self._request_start()
 
-    def _on_path(self, msg: Path) -> None:
-        """Plan a received path from the trailer's position; start it at once."""
-        if msg.header.frame_id and msg.header.frame_id != self.p['frame_id']:
-            self.get_logger().error(f"path in frame '{msg.header.frame_id}', plans in "
-                                    f"'{self.p['frame_id']}': refused")
-            return
+    def _on_path(self, raw: bytes) -> None:
+        """Take a path (bytes): planned in a thread from the trailer or onto the plan running."""
         if self.pose is None:  # the plan starts where the trailer is: at its first odometry
-            self._pending_path = msg
+            self._pending_path = raw
             self.get_logger().info(f"path received before any {self.p['start_topic']}: "
                                    "planned as soon as the trailer's pose is known")
             return
         self._pending_path = None
-        x, y, theta = self.pose
-        pts = [(float(ps.pose.position.x), float(ps.pose.position.y)) for ps in msg.poses]
-        why = self._unplannable(pts, (x, y))
-        if why:
-            self.get_logger().error(f'path of {len(msg.poses)} poses refused: {why}; keeping '
-                                    'the previous plan')
-            return
         now = self.get_clock().now().nanoseconds
-        if self._running(now):
-            self._join(pts, now, len(msg.poses))
-            return
-        sign = -1.0 if self.p['path_direction'] == 'reverse' else 1.0
-        lead = (x + sign * 0.2 * math.cos(theta), y + sign * 0.2 * math.sin(theta))
-        if pts and math.hypot(pts[0][0] - x, pts[0][1] - y) < 0.2:
-            pts = pts[1:]  # the planner's path starts at the robot: start at K itself
-        try:
-            # from K along the trailer's heading (the plan starts with the hitch straight)
-            seg = parse_route({'segments': [{'direction': self.p['path_direction'],
-                                             'waypoints': [(x, y), lead] + pts}]})[1]
-            t0 = time.perf_counter()
-            plan = plan_route(seg, route_limits(self.p), self.p['corner_radius'],
-                              self.p['path_tolerance'])
-        except RouteError as exc:
-            self.get_logger().error(f'path of {len(msg.poses)} poses refused: {exc}')
-            return
-        if plan.duration > self.p['max_plan_duration']:
-            self.get_logger().error(
-                f'path of {len(msg.poses)} poses refused: its plan takes {plan.duration:.0f} s '
-                f"> max_plan_duration {self.p['max_plan_duration']:g} s")
-            return
-        self.reference = plan
-        self.get_logger().info(f'path of {len(msg.poses)} poses planned in '
-                               f'{1e3 * (time.perf_counter() - t0):.0f} ms: '
-                               f'{self.reference.duration:.2f} s')
-        self._request_start()
+        running = (self.reference is not None and self.start_ns is not None
+                   and now < self.start_ns + int(self.reference.duration * 1e9))
+        self.planner.submit(Job(bytes(raw), self.pose,
+                                (self.reference, self.start_ns) if running else None,
+                                self.p['replan_lead'] if running else 0.0))
 
-    def _unplannable(self, pts: list, at: tuple) -> str:
-        """Say why a path cannot be planned in bounded time and memory ('' if it can)."""
-        if not pts:
-            return 'it has no poses'
-        arr = np.asarray(pts, dtype=float)
-        if not np.all(np.isfinite(arr)):
-            return 'a pose is not finite'
-        length = float(np.hypot(*np.diff(arr, axis=0).T).sum()) if len(arr) > 1 else 0.0
-        if length > self.p['max_path_length']:
-            return f"{length:.0f} m long > max_path_length {self.p['max_path_length']:g} m"
-        near = float(np.hypot(*(arr - np.asarray(at)).T).min())
-        if near > self.p['max_start_offset']:
-            return (f'its nearest pose is {near:.1f} m from the trailer > max_start_offset '
-                    f"{self.p['max_start_offset']:g} m")
-        return ''
-
-    def _running(self, now_ns: int) -> bool:
-        """Tell whether a plan of this node is under way (started, not past its end)."""
-        return (self.start_ns is not None and self.reference is not None
-                and self.start_ns <= now_ns < self.start_ns + int(self.reference.duration * 1e9))
-
-    def _join(self, pts: list, now_ns: int, poses: int) -> None:
-        """Join a path onto the plan that runs, replan_lead s ahead; stamp it when ready."""
-        lead = self.p['replan_lead']
-        for attempt in range(3):
-            join_ns = now_ns + int(lead * 1e9)
-            t0 = time.perf_counter()
-            try:
-                plan = join_segment(self.reference, (join_ns - self.start_ns) * 1e-9,
-                                    np.asarray(pts, dtype=float), route_limits(self.p),
-                                    self.p['corner_radius'], self.p['path_tolerance'])
-            except RouteError as exc:
-                self.get_logger().error(f'path of {poses} poses refused: {exc}; keeping the '
-                                        'previous plan')
-                return
-            if plan.duration > self.p['max_plan_duration']:
-                self.get_logger().error(
-                    f'path of {poses} poses refused: its plan takes {plan.duration:.0f} s > '
-                    f"max_plan_duration {self.p['max_plan_duration']:g} s")
-                return
-            previous = (self.reference, self._encoded)
-            self.reference = plan
-            self._encode()
-            now_ns = self.get_clock().now().nanoseconds
-            if now_ns < join_ns - 20_000_000:  # ready before the join, with room to send
-                self.start_ns = join_ns
-                _, plan_k = self._encoded
-                frame = self.p['frame_id']
-                self.traj_pub.publish(plan_bytes(plan_k, join_ns, frame))
-                self.path_pub.publish(path_bytes(plan_k, join_ns, frame))
-                self.get_logger().info(
-                    f'path of {poses} poses joined onto the running plan in '
-                    f'{1e3 * (time.perf_counter() - t0):.0f} ms: {plan.duration:.2f} s, from '
-                    f'{join_ns * 1e-9:.3f} s')
-                return
-            self.reference, self._encoded = previous  # too late for its join: later, again
-            lead *= 2.0
-        self.get_logger().error(f'path of {poses} poses refused: planning it took longer than '
-                                f'{lead / 2.0:.2f} s (replan_lead); keeping the previous plan')
+    def _take_paths(self) -> None:
+        """Take what the path planner finished: stamp and send it, or log why not."""
+        log = self.get_logger()
+        for out in self.planner.take():
+            if out.kind == 'error':
+                log.error(out.line)
+            elif out.kind == 'rest':
+                self.reference, self.sampled = out.plan, out.sampled
+                self._encoded = (out.plan, out.encoded)
+                log.info(out.line)
+                self._request_start()
+            elif self.get_clock().now().nanoseconds < out.start_ns - 20_000_000:
+                # joined, and ready before its join with room to send: it starts there
+                self.reference, self.sampled = out.plan, out.sampled
+                self._encoded = (out.plan, out.encoded)
+                self._publish_plan(out.start_ns)
+                log.info(f'{out.line}, from {out.start_ns * 1e-9:.3f} s')
+            elif out.job.attempt < 2:  # too late for its join: again, further ahead
+                job = out.job
+                job.lead, job.attempt = 2.0 * job.lead, job.attempt + 1
+                if self.reference is not None and self.start_ns is not None:
+                    job.running = (self.reference, self.start_ns)
+                self.planner.submit(job)
+            else:
+                log.error(f'path refused: planning it took longer than {out.job.lead:.2f} s '
+                          '(replan_lead, doubled twice); keeping the previous plan')
 
     def _on_restart(self, request: Trigger.Request, response: Trigger.Response
                     ) -> Trigger.Response:
@@ -269,6 +203,7 @@ class TrajectoryPublisherNode(Node):
         return response
 
     def _tick(self) -> None:
+        self._take_paths()
         if self._start_wanted:
             self._request_start()
         if self.start_ns is None:

@@ -1,0 +1,204 @@
+#!/usr/bin/env python3
+"""
+Big inputs across processes: the control loop and the planner keep their pace, SIGINT is heard.
+
+Each case starts the node under test as its own process (as ``ros2 run`` would) on DDS loopback;
+a probe here publishes a standing vehicle's odometry at 100 Hz and records, on the steady clock,
+every message the node sends at its own rate (``cmd_vel`` of the controller, ``reference/odom``
+of ``trajectory_publisher``). Cases:
+
+- ``plan``: a 100 001-knot ``reference/trajectory`` (1000 s at 100 Hz) to the controller;
+- ``plan-refused``: the same with ``max_plan_knots`` 1000 (one ERROR line expected);
+- ``path``: a 100 000-pose ``nav_msgs/Path`` (1 km, every 0.01 m) to ``trajectory_publisher``
+  while a plan runs (it is joined onto it); its ``reference/odom`` is measured;
+- ``path-chain``: the same with the controller too (the plan of the path reaches it): its
+  ``cmd_vel`` is measured.
+
+Printed per case: the largest gap between two of the measured messages in the 5 s after the
+big input, as a ratio to the node's period (target <= 3), and the time from SIGINT (sent to the
+node under test while a second big input is being taken) to its exit (target <= 1 s).
+
+    python bench/big_inputs.py [--json]
+"""
+
+import argparse
+import json
+import math
+from pathlib import Path
+import sys
+import time
+from typing import Any, Dict, List
+
+from faults import node_process, stop  # (bench/faults.py: a node as its own process)
+from geometry_msgs.msg import Twist
+from nav_msgs.msg import Odometry
+from nav_msgs.msg import Path as PathMsg
+import numpy as np
+import rclpy
+from rclpy.context import Context
+from rclpy.executors import SingleThreadedExecutor
+from tractor_trailer_ros.cdr import encode_path
+from tractor_trailer_ros.core.planner import CubicSCurve
+from tractor_trailer_ros.nodes.common import LATCHED_QOS
+from tractor_trailer_ros.nodes.conversions import make_odometry, ns_to_time, plan_arrays
+from tractor_trailer_ros.nodes.conversions import plan_bytes
+from trajectory_msgs.msg import MultiDOFJointTrajectory
+
+PERIOD = 0.01
+
+
+class Probe:
+    """Odometry of a vehicle at rest at the origin; arrival times of what the node sends."""
+
+    def __init__(self, name: str = 'big_input_probe') -> None:
+        self.ctx = Context()
+        rclpy.init(context=self.ctx)
+        self.node = rclpy.create_node(name, context=self.ctx)
+        self.ex = SingleThreadedExecutor(context=self.ctx)
+        self.ex.add_node(self.node)
+        self.arrivals: List[float] = []
+        n = self.node
+        self.odom = [n.create_publisher(Odometry, t, 10) for t in ('trailer/odom', 'tractor/odom')]
+        self.traj = n.create_publisher(MultiDOFJointTrajectory, 'reference/trajectory',
+                                       LATCHED_QOS)
+        self.path = n.create_publisher(PathMsg, 'plan', 10)
+        if name == 'flatness_controller':  # (as the controller: trajectory_publisher's plans
+            # start once it subscribes)
+            n.create_subscription(MultiDOFJointTrajectory, 'reference/trajectory',
+                                  lambda m: None, LATCHED_QOS, raw=True)
+        self.arrivals_of = ''  # (a topic: only its messages count)
+        for msg_type, topic in ((Twist, 'cmd_vel'), (Odometry, 'reference/odom')):
+            n.create_subscription(msg_type, topic, lambda m, t=topic: self._arrived(t), 10)
+        n.create_timer(PERIOD, self._publish)
+
+    def _arrived(self, topic: str) -> None:
+        if not self.arrivals_of or topic == self.arrivals_of:
+            self.arrivals.append(time.monotonic())
+
+    def _publish(self) -> None:
+        now = self.node.get_clock().now().nanoseconds
+        for i, pub in enumerate(self.odom):
+            pub.publish(make_odometry(ns_to_time(now), 'odom',
+                                      'trailer_link' if i == 0 else 'base_link',
+                                      -0.5 * i, 0.0, 0.0, 0.0, 0.0))
+
+    def spin(self, seconds: float) -> None:
+        """Spin for ``seconds`` of steady time."""
+        end = time.monotonic() + seconds
+        while time.monotonic() < end:
+            self.ex.spin_once(timeout_sec=0.005)
+
+    def wait_for(self, what: Any, timeout: float = 20.0) -> bool:
+        """Spin until ``what()`` holds (or timeout s)."""
+        end = time.monotonic() + timeout
+        while time.monotonic() < end:
+            if what():
+                return True
+            self.ex.spin_once(timeout_sec=0.01)
+        return False
+
+    def largest_gap(self, since: float) -> float:
+        """Largest gap (s) between arrivals after ``since`` (steady)."""
+        t = np.array([a for a in self.arrivals if a >= since])
+        return float(np.diff(t).max()) if len(t) > 1 else math.inf
+
+    def close(self) -> None:
+        """Destroy the probe."""
+        self.node.destroy_node()
+        self.ex.shutdown()
+        rclpy.shutdown(context=self.ctx)
+
+
+def big_plan(now_ns: int) -> bytes:
+    """Return a 100 001-knot plan (1000 s, 100 m) starting 1 s after ``now_ns``."""
+    ref = CubicSCurve((0.0, 0.0), (100.0, 0.0), 1000.0)
+    return plan_bytes(plan_arrays(ref, 100.0, 0.5), now_ns + 1_000_000_000, 'odom')
+
+
+def big_path(n: int = 100_000) -> bytes:
+    """Return an ``n``-pose path along x from the trailer, every 0.01 m."""
+    poses = np.zeros((n, 7))
+    poses[:, 0] = np.arange(n) * 0.01
+    poses[:, 6] = 1.0
+    return encode_path(0, 'odom', [0] * n, poses)
+
+
+def run_case(case: str) -> Dict[str, Any]:
+    """Run one case of the module docstring; return its numbers."""
+    # (for trajectory_publisher the probe plays the controller: its plans start once it
+    # subscribes, controller_node)
+    probe = Probe('flatness_controller' if case == 'path' else 'big_input_probe')
+    proc = None
+    try:
+        others = []
+        if case.startswith('path'):
+            proc = node_process('trajectory_publisher', 'path_topic:=plan')
+            if case == 'path-chain':
+                others.append(node_process('flatness_controller', 'controller:=flat'))
+                probe.arrivals_of = 'cmd_vel'
+            raw = big_path()
+            send = (lambda: probe.path.publish(raw))
+        else:
+            extra = ['max_plan_knots:=1000'] if case == 'plan-refused' else []
+            proc = node_process('flatness_controller', 'controller:=flat', *extra)
+            send = (lambda: probe.traj.publish(
+                big_plan(probe.node.get_clock().now().nanoseconds)))
+        if case.startswith('path'):  # a first, short path: the plan runs, reference/odom flows
+            probe.wait_for(lambda: probe.path.get_subscription_count() > 0, 30.0)
+            probe.spin(0.5)  # (its first odometry: the trailer's pose)
+            probe.path.publish(big_path(2_000))
+        if not probe.wait_for(lambda: len(probe.arrivals) > 50, 30.0):
+            raise RuntimeError(f"{case}: the node sent nothing: {stop(proc)['output']}")
+        t_base = time.monotonic()
+        probe.spin(3.0)
+        base = probe.largest_gap(t_base)  # (the same 3 s before: the machine's own jitter)
+        send()
+        t0 = time.monotonic()  # (after the probe's own publishing of the big message)
+        probe.spin(5.0)
+        gap = probe.largest_gap(t0)
+        send()  # a second one, and SIGINT while it is being taken
+        probe.spin(0.05)
+        t_int = time.monotonic()
+        stopped = stop(proc)
+        exit_s = time.monotonic() - t_int
+        proc = None
+        out = stopped['output']
+        return {'case': case, 'largest_gap_periods': gap / PERIOD,
+                'baseline_gap_periods': base / PERIOD,
+                'sigint_exit_s': exit_s, 'exit': stopped['exit'],
+                'traceback': stopped['traceback'],
+                'took_effect': [ln for ln in out.splitlines()
+                                if 'new trajectory' in ln or 'rejected' in ln
+                                or 'joined' in ln or 'planned in' in ln][:3]}
+    finally:
+        for p in others + ([proc] if proc is not None else []):
+            stop(p)
+        probe.close()
+
+
+def main() -> int:
+    """Print one row per case; exit 1 if a target is missed."""
+    ap = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
+    ap.add_argument('--json', action='store_true')
+    args = ap.parse_args()
+    rows = [run_case(c) for c in ('plan', 'plan-refused', 'path', 'path-chain')]
+    ok = all(r['largest_gap_periods'] <= 3.0 and r['sigint_exit_s'] <= 1.0
+             and not r['traceback'] for r in rows)
+    if args.json:
+        print(json.dumps(rows, indent=1))
+    else:
+        print('| case | largest gap / period (<= 3) | the same before the input | SIGINT to '
+              'exit s (<= 1) | exit | what the node said |')
+        print('|---|---|---|---|---|---|---|')
+        for r in rows:
+            print(f"| {r['case']} | {r['largest_gap_periods']:.2f} | "
+                  f"{r['baseline_gap_periods']:.2f} | "
+                  f"{r['sigint_exit_s']:.2f} | {r['exit']} | "
+                  f"{'; '.join(s.split(']: ')[-1] for s in r['took_effect'])} |")
+    print('targets met' if ok else 'TARGETS MISSED')
+    return 0 if ok else 1
+
+
+if __name__ == '__main__':
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+    sys.exit(main())
