@@ -518,8 +518,8 @@ def test_with_poses_from_tf_the_status_names_the_frames(ctx, executor):
     assert d.status.message.startswith('stale input: /tf odom -> trailer_link, /tf odom -> ')
 
 
-def test_a_plan_over_max_plan_knots_is_refused_by_its_count_and_the_previous_kept(ctx, executor,
-                                                                                 spin):
+def test_a_plan_over_max_plan_knots_is_refused_by_its_count(ctx, executor, spin):
+    """It is refused in one line before it is decoded; the previous plan stays."""
     node = _controller(ctx, executor, max_plan_knots=1500)
     feed = Feeder(ctx, executor)
     feed.send_plan()  # 1001 knots: taken (decoded in the thread)
