@@ -157,17 +157,14 @@ def _geometry_at(line: np.ndarray, k: int) -> Tuple[np.ndarray, float, float]:
 def _keeps_speed(curve: Curve, limits: RouteLimits, sign: float, speed: float, upto: float
                  ) -> bool:
     """Tell whether the first ``upto`` m of ``curve`` can be run at ``speed`` (m/s)."""
-    n = int(min(3000, max(300, curve.length / 0.01)))
-    pr = profile_of(curve, limits.hitch_length, sign, n)
-    near = pr.p <= upto
-    x = speed * speed
-    _, c1, c2, _ = curve.at(pr.p[near])
+    pr = profile_of(curve, limits.hitch_length, sign, int(max(300, upto / 0.01)), upto)
+    _, c1, c2, _ = curve.at(pr.p)
     kappa = (c1[:, 0] * c2[:, 1] - c1[:, 1] * c2[:, 0]) / np.hypot(c1[:, 0], c1[:, 1]) ** 3
     if np.arctan(limits.hitch_length * np.abs(kappa)).max() > 0.5 * limits.hitch_limit:
         return False
-    return bool(np.all(speed * pr.G[near] <= MARGIN * limits.v_max)
-                and np.all(speed * np.abs(pr.H[near]) <= MARGIN * limits.omega_max)
-                and np.all(x * np.abs(pr.dH[near]) <= MARGIN * limits.angular_accel_limit))
+    return bool(np.all(speed * pr.G <= MARGIN * limits.v_max)
+                and np.all(speed * np.abs(pr.H) <= MARGIN * limits.omega_max)
+                and np.all(speed * speed * np.abs(pr.dH) <= MARGIN * limits.angular_accel_limit))
 
 
 def join_segment(reference: Reference, t_join: float, path: np.ndarray, limits: RouteLimits,

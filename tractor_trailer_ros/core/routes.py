@@ -356,9 +356,10 @@ class Profile:
     dH: np.ndarray
 
 
-def profile_of(curve: Curve, d: float, sign: float, n: int) -> Profile:
-    """Evaluate G and H (and d/dp) on n points of the curve."""
-    p = np.linspace(0.0, curve.length, n)
+def profile_of(curve: Curve, d: float, sign: float, n: int, upto: Optional[float] = None
+               ) -> Profile:
+    """Evaluate G and H (and d/dp) on n points of the curve (or of its first ``upto`` m)."""
+    p = np.linspace(0.0, curve.length if upto is None else min(upto, curve.length), n)
     _, c1, c2, c3 = curve.at(p)
     speed = np.hypot(c1[:, 0], c1[:, 1])
     cross = c1[:, 0] * c2[:, 1] - c1[:, 1] * c2[:, 0]

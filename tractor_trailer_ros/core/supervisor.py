@@ -212,6 +212,11 @@ class Supervisor:
         self.braking = None
         return self.controller
 
+    @property
+    def moving(self) -> bool:
+        """Tell whether the last decision commanded motion (else the tractor is held at rest)."""
+        return max(abs(self.u_last[0]), abs(self.u_last[1])) > 1e-3
+
     def running(self, t: float) -> bool:
         """Tell whether a plan drives now (plan time t, s): started, not ended or braking."""
         return (self.reference is not None and self.controller is not None and self.started
@@ -226,7 +231,6 @@ class Supervisor:
         docstring); the line for the log is an event.
         """
         law, u = self.controller, self.u_last
-        moving = max(abs(u[0]), abs(u[1])) > 1e-3
         old = self.reference
         one_way = self.route is None or len(self.route.segments) == 1
         joins = (old is not None and law is not None and self.started and one_way
@@ -249,7 +253,7 @@ class Supervisor:
                                 f'{self._gap(old, join, reference, 0.01)})'))
             return 'joined'
         self.set_plan(reference)
-        if not moving:
+        if not self.moving:
             return 'started'
         gap = self._gap(old, join, reference)
         a = self.config.accel_limit or DEFAULT_ACCEL[0]
@@ -291,7 +295,7 @@ class Supervisor:
         tol = self.late_start_tolerance
         if not (tol > 0.0 and late > tol and math.isfinite(late)):
             return 0.0
-        if max(abs(self.u_last[0]), abs(self.u_last[1])) > 1e-3:
+        if self.moving:
             self.events.append((Level.WARN, f'the plan arrived {late:.2f} s after its start '
                                 'while the tractor moves: tracked on its own clock'))
             return 0.0
@@ -449,7 +453,7 @@ class Supervisor:
             self._fall_back(f'the {self.controller.name} law was never prepared')
         tl = t - self.segment_offset + self.law_offset  # the law's time
         if not self.started:
-            if max(abs(self.u_last[0]), abs(self.u_last[1])) > 1e-3:
+            if self.moving:
                 self.controller.take_over(tl, q, self.u_last)  # (in motion: no step)
             else:
                 self.controller.reset(tl, q)

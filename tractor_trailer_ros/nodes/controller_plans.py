@@ -4,17 +4,15 @@ The controller's one owner of the plan: taking it, publishing it as tracked, pre
 It takes ``reference/trajectory`` as bytes: the point count is read at once (more than
 ``max_plan_knots``: refused in one line), the knots are decoded in a thread (``cdr``: 10^5 knots
 in about 0.3 s, yielding to the control step), and the plan is taken at the next control step.
-It publishes the plan as tracked on ``reference/active``, and
-prepares the law (``optimal``'s plan from the measured state: seconds, in a thread with
-``plan_in_background``).
+It publishes the plan as tracked on ``reference/active`` and prepares the law (``optimal``'s
+plan from the measured state: seconds, in a thread with ``plan_in_background``).
 
 A plan that comes while another runs waits for its start, then takes over
 (``core.replan.PlanQueue``: joined in motion when it continues the running plan, as
 ``trajectory_publisher``'s re-plans do). A plan in another frame, or one that does not decode,
 is refused with a line and the previous plan stays. A plan that arrives after its start with
 the tractor at rest starts on arrival (``late_start_tolerance``); ``reference/active`` carries
-the start and the times tracked, so
-``analyze`` measures against them.
+the start and the times tracked, so ``analyze`` measures against them.
 """
 
 import threading

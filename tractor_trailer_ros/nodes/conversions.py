@@ -174,19 +174,6 @@ def trajectory_to_msg(reference: Reference, start: Time, frame_id: str, joint: s
     return deserialize_message(raw, MultiDOFJointTrajectory)
 
 
-def warm_up_plan_messages() -> None:
-    """
-    Convert a two-knot plan message for publishing once, at a node's start.
-
-    The first conversion of MultiDOFJointTrajectory in a process takes about 30 ms (7 ms after
-    for 1001 knots): done before the executor runs, it holds up no control period.
-    """
-    from rclpy.serialization import serialize_message
-    from ..core.planner import CubicSCurve
-    serialize_message(trajectory_to_msg(CubicSCurve((0.0, 0.0), (1.0, 0.0), 1.0), Time(),
-                                        '', 'trailer', 1.0, 0.5))
-
-
 def retimed_trajectory(msg: MultiDOFJointTrajectory, start_ns: int,
                        rate: float = 1.0) -> MultiDOFJointTrajectory:
     """

@@ -40,7 +40,7 @@ except ImportError:  # pragma: no cover - depends on the install
 from .common import run_node
 from .controller_intake import input_labels, Intake
 from .controller_plans import directions, PlanKeeper  # noqa: F401 - directions: re-exported
-from .conversions import make_twist, ns_to_time, warm_up_plan_messages
+from .conversions import make_twist, ns_to_time
 from .packed import PackedMessage
 from .params import declare_parameters, validated_update
 from .step_watchdog import StepWatchdog
@@ -105,7 +105,6 @@ class FlatnessControllerNode(Node):
             TwistStamped if p['cmd_stamped'] else Twist, 'cmd_vel', 10)
         self._cmd_bytes = cmd_packer(p['cmd_stamped'], p['base_frame_id'])
         self.diag_pub = self.create_publisher(DiagnosticArray, 'diagnostics', 10)
-        warm_up_plan_messages()
         self.markers = None
         if p['visualization_rate'] > 0.0 and not HAVE_MARKERS:
             log.warning('visualization_msgs is not installed: no markers')

@@ -28,7 +28,7 @@ from std_srvs.srv import Trigger
 from trajectory_msgs.msg import MultiDOFJointTrajectory
 
 from .common import LATCHED_QOS, run_node
-from .conversions import EncodedPlan, warm_up_plan_messages
+from .conversions import EncodedPlan
 from .packed import odometry_packer
 from .params import declare_parameters
 from .path_planning import Job, PathPlanner, route_limits
@@ -66,6 +66,10 @@ class TrajectoryPublisherNode(Node):
                                             self.p['corner_radius'], self.p['path_tolerance'])
             except RouteError as exc:
                 raise ValueError(f'route file {path}: {exc}') from None
+            if self.reference.duration > self.p['max_plan_duration']:
+                raise ValueError(f'route file {path}: its plan takes '
+                                 f'{self.reference.duration:.0f} s > max_plan_duration '
+                                 f"{self.p['max_plan_duration']:g} s")
             what = (f'route {path}: {len(segments)} segments, '
                     f'{self.reference.duration:.2f} s')
         else:
@@ -81,8 +85,7 @@ class TrajectoryPublisherNode(Node):
         self.start_ns: Optional[int] = None
         self._start_wanted = False  # a start waiting for the controller (controller_node)
         self.sampled = None
-        self._encoded: Optional[tuple] = None  # (reference, its plan and path messages)
-        warm_up_plan_messages()
+        self._encoded: Optional[tuple] = None  # (reference, its EncodedPlan)
         if self.reference is not None:
             self._encode()  # before the executor runs: a fleet's other vehicles are not held up
         self.odom_sub = None
