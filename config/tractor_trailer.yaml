@@ -69,6 +69,9 @@
     hitch_noise: 0.0              # noise on the hitch angle in joint_states (rad)
     odom_delay: 0.0               # publish odometry this late, stamped when measured (s)
     true_hitch_length: 0.0        # the simulated trailer's real d (m; 0 = hitch_length)
+    odom_rate: 0.0                # odometry measured at this rate (Hz; 0 = every step)
+    heading_bias: 0.0             # constant error on the reported trailer heading (rad)
+    speed_scale: 1.0              # true speed / the drive's (a wheel radius off: 1.01)
     noise_seed: 0                 # reproducible noise
 
 /**/trajectory_publisher:

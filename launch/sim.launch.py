@@ -2,7 +2,7 @@
 The simulated system: plant simulator, controller, trajectory publisher, optionally a recorder.
 
     ros2 launch tractor_trailer_ros sim.launch.py [namespace:=agv1] [controller:=flat|mpc|...]
-        [plant:=ideal|realistic|stress] [params_file:=mine.yaml] [use_sim_time:=true]
+        [plant:=ideal|realistic|stress|sensors] [params_file:=mine.yaml] [use_sim_time:=true]
         [record:=true] [route_file:=dock] [path_topic:=plan] [start_delay:=1.0]
 
 Parameters, later winning: ``config/tractor_trailer.yaml``, the plant preset's overlay

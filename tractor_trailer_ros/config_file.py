@@ -164,7 +164,7 @@ def default_params_file() -> Path:
 
 
 #: Plant presets: overlays (``config/<name>.yaml``) on the default params file.
-PRESETS = ('ideal', 'realistic', 'stress')
+PRESETS = ('ideal', 'realistic', 'stress', 'sensors')
 
 
 def preset_files(preset: str) -> List[str]:

@@ -226,3 +226,38 @@ def test_a_trailer_at_rest_beside_its_goal_backs_off_and_drives_in(reverse):
     assert approach.phase == REACHED, approach.reason
     assert approach.distance(plant.q) <= goal.tolerance
     assert approach.segments >= 2  # a back-off (forward plan) or pull-forward (reverse), then in
+
+
+def test_sensor_imperfections_rate_bias_and_wheel_scale():
+    """odom_rate: a measurement only every 1/rate s; heading_bias on theta; speed_scale."""
+    cfg = PlantConfig(odom_rate=20.0, heading_bias=0.02, speed_scale=1.01)
+    assert not cfg.ideal and PlantConfig().ideal
+    plant = Plant(np.zeros(4), 0.5, cfg)
+    got = [len(plant.measure(k * 0.01)) for k in range(20)]
+    assert got == [1, 0, 0, 0, 0] * 4  # 20 Hz of a 100 Hz loop
+    m = Plant(np.array([0.0, 0.0, 0.3, 0.3]), 0.5, cfg).measure(0.0)[0]
+    assert m.trailer[2] == pytest.approx(0.3 + 0.02) and m.tractor[2] == pytest.approx(0.3)
+    plant.advance(np.array([1.0, 0.0]), 1e-3, 1000)  # 1 s at 1 m/s, straight
+    assert plant.q[0] == pytest.approx(1.01, abs=1e-9)
+    assert plant.drive.actual[0] == pytest.approx(1.0)  # (what the wheels report)
+
+
+def test_the_observer_corrects_with_a_consistent_set_of_inputs():
+    """A new trailer pose waits for the tractor heading of its time (not the one held)."""
+    est = StateEstimator(0.5, filter_time_constant=0.05)
+    est.update(TRAILER, (0.0, 0.0, 0.0), 0.0)
+    est.update(TRACTOR, (0.5, 0.0, 0.0), 0.0)
+    est.update(TRAILER, (0.1, 0.0, 0.2), 0.05)
+    assert est.estimate_time == 0.0  # (the tractor's heading of 0.05 s has not come yet)
+    est.update(TRACTOR, (0.6, 0.0, 0.3), 0.05)
+    assert est.estimate_time == 0.05
+
+
+def test_backing_up_on_20_hz_odometry_reaches_the_goal(tmp_path):
+    """Seed 0 jackknifed (90 deg) when a held tractor heading met each new trailer pose."""
+    from tractor_trailer_ros.apps.simulate import run_scenario
+    from tractor_trailer_ros.config_file import preset_files
+    f = tmp_path / 'rate.yaml'
+    f.write_text('/**/plant_simulator:\n  ros__parameters:\n    odom_rate: 20.0\n')
+    r = run_scenario('reverse', preset_files('realistic') + [str(f)], True, 'flat', 0)
+    assert r['goal_reached'] and not r['jackknifed'] and r['max_hitch_angle'] < 0.2

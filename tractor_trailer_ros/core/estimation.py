@@ -68,6 +68,7 @@ class StateEstimator:
         self.last_u = np.zeros(2)
         self.estimate: Optional[np.ndarray] = None
         self.estimate_time = -math.inf
+        self._fresh: set = set()  # inputs updated since the observer's last correction
 
     @property
     def complete(self) -> bool:
@@ -79,8 +80,13 @@ class StateEstimator:
         if name not in self.latest:
             return
         self.latest[name] = (tuple(map(float, values)), float(stamp))
-        if name == self.primary or self.estimate is None:
+        # the observer corrects with a consistent set: each input new since the last correction
+        # (the pose with the heading of its own time; at 20 Hz a held heading is 50 ms old)
+        self._fresh.add(name)
+        if self._fresh.issuperset(self.latest) or self.estimate is None:
             self._correct()
+            if self.estimate is not None:
+                self._fresh.clear()
 
     def reconfigure(self, hitch_length: float, predict_latency: bool, max_prediction: float,
                     filter_time_constant: float, drive: Drive) -> None:

@@ -10,8 +10,10 @@ Between the command (v, omega) and model (1):
 
 Between the state and what the robot reports: Gaussian noise on the poses (``odom_noise_xy`` m
 on x and y, ``odom_noise_yaw`` rad on phi and theta) and on the hitch angle (``hitch_noise``,
-rad), and a transport delay (``odom_delay``, s): a measurement is delivered that much later,
-stamped with the time it was taken. ``noise_seed`` makes a run reproducible. Every effect is off
+rad), a transport delay (``odom_delay``, s): a measurement is delivered that much later,
+stamped with the time it was taken; measurements only every 1 / ``odom_rate`` s (0: at every
+call); a constant bias on the trailer's heading (``heading_bias``, rad); and wheels whose true
+speed is ``speed_scale`` times what the drive reports (a wheel radius off). ``noise_seed`` makes a run reproducible. Every effect is off
 at 0, so :class:`Plant` with the default :class:`PlantConfig` is exactly model (1) with RK4.
 """
 
@@ -39,6 +41,9 @@ class PlantConfig:
     hitch_noise: float = 0.0
     odom_delay: float = 0.0
     true_hitch_length: float = 0.0
+    odom_rate: float = 0.0
+    heading_bias: float = 0.0
+    speed_scale: float = 1.0
     noise_seed: int = 0
 
     def __post_init__(self) -> None:
@@ -60,7 +65,8 @@ class PlantConfig:
     @property
     def ideal(self) -> bool:
         """Tell whether every effect is off."""
-        return all(getattr(self, n) == 0 for n in PLANT_PARAMETERS if n != 'noise_seed')
+        return all(getattr(self, f.name) == f.default for f in fields(self)
+                   if f.name != 'noise_seed')
 
 
 #: Plant-model fields that are ROS parameters (``plant_simulator``; the same names).
@@ -96,15 +102,17 @@ class Plant:
         self.drive = Drive.from_config(config)
         self.rng = np.random.default_rng(config.noise_seed)
         self.pending: Deque[Measurement] = deque()
+        self._next_sample = -math.inf  # (odom_rate) when the next measurement is taken, s
 
     def advance(self, command: np.ndarray, dt: float, steps: int = 1) -> None:
         """Integrate ``steps`` steps of dt (s) with ``command`` = [v, omega] at the drive."""
         cv, cw = float(command[0]), float(command[1])
         x, y, phi, theta = (float(v) for v in self.q)
         drive, d = self.drive, self.d
+        scale = self.config.speed_scale
         for _ in range(steps):
             v, w = drive.advance(cv, cw, dt)
-            x, y, phi, theta = rk4_scalar(x, y, phi, theta, v, w, d, dt)
+            x, y, phi, theta = rk4_scalar(x, y, phi, theta, scale * v, scale * w, d, dt)
         self.q = np.array([x, y, phi, theta])
 
     def _noisy(self, sigma: float, n: int) -> np.ndarray:
@@ -121,17 +129,25 @@ class Plant:
     def measure(self, t: float) -> List[Measurement]:
         """Take a measurement stamped t (s); return every one whose delivery time has come."""
         c = self.config
+        if c.odom_rate > 0.0:
+            if t + 1e-9 < self._next_sample:
+                return self._due(t)  # (between two samples of the sensor: nothing new)
+            self._next_sample = t + 1.0 / c.odom_rate
         m = self.true_measurement(t)
         nxy = self._noisy(c.odom_noise_xy, 4)
         nyaw = self._noisy(c.odom_noise_yaw, 2)
         nh = self._noisy(c.hitch_noise, 1)
         noisy = replace(m, trailer=(m.trailer[0] + nxy[0], m.trailer[1] + nxy[1],
-                                    m.trailer[2] + nyaw[0]),
+                                    m.trailer[2] + nyaw[0] + c.heading_bias),
                         tractor=(m.tractor[0] + nxy[2], m.tractor[1] + nxy[3],
                                  m.tractor[2] + nyaw[1]),
                         hitch=m.hitch + nh[0])
         self.pending.append(noisy)
+        return self._due(t)
+
+    def _due(self, t: float) -> List[Measurement]:
+        """Return the measurements whose delivery time (stamp + odom_delay) has come by t."""
         out = []
-        while self.pending and self.pending[0].stamp + c.odom_delay <= t + 1e-12:
+        while self.pending and self.pending[0].stamp + self.config.odom_delay <= t + 1e-12:
             out.append(self.pending.popleft())
         return out
