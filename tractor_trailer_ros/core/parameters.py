@@ -241,8 +241,8 @@ SCHEMA: Tuple[Param, ...] = (
     Param('odom_rate', 0.0, 'Hz', 'odometry (and the hitch angle) measured at this rate, below '
           'the control rate as real encoders and diff_drive_controller (50 Hz) report; 0 = every '
           'plant step of the publishing rate', _P, (0.0, 10000.0)),
-    Param('heading_bias', 0.0, 'rad', "a constant error on the reported trailer heading (a "
-          "compass or localisation offset)", _P, (-0.5, 0.5)),
+    Param('heading_bias', 0.0, 'rad', 'a constant error on the reported trailer heading (a '
+          'compass or localisation offset)', _P, (-0.5, 0.5)),
     Param('speed_scale', 1.0, '', 'the true speed over the one the drive reports (a wheel radius '
           '1 % off: 1.01)', _P, (0.5, 2.0)),
     Param('noise_seed', 0, '', 'seed of the noise (reproducible runs)', _P, (0, 2 ** 31 - 1)),

@@ -13,8 +13,9 @@ on x and y, ``odom_noise_yaw`` rad on phi and theta) and on the hitch angle (``h
 rad), a transport delay (``odom_delay``, s): a measurement is delivered that much later,
 stamped with the time it was taken; measurements only every 1 / ``odom_rate`` s (0: at every
 call); a constant bias on the trailer's heading (``heading_bias``, rad); and wheels whose true
-speed is ``speed_scale`` times what the drive reports (a wheel radius off). ``noise_seed`` makes a run reproducible. Every effect is off
-at 0, so :class:`Plant` with the default :class:`PlantConfig` is exactly model (1) with RK4.
+speed is ``speed_scale`` times what the drive reports (a wheel radius off). ``noise_seed``
+makes a run reproducible. Every effect is off at its default (0, or 1 for ``speed_scale``), so
+:class:`Plant` with the default :class:`PlantConfig` is exactly model (1) with RK4.
 """
 
 from collections import deque
