@@ -133,7 +133,9 @@ class Plant:
         if c.odom_rate > 0.0:
             if t + 1e-9 < self._next_sample:
                 return self._due(t)  # (between two samples of the sensor: nothing new)
-            self._next_sample = t + 1.0 / c.odom_rate
+            period = 1.0 / c.odom_rate  # (on its own grid: a caller's jitter keeps the rate)
+            nxt = self._next_sample + period
+            self._next_sample = nxt if t < nxt <= t + period else t + period
         m = self.true_measurement(t)
         nxy = self._noisy(c.odom_noise_xy, 4)
         nyaw = self._noisy(c.odom_noise_yaw, 2)
