@@ -299,3 +299,25 @@ def test_the_hand_over_to_the_flat_tracker_is_logged_and_forward_plans_keep_the_
     assert law.name == 'flat'
     assert any('the paper law does not back a trailer' in line for _, line in sup.take_events())
     assert sup.set_plan(CubicSCurve((0.0, 0.0), (5.0, 0.0), 10.0)).name == 'paper'
+
+
+def test_backing_up_towards_a_jackknife_stops_and_straightens_the_hitch_first():
+    """Rule 7 on a prediction: the tractor stops and turns before beta passes the limit."""
+    import math as _m
+    from tractor_trailer_ros.core.controllers import ControllerConfig as _C
+    from tractor_trailer_ros.core.planner import CubicSCurve
+    from tractor_trailer_ros.core.supervisor import (RESUME_HITCH, SafetyLimits as _L,
+                                                     Supervisor as _S)
+    cfg = _C(controller='flat', accel_limit=1.0, drive_lag=0.05)
+    sup = _S(cfg, _L(), ('trailer/odom',))
+    sup.set_plan(CubicSCurve((0.0, 0.0), (-3.0, -1.0), 10.0, reverse=True))
+    sup.received_input('trailer/odom', 0.0)
+    sup.started, sup.u_last = True, (-0.5, 0.0)  # backing at 0.5 m/s
+    beta = _m.radians(80.0)  # below jackknife_limit (88 deg), growing at 0.98 rad/s
+    d = sup.decide(0.0, 1.0, np.array([0.0, 0.0, beta, 0.0]))
+    assert d.v == 0.0 and d.omega < 0.0 and 'straightening' in d.status.message
+    assert sup.counts['hitch_stops'] == 1 and sup.counts['jackknifes'] == 0
+    d = sup.decide(0.0, 1.01, np.array([0.0, 0.0, RESUME_HITCH + 0.1, 0.0]))
+    assert d.v == 0.0 and d.omega < 0.0  # (until below RESUME_HITCH)
+    d = sup.decide(0.0, 1.02, np.array([0.0, 0.0, RESUME_HITCH - 0.1, 0.0]))
+    assert 'straightening' not in d.status.message and not sup.straightening

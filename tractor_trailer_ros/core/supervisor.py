@@ -14,6 +14,8 @@ time, simulated or not). The rules, in order (README, "Safety behaviour"):
 5. after its end, with ``goal_tolerance`` 0 -> zero, OK    "finished"
 6. a non-finite state                       -> zero, ERROR "non-finite state"
 7. |phi - theta| > ``jackknife_limit``      -> zero, ERROR "jackknife: ..."
+   backing up, it would pass that before    -> v = 0 and a turn towards the trailer until
+   the drive could stop (``_hitch_ahead``)     |beta| < RESUME_HITCH, WARN "straightening"
 8. after the plan's end, K not yet within   -> the approach's command, OK "approaching the
    ``goal_tolerance`` of the goal              goal" (``core.goal``); within it: zero, OK "goal
                                                reached"; not within ``finish_timeout``: zero,
@@ -52,6 +54,12 @@ from .parameters import CONTROLLER, default
 from .planner import Reference
 from .replan import continues, Shifted
 from .timescale import fit_rate, TimeScaled
+
+
+#: Straightening a hitch (rule 7): the law resumes below this |beta| (rad), turning at this gain
+#: (1/s, omega = -gain beta, within omega_max).
+RESUME_HITCH = math.radians(30.0)
+STRAIGHTEN_GAIN = 2.0
 
 
 class Level(enum.IntEnum):
@@ -150,12 +158,14 @@ class Supervisor:
         #: Law time - plan time (s): a law that joined a new plan keeps its own clock.
         self.law_offset = 0.0
         self.braking: Optional[Tuple[float, str]] = None  # (steady time at rest, why)
+        self.straightening = False  # stopped backing up, turning the hitch straight
         self._shift = 0.0  # s to move the plan's start by (after braking)
         self.status = WAITING_PLAN
         self.last_decision = -math.inf
         self.events: List[Tuple[Level, str]] = []
         self.counts = {'commands': 0, 'saturated': 0, 'rejected_inputs': 0, 'stale': 0,
-                       'non_finite_commands': 0, 'jackknifes': 0, 'watchdog': 0}
+                       'non_finite_commands': 0, 'jackknifes': 0, 'hitch_stops': 0,
+                       'watchdog': 0}
 
     # -- intake ----------------------------------------------------------------------------
     def received_input(self, name: str, now: float) -> None:
@@ -210,6 +220,7 @@ class Supervisor:
         self.preparing = False
         self.law_offset = 0.0
         self.braking = None
+        self.straightening = False
         return self.controller
 
     @property
@@ -444,6 +455,9 @@ class Supervisor:
             return self._zero(Status(Level.ERROR, f'jackknife: |phi - theta| = {abs(beta):.3f} '
                                      f'rad > jackknife_limit {self.limits.jackknife_limit:.3f} '
                                      'rad'))
+        straighten = self._straighten(beta)
+        if straighten is not None:
+            return straighten
         if finished:
             return self._approach(t, q)
         if self.route is not None:
@@ -473,6 +487,52 @@ class Supervisor:
         else:
             self.status = TRACKING
         return Decision(cmd.v, cmd.omega, self.status, cmd)
+
+    def _straighten(self, beta: float) -> Optional[Decision]:
+        """
+        Backing up with the hitch about to pass ``jackknife_limit``: stop and straighten it.
+
+        The tractor brakes to rest and turns towards the trailer (at rest beta' = omega), until
+        |beta| is below ``RESUME_HITCH``; then the law takes over again from there. None while
+        there is nothing to do.
+        """
+        if self.straightening:
+            if abs(beta) < RESUME_HITCH:
+                self.straightening = False
+                self.started = False  # (the law takes over from the command in force)
+                self.events.append((Level.WARN, f'hitch straightened to {abs(beta):.2f} rad: '
+                                    'tracking again'))
+                return None
+        else:
+            ahead, within = self._hitch_ahead(beta)
+            if abs(ahead) <= self.limits.jackknife_limit:
+                return None
+            self.straightening = True
+            self.counts['hitch_stops'] += 1
+            self.events.append((Level.ERROR, f'backing up, |phi - theta| = {abs(beta):.3f} rad '
+                                'would pass jackknife_limit '
+                                f'{self.limits.jackknife_limit:.3f} rad within the '
+                                f'{within:.2f} s the drive takes to stop: stopping to '
+                                'straighten the hitch'))
+        w = -math.copysign(min(self.config.omega_max, STRAIGHTEN_GAIN * abs(beta)), beta)
+        self.status = Status(Level.WARN, 'straightening the hitch (stopped backing up)')
+        return Decision(0.0, w, self.status)
+
+    def _hitch_ahead(self, beta: float) -> Tuple[float, float]:
+        """
+        Predict beta (rad) when the tractor could be at rest (s), under the command in force.
+
+        Backing up, beta' = omega - v sin(beta) / d grows by itself: measured alone, the hitch
+        is at the limit before a stop there takes effect (a 20 Hz sensor, the drive's braking).
+        Forward the swing is restoring: beta as it is.
+        """
+        v, w = self.u_last
+        if v >= 0.0:
+            return beta, 0.0
+        cfg = self.config
+        within = abs(v) / (cfg.accel_limit or DEFAULT_ACCEL[0]) + cfg.drive_lag + cfg.dt
+        rate = w - v * math.sin(beta) / cfg.hitch_length
+        return beta + rate * within, within
 
     def _end_status(self) -> Status:
         a = self.approach
