@@ -321,3 +321,18 @@ def test_backing_up_towards_a_jackknife_stops_and_straightens_the_hitch_first():
     assert d.v == 0.0 and d.omega < 0.0  # (until below RESUME_HITCH)
     d = sup.decide(0.0, 1.02, np.array([0.0, 0.0, RESUME_HITCH - 0.1, 0.0]))
     assert 'straightening' not in d.status.message and not sup.straightening
+
+
+def test_the_goal_approach_keeps_the_plans_hitch_and_never_drives_a_miss_wider():
+    from tractor_trailer_ros.core.controllers import ControllerConfig as _C, make_controller
+    from tractor_trailer_ros.core.goal import FAILED, GoalApproach, GoalConfig, WORSE_HITCH
+    from tractor_trailer_ros.core.planner import CubicSCurve
+    plan = CubicSCurve((0.0, 0.0), (-3.0, 0.0), 10.0, reverse=True)  # straight: beta = 0
+    cfg = _C(controller='flat')
+    a = GoalApproach(plan, cfg, GoalConfig(tolerance=0.05), make_controller)
+    assert abs(a.config.hitch_limit - 2.0 * WORSE_HITCH) < 1e-12
+    a.step(10.0, np.array([-2.8, 0.0, 0.0, 0.0]))  # (at rest first)
+    cmd, phase = a.step(10.2, np.array([-2.8, 0.0, 0.0, 0.0]))  # 0.2 m short: drive in
+    assert cmd is not None and a.heading_in == pytest.approx(0.2)
+    cmd, phase = a.step(10.21, np.array([-2.6, 0.0, 0.0, 0.0]))  # 0.4 m: wider, stop
+    assert cmd is None and phase == FAILED and 'farther' in a.reason

@@ -14,9 +14,12 @@ brought to rest (the drive's lag and limits included). Each segment is timed fro
 a gentle speed and the drive's acceleration. It gives up, with the reason, when the trailer has
 overshot G (going back past the goal is a route plan's job, not a terminal correction's), stopped
 beside it once more after its back-offs, or longer than ``timeout`` (s) after the end of the
-plan.
+plan. It does not make a miss worse: on a segment towards G it stops when K gets farther from G
+than when the segment began (by more than ``tolerance``), and its segments keep the hitch within
+the largest angle the plan itself used (``WORSE_HITCH`` more, within ``hitch_limit``).
 """
 
+import dataclasses
 from dataclasses import dataclass
 import math
 from typing import Any, Callable, Dict, Optional, Tuple
@@ -31,6 +34,8 @@ from .planner import CubicSCurve, Reference
 APPROACHING, REACHED, FAILED = 'approaching', 'reached', 'failed'
 #: Straight back-offs a forward plan may make when it stopped beside its goal.
 MAX_BACKOFFS = 2
+#: The approach keeps |phi - theta| within the plan's largest plus this (rad).
+WORSE_HITCH = math.radians(10.0)
 
 
 @dataclass(frozen=True)
@@ -82,6 +87,13 @@ class GoalApproach:
         self.reason = ''  # why the goal cannot be reached
         self.backoffs = 0
         self.t_last: Optional[float] = None
+        self.heading_in: Optional[float] = None  # |K - G| (m) as a segment towards G began
+        # its segments' hitch limit: what the plan itself asked, and a margin
+        d = config.hitch_length
+        worst = max(abs(s.phi - s.theta) for s in (
+            plan.state(float(t), d) for t in np.linspace(0.0, plan.duration, 101)))
+        self.config = dataclasses.replace(config, hitch_limit=min(
+            config.hitch_limit, max(worst + WORSE_HITCH, 2.0 * WORSE_HITCH)))
 
     def distance(self, q: np.ndarray) -> float:
         """Return |K - G| (m)."""
@@ -104,6 +116,8 @@ class GoalApproach:
         reverse = self.plan.reverse
         too_close = remaining < 0.5 * tol or (
             self.plan.reverse and abs(lateral) > 0.5 * tol and remaining < 4.0 * abs(lateral))
+        # (a back-off moves away from G by design; a segment towards G must not)
+        self.heading_in = None if too_close else self.distance(q)
         if too_close:
             back = max(self.goal.back_off, 6.0 * abs(lateral))
             if self.plan.reverse:
@@ -152,6 +166,12 @@ class GoalApproach:
         if self.phase != APPROACHING:
             return None, self.phase
         self.error = self.distance(q)
+        if self.heading_in is not None and self.error > self.heading_in + max(
+                self.goal.tolerance, 0.02):
+            self.phase = FAILED
+            self.reason = (f'driving in, K got farther from the goal than '
+                           f'{self.heading_in:.3f} m: stopped')
+            return None, self.phase
         if t - self.t_end > self.goal.timeout:
             self.phase = FAILED
             return None, self.phase
