@@ -15,8 +15,11 @@ of ``trajectory_publisher``). Cases:
   ``cmd_vel`` is measured.
 
 Printed per case: the largest gap between two of the measured messages in the 5 s after the
-big input, as a ratio to the node's period (target <= 3), and the time from SIGINT (sent to the
-node under test while a second big input is being taken) to its exit (target <= 1 s).
+big input, as a ratio to the node's period (target <= 3), the same gap in the 3 s before (the
+machine's and the transport's own jitter), the controller's own count of control steps more
+than two periods late (its diagnostics: what the tractor's drive sees, transport aside), and
+the time from SIGINT (sent to the node under test while a second big input is being taken) to
+its exit (target <= 1 s).
 
     python bench/big_inputs.py [--json]
 """
@@ -29,6 +32,7 @@ import sys
 import time
 from typing import Any, Dict, List
 
+from diagnostic_msgs.msg import DiagnosticArray
 from faults import node_process, stop  # (bench/faults.py: a node as its own process)
 from geometry_msgs.msg import Twist
 from nav_msgs.msg import Odometry
@@ -67,9 +71,17 @@ class Probe:
             n.create_subscription(MultiDOFJointTrajectory, 'reference/trajectory',
                                   lambda m: None, LATCHED_QOS, raw=True)
         self.arrivals_of = ''  # (a topic: only its messages count)
+        self.missed = -1  # the controller's own count of late control steps (diagnostics)
+        n.create_subscription(DiagnosticArray, 'diagnostics', self._diagnostics, 10)
         for msg_type, topic in ((Twist, 'cmd_vel'), (Odometry, 'reference/odom')):
             n.create_subscription(msg_type, topic, lambda m, t=topic: self._arrived(t), 10)
         n.create_timer(PERIOD, self._publish)
+
+    def _diagnostics(self, msg: DiagnosticArray) -> None:
+        for st in msg.status:
+            for kv in st.values:
+                if kv.key == 'missed_periods':
+                    self.missed = int(kv.value)
 
     def _arrived(self, topic: str) -> None:
         if not self.arrivals_of or topic == self.arrivals_of:
@@ -152,10 +164,12 @@ def run_case(case: str) -> Dict[str, Any]:
         t_base = time.monotonic()
         probe.spin(3.0)
         base = probe.largest_gap(t_base)  # (the same 3 s before: the machine's own jitter)
+        missed0 = probe.missed
         send()
         t0 = time.monotonic()  # (after the probe's own publishing of the big message)
         probe.spin(5.0)
         gap = probe.largest_gap(t0)
+        missed = probe.missed - missed0 if missed0 >= 0 else None
         send()  # a second one, and SIGINT while it is being taken
         probe.spin(0.05)
         t_int = time.monotonic()
@@ -164,7 +178,7 @@ def run_case(case: str) -> Dict[str, Any]:
         proc = None
         out = stopped['output']
         return {'case': case, 'largest_gap_periods': gap / PERIOD,
-                'baseline_gap_periods': base / PERIOD,
+                'baseline_gap_periods': base / PERIOD, 'missed_periods': missed,
                 'sigint_exit_s': exit_s, 'exit': stopped['exit'],
                 'traceback': stopped['traceback'],
                 'took_effect': [ln for ln in out.splitlines()
@@ -187,12 +201,14 @@ def main() -> int:
     if args.json:
         print(json.dumps(rows, indent=1))
     else:
-        print('| case | largest gap / period (<= 3) | the same before the input | SIGINT to '
-              'exit s (<= 1) | exit | what the node said |')
-        print('|---|---|---|---|---|---|---|')
+        print('| case | largest gap / period (<= 3) | the same before the input | control '
+              "steps late > 2 periods (the controller's count) | SIGINT to exit s (<= 1) | exit "
+              '| what the node said |')
+        print('|---|---|---|---|---|---|---|---|')
         for r in rows:
             print(f"| {r['case']} | {r['largest_gap_periods']:.2f} | "
                   f"{r['baseline_gap_periods']:.2f} | "
+                  f"{'-' if r['missed_periods'] is None else r['missed_periods']} | "
                   f"{r['sigint_exit_s']:.2f} | {r['exit']} | "
                   f"{'; '.join(s.split(']: ')[-1] for s in r['took_effect'])} |")
     print('targets met' if ok else 'TARGETS MISSED')

@@ -6,13 +6,15 @@ for K (a 24 m sweep, forward, or backing 12 m for ``reverse``), and at every re-
 path moved 0.2-1 m sideways and ahead (random, per seed). Each new path is joined onto the plan
 that runs, ``lead`` s ahead (``core.replan.join_segment``), as ``trajectory_publisher`` does,
 and the controller hands over as the node does (``core.replan.PlanQueue``). Core: the supervised
-loop on the realistic preset (drive limits, lag, noise, delay). Printed per law and period:
-max |phi - theta| at the plant step against hitch_limit, the goal error, the largest gap
-between two changes of the command's source (a new plan never leaves a period without one),
-braking stops and jackknifes.
+loop on the realistic preset (drive limits, lag, noise, delay); ``--ros``: the three nodes as
+processes on the wall clock with the realistic preset, a probe sending the paths
+(``ros_run``). Printed per law and period: max |phi - theta| (at the plant step; over ROS on the
+plant's ``joint_states``) against hitch_limit, the goal error, plans joined in motion and
+braking stops, jackknifes, the largest step of the command between two plant steps (core) and
+the largest gap between two ``cmd_vel`` messages (over ROS).
 
     python bench/replan.py [--laws paper,flat,mpc] [--periods 0.3,1.0] [--seeds 3]
-        [--first-seed 100] [--direction forward|reverse|both] [--json FILE]
+        [--first-seed 100] [--direction forward|reverse|both] [--ros] [--json FILE]
 """
 
 import argparse
@@ -40,6 +42,12 @@ def base_path(direction: str) -> np.ndarray:
         return np.stack([xs, 1.5 * (1.0 - np.cos(xs * math.pi / 12.0))], axis=1)
     xs = np.linspace(0.0, 24.0, 241)
     return np.stack([xs, 2.5 * np.sin(xs * math.pi / 12.0)], axis=1)
+
+
+def start_heading(path: np.ndarray, direction: str) -> float:
+    """Return the trailer's heading (rad) at rest at the path's start, straight along it."""
+    motion = path[1] - path[0]
+    return math.atan2(motion[1], motion[0]) + (math.pi if direction == 'reverse' else 0.0)
 
 
 class Replanner:
@@ -88,8 +96,7 @@ def run(law: str, period: float, seed: int, direction: str) -> Dict[str, Any]:
     seg = parse_route({'segments': [{'direction': direction, 'waypoints': path.tolist()}]})[1]
     first = plan_route(seg, limits)
     replanner = Replanner(path, limits, period, seed)
-    motion = path[1] - path[0]
-    heading = math.atan2(motion[1], motion[0]) + (math.pi if direction == 'reverse' else 0.0)
+    heading = start_heading(path, direction)
     q0 = np.array([path[0][0], path[0][1], heading, heading])
     plant = PlantConfig.from_params(load_layers(files, PLANT), noise_seed=seed)
     safety = SafetyLimits(ctl['input_timeout'], ctl['jackknife_limit'])
@@ -107,7 +114,104 @@ def run(law: str, period: float, seed: int, direction: str) -> Dict[str, Any]:
             'plans': replanner.sent, 'refused': replanner.refused, 'status': o.status,
             'joined': o.plan_switches['joined'], 'braking': o.plan_switches['braking'],
             'max_dv': float(np.abs(np.diff(res.v)).max()),
-            'max_dw': float(np.abs(np.diff(res.omega)).max())}
+            'max_dw': float(np.abs(np.diff(res.omega)).max()), 'largest_cmd_gap_s': cfg.dt}
+
+
+def ros_run(law: str, period: float, seed: int, direction: str) -> Dict[str, Any]:
+    """
+    The same over ROS: trajectory_publisher (``path_topic``), the controller and the plant as
+    three processes on the realistic preset, a probe here sending the moved paths.
+
+    Measured: max |phi - theta| on the plant's ``joint_states`` (the true hitch angle, with its
+    noise), the goal error (K on ``trailer/odom`` against the last path's end), the largest gap
+    between two ``cmd_vel`` messages, and what the controller said of each plan.
+    """
+    import subprocess
+    import time
+    from faults import stop
+    from nav_msgs.msg import Odometry, Path as PathMsg
+    import rclpy
+    from rclpy.context import Context
+    from rclpy.executors import SingleThreadedExecutor
+    from sensor_msgs.msg import JointState
+    from diagnostic_msgs.msg import DiagnosticArray
+    from geometry_msgs.msg import Twist
+    from tractor_trailer_ros.cdr import encode_path
+    files = preset_files('realistic')
+    heading = start_heading(base_path(direction), direction)
+    args = ['--ros-args'] + [a for f in files for a in ('--params-file', f)]
+    extra = {'trajectory_publisher': ['-p', 'path_topic:=plan', '-p',
+                                      f'path_direction:={direction}'],
+             'flatness_controller': ['-p', f'controller:={law}'],
+             'plant_simulator': ['-p', f'initial_state:=[0.0, 0.0, {heading}, {heading}]']}
+    procs = [subprocess.Popen([sys.executable, '-m', f'tractor_trailer_ros.nodes.{n}'] + args
+                              + extra[n], stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+                              text=True) for n in extra]
+    ctx = Context()
+    rclpy.init(context=ctx)
+    node = rclpy.create_node('replan_probe', context=ctx)
+    ex = SingleThreadedExecutor(context=ctx)
+    ex.add_node(node)
+    got: Dict[str, Any] = {'cmd': [], 'beta': 0.0, 'pose': None, 'status': ''}
+    node.create_subscription(DiagnosticArray, 'diagnostics', lambda m: got.__setitem__(
+        'status', m.status[0].message if m.status else ''), 10)
+    node.create_subscription(Twist, 'cmd_vel', lambda m: got['cmd'].append(time.monotonic()), 10)
+    node.create_subscription(JointState, 'joint_states', lambda m: got.__setitem__(
+        'beta', max(got['beta'], abs(m.position[0]) if m.position else 0.0)), 10)
+    node.create_subscription(Odometry, 'trailer/odom', lambda m: got.__setitem__(
+        'pose', (m.pose.pose.position.x, m.pose.pose.position.y)), 10)
+    paths = node.create_publisher(PathMsg, 'plan', 10)
+    rng = np.random.default_rng(seed)
+    base = base_path(direction)
+    u = (base[-1] - base[0]) / np.hypot(*(base[-1] - base[0]))
+    normal = np.array([-u[1], u[0]])
+
+    def send(pts: np.ndarray) -> None:
+        poses = np.zeros((len(pts), 7))
+        poses[:, :2], poses[:, 6] = pts, 1.0
+        paths.publish(encode_path(0, 'odom', [0] * len(pts), poses))
+
+    def spin_until(what: Any, timeout: float) -> bool:
+        end = time.monotonic() + timeout
+        while time.monotonic() < end:
+            if what():
+                return True
+            ex.spin_once(timeout_sec=0.01)
+        return False
+
+    try:
+        if not spin_until(lambda: got['pose'] is not None and paths.get_subscription_count()
+                          > 0 and len(got['cmd']) > 20, 60.0):
+            raise RuntimeError('the three processes did not come up')
+        send(base)
+        last = base
+        t0 = time.monotonic()
+        sent = 0
+        while time.monotonic() - t0 < 12.0:
+            spin_until(lambda: False, period)
+            last = base + rng.uniform(0.2, 1.0) * rng.choice([-1.0, 1.0]) * normal \
+                + rng.uniform(0.0, 0.5) * u
+            send(last)
+            sent += 1
+        goal = last[-1]
+        spin_until(lambda: got['status'].startswith(('goal', 'jackknife')), 60.0)
+        spin_until(lambda: False, 1.0)  # (settled)
+        cmds = np.array(got['cmd'])
+        gap = float(np.diff(cmds[cmds > t0]).max())
+        err = float(np.hypot(*(np.asarray(got['pose']) - goal)))
+    finally:
+        outs = [stop(p)['output'] for p in procs]
+        node.destroy_node()
+        ex.shutdown()
+        rclpy.shutdown(context=ctx)
+    ctl = outs[1]
+    return {'law': law, 'period': period, 'seed': seed, 'direction': direction,
+            'max_hitch_deg': math.degrees(got['beta']), 'hitch_limit_deg': 85.0,
+            'goal_error': err, 'goal_reached': err <= 0.05, 'jackknifed': 'jackknife' in ctl,
+            'plans': sent, 'refused': outs[0].count('refused'),
+            'joined': ctl.count('joined in motion'), 'braking': ctl.count('braking to rest'),
+            'largest_cmd_gap_s': gap, 'status': got['status'], 'max_dv': math.nan,
+            'max_dw': math.nan}
 
 
 def main(argv: Optional[List[str]] = None) -> int:
@@ -119,14 +223,16 @@ def main(argv: Optional[List[str]] = None) -> int:
     ap.add_argument('--first-seed', type=int, default=100)
     ap.add_argument('--direction', default='both', choices=('forward', 'reverse', 'both'))
     ap.add_argument('--json', help='write every run here')
+    ap.add_argument('--ros', action='store_true', help='over ROS, three processes (wall clock)')
     a = ap.parse_args(argv)
     dirs = ('forward', 'reverse') if a.direction == 'both' else (a.direction,)
-    rows = [run(law, float(p), s, d) for law in a.laws.split(',') for p in a.periods.split(',')
+    one = ros_run if a.ros else run
+    rows = [one(law, float(p), s, d) for law in a.laws.split(',') for p in a.periods.split(',')
             for d in dirs for s in range(a.first_seed, a.first_seed + a.seeds)]
     print('| law | period s | direction | runs | max abs(phi-theta) deg (limit) | worst goal '
           'error m | goals | jackknifes | plans sent / refused | joined / braked | '
-          'max step of v, omega per ms |')
-    print('|---|---|---|---|---|---|---|---|---|---|---|')
+          'max step of v, omega per ms | largest cmd_vel gap s |')
+    print('|---|---|---|---|---|---|---|---|---|---|---|---|')
     ok = True
     for law in a.laws.split(','):
         for p in a.periods.split(','):
@@ -142,7 +248,8 @@ def main(argv: Optional[List[str]] = None) -> int:
                       f"{max(r['goal_error'] for r in rs):.3f} | {goals}/{len(rs)} | {jk} | "
                       f"{sum(r['plans'] for r in rs)} / {sum(r['refused'] for r in rs)} | "
                       f"{sum(r['joined'] for r in rs)} / {sum(r['braking'] for r in rs)} | "
-                      f"{max(r['max_dv'] for r in rs):.4f}, {max(r['max_dw'] for r in rs):.4f} |")
+                      f"{max(r['max_dv'] for r in rs):.4f}, {max(r['max_dw'] for r in rs):.4f} | "
+                      f"{max(r.get('largest_cmd_gap_s', math.nan) for r in rs):.3f} |")
     if a.json:
         with open(a.json, 'w') as fh:
             json.dump(rows, fh, indent=1)
