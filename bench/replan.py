@@ -119,8 +119,10 @@ def run(law: str, period: float, seed: int, direction: str) -> Dict[str, Any]:
 
 def ros_run(law: str, period: float, seed: int, direction: str) -> Dict[str, Any]:
     """
-    The same over ROS: trajectory_publisher (``path_topic``), the controller and the plant as
-    three processes on the realistic preset, a probe here sending the moved paths.
+    Run the same over ROS: the three nodes as processes, a probe here sending the paths.
+
+    trajectory_publisher (``path_topic``), the controller and the plant on the realistic
+    preset, on the wall clock.
 
     Measured: max |phi - theta| on the plant's ``joint_states`` (the true hitch angle, with its
     noise), the goal error (K on ``trailer/odom`` against the last path's end), the largest gap
