@@ -219,3 +219,11 @@ def test_unprepared_and_asynchronous_the_flat_tracker_bridges_the_first_solve():
     law.step(cfg.dt, sc.q0, sc.reference.sample(cfg.dt))
     assert not law.using_fallback and law.stats['solves'] == 1
     assert law.take_notes() == [(False, 'mpc: solving again, the mpc law drives')]
+
+
+def test_the_hitch_stays_within_hitch_limit_at_every_plant_step_not_only_at_the_nodes():
+    """The paper scenario from rest on the ideal plant: main reached 85.6 deg (limit 85)."""
+    from tractor_trailer_ros.apps.simulate import run_scenario
+    from tractor_trailer_ros.config_file import preset_files
+    r = run_scenario('paper', preset_files('ideal'), True, 'mpc')
+    assert r['goal_reached'] and r['max_hitch_angle'] <= ControllerConfig().hitch_limit

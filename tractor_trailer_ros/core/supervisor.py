@@ -530,7 +530,9 @@ class Supervisor:
         if v >= 0.0:
             return beta, 0.0
         cfg = self.config
-        within = abs(v) / (cfg.accel_limit or DEFAULT_ACCEL[0]) + cfg.drive_lag + cfg.dt
+        # (an ideal drive, accel_limit 0, stops within the period)
+        brake = abs(v) / cfg.accel_limit if cfg.accel_limit > 0.0 else 0.0
+        within = brake + cfg.drive_lag + cfg.dt
         rate = w - v * math.sin(beta) / cfg.hitch_length
         return beta + rate * within, within
 

@@ -33,15 +33,19 @@ from ..planner import FlatSample, Reference
 MAX_AGE_PERIODS = 10
 #: The solver thread's niceness (Linux: per thread), above the node's own.
 SOLVER_NICENESS = 5
-#: The hitch guard (``limit_omega``) acts this far (rad) beyond hitch_limit, as a backstop.
-GUARD_MARGIN = math.radians(2.0)
+#: The problem keeps the hitch this far (rad) inside hitch_limit at its nodes, so that between
+#: them (it is sampled at mpc_step) the plant stays within it; the hitch guard (``limit_omega``)
+#: holds hitch_limit itself at every period, as a backstop.
+NODE_MARGIN = math.radians(1.0)
+GUARD_MARGIN = 0.0
 
 
 def settings_of(config: ControllerConfig) -> Any:
     """Return the ``core.mpc_problem.MpcSettings`` of a configuration."""
     from ..mpc_problem import MpcSettings
     step = max(1, round(config.mpc_step / config.dt)) * config.dt
-    return MpcSettings(config.hitch_length, config.v_max, config.omega_max, config.hitch_limit,
+    return MpcSettings(config.hitch_length, config.v_max, config.omega_max,
+                       config.hitch_limit - NODE_MARGIN,
                        config.accel_limit, config.angular_accel_limit, config.drive_lag,
                        horizon=config.mpc_horizon, step=step, dt=config.dt,
                        solver=config.mpc_solver)
