@@ -227,3 +227,8 @@ def test_a_path_while_a_plan_runs_is_joined_onto_it_ahead(ctx, executor, spin):
     assert np.hypot(*(a.dz - b.dz)) < 0.05  # at its speed (it was accelerating hard)
     assert np.hypot(*a.dz) > 0.1  # in motion: no stop
     assert abs(second.sample(second.duration).z[1] - 2.4) < 0.05
+    # until the join, reference/odom is still the running plan's
+    before = [o for o in got['odom'] if time_to_ns(o.header.stamp) < start2]
+    o = before[-1]
+    z = first.sample((time_to_ns(o.header.stamp) - start) * 1e-9).z
+    assert o.pose.pose.position.x == pytest.approx(z[0], abs=1e-6)

@@ -85,6 +85,7 @@ class TrajectoryPublisherNode(Node):
         self.start_ns: Optional[int] = None
         self._start_wanted = False  # a start waiting for the controller (controller_node)
         self.sampled = None
+        self._previous: Optional[tuple] = None  # (sampled, start ns) of the plan a join follows
         self._encoded: Optional[tuple] = None  # (reference, its EncodedPlan)
         if self.reference is not None:
             self._encode()  # before the executor runs: a fleet's other vehicles are not held up
@@ -180,6 +181,8 @@ class TrajectoryPublisherNode(Node):
                 self._request_start()
             elif self.get_clock().now().nanoseconds < out.start_ns - 20_000_000:
                 # joined, and ready before its join with room to send: it starts there
+                # (reference/odom follows the running plan until then)
+                self._previous = (self.sampled, self.start_ns)
                 self.reference, self.sampled = out.plan, out.sampled
                 self._encoded = (out.plan, out.encoded)
                 self._publish_plan(out.start_ns)
@@ -216,8 +219,12 @@ class TrajectoryPublisherNode(Node):
             self.destroy_subscription(self.odom_sub)
             self.odom_sub = None
         now = self.get_clock().now().nanoseconds
-        t = (now - self.start_ns) * 1e-9
-        st = self.sampled.state(t, self.p['hitch_length'])
+        sampled, start = self.sampled, self.start_ns
+        if self._previous is not None and now < start:  # (before a joined plan's start)
+            sampled, start = self._previous
+        else:
+            self._previous = None
+        st = sampled.state((now - start) * 1e-9, self.p['hitch_length'])
         self.odom_pub.publish(self._odom_bytes.pack(
             now, st.x, st.y, math.sin(0.5 * st.theta), math.cos(0.5 * st.theta), st.v_trailer,
             st.theta_dot))
