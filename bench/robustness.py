@@ -73,7 +73,9 @@ def _one(job: tuple) -> Dict[str, Any]:
 def summarise(rows: List[Dict[str, Any]], j_bound: Optional[float]) -> List[Dict[str, Any]]:
     """Return one line per (plant, law): counts, goal error median / max, paper J."""
     out = []
-    keys = sorted({(r['plant'], r['law']) for r in rows}, key=lambda k: (PLANTS.index(k[0]), k[1]))
+    order = {name: i for i, name in enumerate(PLANTS)}
+    keys = sorted({(r['plant'], r['law']) for r in rows},
+                  key=lambda k: (order.get(k[0], len(PLANTS)), k[1]))
     for plant, law in keys:
         rs = [r for r in rows if r['plant'] == plant and r['law'] == law]
         ge = np.array([r['goal_error'] for r in rs])
@@ -110,7 +112,8 @@ def markdown(summary: List[Dict[str, Any]]) -> str:
     return '\n'.join(lines)
 
 
-PLANTS = ['ideal', 'drive-limits', 'lag', 'noise', 'delay', 'hitch-5%', 'realistic', 'stress']
+PLANTS = ['ideal', 'drive-limits', 'lag', 'noise', 'delay', 'hitch-5%', 'realistic', 'stress',
+          'sensors']
 
 
 def figure(path: str, files: List[str]) -> None:
