@@ -336,3 +336,14 @@ def test_the_goal_approach_keeps_the_plans_hitch_and_never_drives_a_miss_wider()
     assert cmd is not None and a.heading_in == pytest.approx(0.2)
     cmd, phase = a.step(10.21, np.array([-2.6, 0.0, 0.0, 0.0]))  # 0.4 m: wider, stop
     assert cmd is None and phase == FAILED and 'farther' in a.reason
+
+
+def test_a_plan_whose_inputs_come_after_its_start_starts_when_they_come():
+    """At rest, as a late plan does: chased from rest it was overshot (three processes)."""
+    sup = Supervisor(ControllerConfig(), SafetyLimits(), ('trailer/odom',))
+    sup.set_plan(paper_reference())
+    assert sup.decide(0.0, 2.0, None).status.message.startswith('waiting for')
+    sup.received_input('trailer/odom', 2.4)
+    d = sup.decide(2.4, 2.4, np.zeros(4))
+    assert sup.take_shift() == pytest.approx(2.4) and d.active
+    assert any('inputs came 2.40 s after' in line for _, line in sup.take_events())

@@ -159,6 +159,7 @@ class Supervisor:
         self.law_offset = 0.0
         self.braking: Optional[Tuple[float, str]] = None  # (steady time at rest, why)
         self.straightening = False  # stopped backing up, turning the hitch straight
+        self._inputs_late = False
         self._shift = 0.0  # s to move the plan's start by (after braking)
         self.status = WAITING_PLAN
         self.last_decision = -math.inf
@@ -221,6 +222,7 @@ class Supervisor:
         self.law_offset = 0.0
         self.braking = None
         self.straightening = False
+        self._inputs_late = False  # the plan started before its inputs' first message
         return self.controller
 
     @property
@@ -427,6 +429,7 @@ class Supervisor:
             never = [n for n in stale if self.received[n] == -math.inf]
             name = self.labels.get
             if never and not self.started:
+                self._inputs_late = self._inputs_late or t > 0.0
                 return self._zero(Status(Level.OK, 'waiting for ' + ', '.join(
                     name(n, n) for n in never)))
             return self._zero(Status(Level.WARN, 'stale input: ' + ', '.join(
@@ -441,6 +444,16 @@ class Supervisor:
             return self._zero(PLANNING if t < 0.0 else PLANNING_LATE)
         if t < 0.0:
             return self._zero(WAITING_START)
+        if self._inputs_late and not self.started:
+            self._inputs_late = False
+            tol = self.late_start_tolerance
+            if tol > 0.0 and t > tol and not self.moving:
+                # the inputs came only after the plan's start (a sensor or a link that comes up
+                # late): chased from rest the plan is overshot; at rest it starts now instead
+                self.events.append((Level.WARN, f'the inputs came {t:.2f} s after the start of '
+                                    f'the plan (more than late_start_tolerance {tol:g} s), '
+                                    'with the tractor at rest: it starts now'))
+                self._shift, t = t, 0.0
         finished = t > self.reference.duration
         if finished and (self.goal.tolerance <= 0.0 or (
                 self.approach is not None and self.approach.phase != 'approaching')):
