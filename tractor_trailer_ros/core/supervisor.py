@@ -537,15 +537,14 @@ class Supervisor:
 
         Backing up, beta' = omega - v sin(beta) / d grows by itself: measured alone, the hitch
         is at the limit before a stop there takes effect (a 20 Hz sensor, the drive's braking).
-        Forward the swing is restoring: beta as it is.
+        Forward the swing is restoring, and an ideal drive (``accel_limit`` 0) reverses v at
+        once: beta as it is.
         """
         v, w = self.u_last
-        if v >= 0.0:
-            return beta, 0.0
         cfg = self.config
-        # (an ideal drive, accel_limit 0, stops within the period)
-        brake = abs(v) / cfg.accel_limit if cfg.accel_limit > 0.0 else 0.0
-        within = brake + cfg.drive_lag + cfg.dt
+        if v >= 0.0 or cfg.accel_limit <= 0.0:
+            return beta, 0.0  # (an ideal drive turns v around at once: laws plan on it)
+        within = abs(v) / cfg.accel_limit + cfg.drive_lag + cfg.dt
         rate = w - v * math.sin(beta) / cfg.hitch_length
         return beta + rate * within, within
 
