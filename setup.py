@@ -31,6 +31,7 @@ setup(
             'flatness_controller = tractor_trailer_ros.entry:flatness_controller',
             'plant_simulator = tractor_trailer_ros.entry:plant_simulator',
             'recorder = tractor_trailer_ros.entry:recorder',
+            'trailer_controller_server = tractor_trailer_ros.entry:trailer_controller_server',
             'demo = tractor_trailer_ros.entry:demo',
             'analyze = tractor_trailer_ros.entry:analyze',
             'fleet = tractor_trailer_ros.entry:fleet',

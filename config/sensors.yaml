@@ -23,7 +23,7 @@
 
 /**/flatness_controller:
   ros__parameters:
-    flat_poles: [-2.0, -2.0, -2.0]  # as realistic (tuned on seeds 0-19 there)
+    flat_poles: [-1.5, -1.5, -1.5]  # slower than realistic: reversing on 20 Hz odometry (seeds 0-19)
     paper_poles: [-2.0, -2.0]
     v_eps: 0.3
     filter_time_constant: 0.05

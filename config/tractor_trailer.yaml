@@ -110,3 +110,30 @@
     flush_period: 1.0             # flush to disk this often (s, wall clock)
     queue_size: 1000              # subscription depth per topic (messages)
     discovery_period: 0.2         # look for untyped topics this often (s)
+
+# The Nav2 controller_server drop-in (trailer_controller_server, node name controller_server):
+# it reads the flatness_controller section above first (the same law and tuning; presets
+# apply), then this one; Nav2's names and defaults for Nav2's parameters (doc/nav2.md).
+/**/controller_server:
+  ros__parameters:
+    path_direction: forward       # forward | reverse along each follow_path path
+    corner_radius: 1.0            # radius of the corner blends of a path (m)
+    path_tolerance: 0.08          # a path's plan may deviate this much from its poses (m)
+    sample_rate: 100.0            # knots per second of the plan tracked (Hz)
+    replan_lead: 0.3              # a pre-empting path is joined this far ahead of now (s)
+    max_path_length: 2000.0       # longer paths are refused, INVALID_PATH (m)
+    max_plan_duration: 1800.0     # longer plans are refused, INVALID_PATH (s)
+    max_start_offset: 5.0         # a path farther than this from the trailer: INVALID_PATH (m)
+    controller_plugins: [FollowPath]              # accepted controller_id values
+    goal_checker_plugins: [goal_checker]          # accepted goal_checker_id values
+    progress_checker_plugins: [progress_checker]  # accepted progress_checker_id values
+    required_movement_radius: 0.5 # * progress: move this far ... (m)
+    movement_time_allowance: 10.0 # * ... within this long, else FAILED_TO_MAKE_PROGRESS (s)
+    failure_tolerance: 0.0        # * invalid control tolerated this long (s; 0 none, -1 always)
+    speed_limit_topic: speed_limit  # nav2_msgs/SpeedLimit
+    publish_zero_velocity: true   # * a zero command at every goal's end
+    enable_stamped_cmd_vel: false # Nav2's name for cmd_stamped (TwistStamped)
+    footprint_topics: [local_costmap/footprint, global_costmap/footprint]  # Polygon, base frame
+    footprint_rate: 10.0          # footprints per second (Hz; 0 = off)
+    tractor_outline: [0.4, 0.6, 0.6]   # tractor body: behind P, ahead of P, width (m)
+    trailer_outline: [0.35, 0.35, 0.6] # trailer body: behind K, ahead of K, width (m)

@@ -4,9 +4,10 @@ from pathlib import Path
 
 import pytest
 from rclpy.parameter import Parameter
-from tractor_trailer_ros.config_file import read_params_file
+from tractor_trailer_ros.config_file import INHERITS, read_params_file
 from tractor_trailer_ros.core.controllers import ControllerConfig, CONTROLLERS, PARAMETERS
 from tractor_trailer_ros.core.parameters import CONTROLLER, default, node_params, NODES, SCHEMA
+from tractor_trailer_ros.nodes.controller_server import TrailerControllerServer
 from tractor_trailer_ros.nodes.flatness_controller import FlatnessControllerNode
 from tractor_trailer_ros.nodes.plant_simulator import PlantSimulatorNode
 from tractor_trailer_ros.nodes.recorder import RecorderNode
@@ -15,7 +16,8 @@ from tractor_trailer_ros.nodes.trajectory_publisher import TrajectoryPublisherNo
 CONFIG = Path(__file__).resolve().parents[1] / 'config' / 'tractor_trailer.yaml'
 NODE_CLASSES = {'flatness_controller': FlatnessControllerNode,
                 'plant_simulator': PlantSimulatorNode,
-                'trajectory_publisher': TrajectoryPublisherNode, 'recorder': RecorderNode}
+                'trajectory_publisher': TrajectoryPublisherNode, 'recorder': RecorderNode,
+                'controller_server': TrailerControllerServer}
 
 
 def _same(a, b):
@@ -43,7 +45,9 @@ def test_the_config_file_lists_every_parameter_at_its_default_and_nothing_else()
     for key in shared:
         assert any(key in node_params(n) for n in NODES), f'/**: {key} is no node parameter'
     for node in NODES:
-        own = sections.get(node, {})
+        own = dict(sections.get(node, {}))
+        for other in INHERITS.get(node, ()):  # (read first, its own section wins)
+            own = {**sections.get(other, {}), **own}
         for key in own:
             assert key in node_params(node), f'{node}: {key} is not a parameter of {node}'
         for name, p in node_params(node).items():

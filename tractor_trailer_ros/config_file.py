@@ -244,6 +244,11 @@ def _yaml_value(text: str) -> Any:
     return value
 
 
+#: Nodes that read another node's sections of a params file first (their own win): the Nav2
+#: controller_server drop-in takes the controller's tuning, presets included.
+INHERITS = {'controller_server': ('flatness_controller',)}
+
+
 def command_line_params(argv: Sequence[str], node: str) -> Tuple[str, str, Dict[str, Any]]:
     """
     Return (namespace, node name, values) that the ``--ros-args`` of ``argv`` give ``node``.
@@ -252,6 +257,7 @@ def command_line_params(argv: Sequence[str], node: str) -> Tuple[str, str, Dict[
     later one winning: rcl instead lets a node's own section of a file beat a later file's
     ``/**`` and every ``-p`` (``-p route_file:=dock`` beside the package's file did nothing),
     so the nodes apply this on top. ``-r __ns:=`` and ``-r __node:=`` set the name matched.
+    A node of ``INHERITS`` reads the sections of the nodes it names first.
     """
     namespace, name = '', node
     items: List[Tuple[str, str]] = []
@@ -278,6 +284,8 @@ def command_line_params(argv: Sequence[str], node: str) -> Tuple[str, str, Dict[
     values: Dict[str, Any] = {}
     for arg, value in items:
         if arg == '--params-file':
+            for section in INHERITS.get(node, ()):  # (under the node's own name, later wins)
+                values.update(load_params(value, section, namespace))
             values.update(load_params(value, name, namespace))
             continue
         lhs, sep, rhs = value.partition(':=')

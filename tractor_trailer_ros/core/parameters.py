@@ -10,6 +10,7 @@ Pure data: no ROS import.
 """
 
 import array
+import dataclasses
 from dataclasses import dataclass
 import math
 from typing import Any, Dict, Optional, Tuple
@@ -18,7 +19,10 @@ CONTROLLER = 'flatness_controller'
 PLANT = 'plant_simulator'
 TRAJECTORY = 'trajectory_publisher'
 RECORDER = 'recorder'
-NODES = (CONTROLLER, PLANT, TRAJECTORY, RECORDER)
+#: The Nav2 controller_server drop-in (``nodes/controller_server.py``): the controller's
+#: parameters, those of ``trajectory_publisher`` that plan a path, and Nav2's own.
+SERVER = 'controller_server'
+NODES = (CONTROLLER, PLANT, TRAJECTORY, RECORDER, SERVER)
 
 #: The tracking laws (``core.controllers`` registers one class per name).
 LAWS = ('paper', 'flat', 'optimal', 'mpc')
@@ -39,8 +43,8 @@ class Param:
     length: Optional[int] = None
 
     def runtime_in(self, node: str) -> bool:
-        """Tell whether ``node`` lets it change at run time (only the controller does)."""
-        return self.runtime and node == CONTROLLER
+        """Tell whether ``node`` lets it change at run time (the controller and the server)."""
+        return self.runtime and node in (CONTROLLER, SERVER)
 
     @property
     def kind(self) -> type:
@@ -106,7 +110,7 @@ class Param:
                                  + (f' {self.unit}' if self.unit else '') + f', got {value!r}')
 
 
-_C, _P, _T, _R = (CONTROLLER,), (PLANT,), (TRAJECTORY,), (RECORDER,)
+_C, _P, _T, _R, _S = (CONTROLLER,), (PLANT,), (TRAJECTORY,), (RECORDER,), (SERVER,)
 _CPT = (CONTROLLER, PLANT, TRAJECTORY)
 _CT = (CONTROLLER, TRAJECTORY)
 _RECORDED = ['trailer/odom', 'tractor/odom', 'joint_states', 'cmd_vel', 'reference/trajectory',
@@ -306,7 +310,47 @@ SCHEMA: Tuple[Param, ...] = (
           (1, 1_000_000)),
     Param('discovery_period', 0.2, 's', 'look for topics not yet typed this often', _R,
           (0.01, 60.0)),
+    # -- the Nav2 controller_server drop-in (Nav2's names and defaults) -----------------------
+    Param('controller_plugins', ['FollowPath'], '', 'the controller_id values a follow_path goal '
+          "may name (each drives with 'controller'); an empty id names the only one", _S),
+    Param('goal_checker_plugins', ['goal_checker'], '', 'the goal_checker_id values a goal may '
+          "name (each checks goal_tolerance on the trailer); '' names the only one", _S),
+    Param('progress_checker_plugins', ['progress_checker'], '', 'the progress_checker_id values '
+          "a goal may name; '' names the only one", _S),
+    Param('required_movement_radius', 0.5, 'm', 'progress check: the trailer must move this far '
+          'within movement_time_allowance, else FAILED_TO_MAKE_PROGRESS', _S, (0.0, 100.0),
+          runtime=True),
+    Param('movement_time_allowance', 10.0, 's', 'progress check: the time allowed to move '
+          'required_movement_radius', _S, (0.01, 1e6), runtime=True),
+    Param('failure_tolerance', 0.0, 's', 'how long the control may stay invalid (a jackknife '
+          'stop, a fault of the law) before the goal fails with PATIENCE_EXCEEDED; 0 = fail at '
+          'once (NO_VALID_CONTROL), -1 = never', _S, (-1.0, 1e6), runtime=True),
+    Param('speed_limit_topic', 'speed_limit', '', 'nav2_msgs/SpeedLimit topic (percentage of '
+          'v_max, or m/s; 0 = no limit)', _S),
+    Param('publish_zero_velocity', True, '', 'publish a zero command when a goal ends '
+          '(succeeded, aborted, canceled)', _S, runtime=True),
+    Param('enable_stamped_cmd_vel', False, '', "Nav2's name for cmd_stamped: cmd_vel is "
+          'geometry_msgs/TwistStamped (either true makes it so)', _S),
+    Param('footprint_topics', ['local_costmap/footprint', 'global_costmap/footprint'], '',
+          "topics of the costmaps' footprint (geometry_msgs/Polygon in base_frame_id, as "
+          "Nav2's Costmap2DROS reads it): the hull of tractor and trailer at the hitch angle",
+          _S),
+    Param('footprint_rate', 10.0, 'Hz', 'rate of the footprints (and of the PolygonStamped in '
+          "frame_id on 'footprint', for RViz); 0 = off", _S, (0.0, 100.0)),
+    Param('tractor_outline', [0.4, 0.6, 0.6], 'm', "the tractor's body: [behind, ahead of] its "
+          'axle centre P, and its width', _S, (0.0, 100.0), length=3),
+    Param('trailer_outline', [0.35, 0.35, 0.6], 'm', "the trailer's body: [behind, ahead of] its "
+          'axle midpoint K, and its width', _S, (0.0, 100.0), length=3),
 )
+
+#: What the Nav2 controller_server drop-in declares besides its own: every parameter of the
+#: controller, and those of ``trajectory_publisher`` that plan a received path.
+_SERVER_FROM_TRAJECTORY = ('path_direction', 'corner_radius', 'path_tolerance', 'sample_rate',
+                           'replan_lead', 'max_path_length', 'max_plan_duration',
+                           'max_start_offset')
+SCHEMA = tuple(dataclasses.replace(p, nodes=p.nodes + (SERVER,))
+               if CONTROLLER in p.nodes or p.name in _SERVER_FROM_TRAJECTORY else p
+               for p in SCHEMA)
 
 
 def node_params(node: str) -> Dict[str, Param]:

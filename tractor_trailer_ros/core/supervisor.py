@@ -225,6 +225,12 @@ class Supervisor:
         self._inputs_late = False  # the plan started before its inputs' first message
         return self.controller
 
+    def clear_plan(self) -> None:
+        """Drop the plan and its law: zero commands until the next plan (a goal that ended)."""
+        self.reference = self.controller = self.route = self.approach = self.braking = None
+        self.started = self.preparing = self.straightening = False
+        self.status = WAITING_PLAN
+
     @property
     def moving(self) -> bool:
         """Tell whether the last decision commanded motion (else the tractor is held at rest)."""

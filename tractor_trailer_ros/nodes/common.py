@@ -146,7 +146,8 @@ def command_line_overrides(argv: List[str], node_name: str) -> Tuple[List[Any], 
 
 def run_node(factory: Callable[..., Node], args: Optional[List[str]] = None,
              on_shutdown: Optional[Callable[[Node], None]] = None,
-             node_name: Optional[str] = None) -> int:
+             node_name: Optional[str] = None,
+             executor_factory: Optional[Callable[[], Any]] = None) -> int:
     """
     Init rclpy, spin the node until SIGINT/SIGTERM, clean up; return an exit code.
 
@@ -156,7 +157,8 @@ def run_node(factory: Callable[..., Node], args: Optional[List[str]] = None,
     turned a signal under an odometry flood into a RuntimeError traceback). A parameter
     rejected at start (out of its declared range, bad value) is one error line and exit code 1,
     not a traceback. With ``node_name`` (the schema's name of the node) the command line's
-    parameters apply with a later one winning (``command_line_overrides``).
+    parameters apply with a later one winning (``command_line_overrides``). ``executor_factory``
+    makes the executor instead of ``TRACTOR_TRAILER_EXECUTOR``'s.
     """
     argv = list(sys.argv if args is None else args)
     problem = check_params_files(argv)
@@ -183,7 +185,8 @@ def run_node(factory: Callable[..., Node], args: Optional[List[str]] = None,
         node = factory(parameter_overrides=params) if node_name else factory()
         for line in warnings:
             node.get_logger().warning(line)
-        executor = make_executor(os.environ.get(EXECUTOR_ENV, 'single'))
+        executor = (executor_factory() if executor_factory is not None
+                    else make_executor(os.environ.get(EXECUTOR_ENV, 'single')))
         executor.add_node(node)
         with frozen_heap():
             while rclpy.ok() and not _Stop.requested:

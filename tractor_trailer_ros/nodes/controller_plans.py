@@ -51,7 +51,8 @@ class PlanKeeper:
 
     def __init__(self, node: Any, supervisor: Supervisor, estimator: StateEstimator,
                  reject: Callable[[str, str], None],
-                 on_plan: Optional[Callable[[Any], None]] = None) -> None:
+                 on_plan: Optional[Callable[[Any], None]] = None, subscribe: bool = True
+                 ) -> None:
         self.node, self.supervisor, self.estimator = node, supervisor, estimator
         self.reject, self.on_plan = reject, on_plan
         self.queue = PlanQueue(supervisor, 1e-9)
@@ -62,8 +63,9 @@ class PlanKeeper:
         self.active_pub = node.create_publisher(MultiDOFJointTrajectory, 'reference/active',
                                                 LATCHED_QOS)
         self.decoder = LatestWorker(self._decode, 'plan-decoder')
-        node.create_subscription(MultiDOFJointTrajectory, 'reference/trajectory',
-                                 self.on_raw, LATCHED_QOS, raw=True)
+        if subscribe:  # (controller_server plans its paths itself: ``take`` them)
+            node.create_subscription(MultiDOFJointTrajectory, 'reference/trajectory',
+                                     self.on_raw, LATCHED_QOS, raw=True)
 
     def _refuse(self, why: str) -> None:
         self.reject('reference/trajectory', f'{why}; keeping the previous plan')

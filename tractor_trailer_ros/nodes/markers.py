@@ -127,8 +127,8 @@ class MarkerPublisher:
     def set_plan(self, reference: Any) -> None:
         """Take a new plan's path (drawn with the next markers)."""
         n = int(min(400, max(2, reference.duration * 20)))
-        self.plan_points = [tuple(reference.sample(float(t)).z)
-                            for t in np.linspace(0.0, reference.duration, n)]
+        z = reference.samples(np.linspace(0.0, reference.duration, n))[0]
+        self.plan_points = [(float(x), float(y)) for x, y in z]  # (vectorised: in the step)
         self._paths_sent = -math.inf
 
     def publish(self) -> None:

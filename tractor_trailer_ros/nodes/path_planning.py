@@ -43,6 +43,7 @@ class Job:
     running: Optional[Tuple[Reference, int]]  # (plan, start ns)
     lead: float = 0.0  # s ahead of now to join at (0: from rest)
     attempt: int = 0
+    v_max: float = 0.0  # plan within this |v| (m/s) below the node's v_max (0: v_max)
 
 
 @dataclass
@@ -66,6 +67,13 @@ class PathPlanner:
         self.worker = LatestWorker(self._outcome, 'path-planner')
         self.submit, self.take = self.worker.submit, self.worker.take
 
+    def warm_up(self) -> None:
+        """Plan a short path here and now: the first plan's imports and caches, not a goal's."""
+        from ..cdr import encode_path
+        poses = np.array([(x, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0) for x in np.linspace(0.0, 2.0, 41)])
+        self._outcome(Job(encode_path(0, self.node.p['frame_id'], [0] * len(poses), poses),
+                          (0.0, 0.0, 0.0), None))
+
     def _outcome(self, job: Job) -> Outcome:
         try:
             return self._plan(job)
@@ -74,6 +82,8 @@ class PathPlanner:
 
     def _plan(self, job: Job) -> Outcome:
         p = self.node.p
+        if 0.0 < job.v_max < p['v_max']:  # (a speed limit)
+            p = dict(p, v_max=job.v_max)
         _, frame, xy = decode_path(job.raw, MAX_PATH_POSES)
         if frame and frame != p['frame_id']:
             return Outcome('error', job, f"path in frame '{frame}', plans in "
@@ -90,7 +100,7 @@ class PathPlanner:
             plan = join_segment(plan_running, (join_ns - start_ns) * 1e-9, xy, route_limits(p),
                                 p['corner_radius'], p['path_tolerance'])
         else:
-            plan = self._from_rest(xy, job.pose)
+            plan = self._from_rest(xy, job.pose, p)
         if plan.duration > p['max_plan_duration']:
             return Outcome('error', job, refused + f'its plan takes {plan.duration:.0f} s > '
                            f"max_plan_duration {p['max_plan_duration']:g} s")
@@ -101,9 +111,9 @@ class PathPlanner:
         return Outcome('joined' if join_ns else 'rest', job, line, plan, enc,
                        plan_from_cdr(enc.knots), join_ns)
 
-    def _from_rest(self, xy: np.ndarray, pose: Tuple[float, float, float]) -> Reference:
+    def _from_rest(self, xy: np.ndarray, pose: Tuple[float, float, float],
+                   p: Dict[str, Any]) -> Reference:
         """Plan from K along the trailer's heading (the plan starts with the hitch straight)."""
-        p = self.node.p
         x, y, theta = pose
         sign = -1.0 if p['path_direction'] == 'reverse' else 1.0
         lead = (x + sign * 0.2 * math.cos(theta), y + sign * 0.2 * math.sin(theta))
