@@ -133,6 +133,7 @@
     speed_limit_topic: speed_limit  # nav2_msgs/SpeedLimit
     publish_zero_velocity: true   # * a zero command at every goal's end
     enable_stamped_cmd_vel: false # Nav2's name for cmd_stamped (TwistStamped)
+    use_realtime_priority: false  # SCHED_FIFO 90 for the server's threads (CAP_SYS_NICE)
     footprint_topics: [local_costmap/footprint, global_costmap/footprint]  # Polygon, base frame
     footprint_rate: 10.0          # footprints per second (Hz; 0 = off)
     tractor_outline: [0.4, 0.6, 0.6]   # tractor body: behind P, ahead of P, width (m)

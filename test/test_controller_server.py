@@ -59,7 +59,7 @@ def processes():
     """Start the plant and the server (unconfigured); stop both after the module."""
     plant = _process('plant_simulator', '-p', 'cmd_stamped:=true')
     server = _process('controller_server', '-p', 'enable_stamped_cmd_vel:=true', '-p',
-                      f'v_max:={V_MAX}')
+                      f'v_max:={V_MAX}', '-p', 'use_realtime_priority:=true')
     procs = {'plant': plant, 'server': server}
     yield procs
     for name, proc in procs.items():
@@ -201,7 +201,9 @@ class Navigator:
             from tractor_trailer_ros.nodes.nav2_side import close_bond
             close_bond(self.node, self.bond)
         self.action.destroy()
+        self.ex.remove_node(self.node)
         self.node.destroy_node()
+        self.ex.shutdown()
 
 
 @pytest.fixture

@@ -15,7 +15,7 @@ from typing import Any, Callable, Dict, List
 import yaml
 
 from .config_file import config_file, ConfigError, PRESETS, read_params_file, route_path
-from .core.parameters import CONTROLLER, param, PLANT, RECORDER, TRAJECTORY
+from .core.parameters import CONTROLLER, param, PLANT, RECORDER, SERVER, TRAJECTORY
 
 
 class LaunchError(RuntimeError):
@@ -83,7 +83,8 @@ def overrides(get: Callable[[str], str], names: List[str]) -> Dict[str, Dict[str
     Return each node's values from the launch arguments ``names`` that were given.
 
     ``get(name)`` is the argument's text ('' = not given). ``use_sim_time`` gives the plant
-    ``publish_clock`` (it owns the clock) and every other node ``use_sim_time``.
+    ``publish_clock`` (it owns the clock) and every other node ``use_sim_time``. The Nav2
+    controller_server drop-in gets what the controller gets.
     """
     out: Dict[str, Dict[str, Any]] = {CONTROLLER: {}, PLANT: {}, TRAJECTORY: {}, RECORDER: {}}
     text = {n: get(n).strip() for n in names}
@@ -103,4 +104,5 @@ def overrides(get: Callable[[str], str], names: List[str]) -> Dict[str, Dict[str
     route = out[TRAJECTORY].get('route_file')
     if route and not os.path.isfile(route_path(route)):
         raise LaunchError(f"route_file '{route}': no such file, nor a route in config/routes")
+    out[SERVER] = dict(out[CONTROLLER])
     return out

@@ -138,3 +138,14 @@ def test_no_progress_fails_while_the_plan_runs_not_in_the_goal_approach():
     assert all(_step(m, t, in_plan=False) is None for t in (0.0, 5.0, 10.0))
     end = _step(m, 11.0, error=True, status='goal not reached: 0.4 m from the goal')
     assert end.code == pf.FAILED_TO_MAKE_PROGRESS
+
+
+def test_a_path_in_map_comes_to_odom_through_either_direction_of_the_transform():
+    g = pf.FrameGraph()
+    pts = np.array([(1.0, 0.0), (2.0, 1.0)])
+    assert g.points_in('odom', 'map', pts) is None  # (no transform yet)
+    assert np.array_equal(g.points_in('odom', 'odom', pts), pts)
+    g.take('/map', 'odom', 10.0, 5.0, math.pi / 2)  # odom's origin at (10, 5) in map, turned
+    odom = g.points_in('odom', 'map', pts)
+    assert np.allclose(g.points_in('map', 'odom', odom), pts)
+    assert np.allclose(odom[0], (-5.0, 9.0))  # map (1, 0): 9 m left of, 5 m behind odom's origin

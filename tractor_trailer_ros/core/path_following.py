@@ -10,13 +10,15 @@ The node is ``nodes/controller_server.py``.
   tracked point to its end (m).
 - ``speed_cap``: the limit of a nav2_msgs/SpeedLimit on |v| (m/s): a percentage of ``v_max``, or
   an absolute speed; 0 (either way) is no limit.
+- ``FrameGraph``: planar transforms between fixed frames (from /tf), to bring a path given in
+  Nav2's ``map`` into the frame of the odometry (AMCL or a SLAM node publish ``map -> odom``).
 - ``GoalMonitor``: how a goal ends, step by step, with FollowPath's error codes (the supervisor's
   status, the inputs' age, the progress check, ``failure_tolerance``).
 """
 
 from dataclasses import dataclass
 import math
-from typing import Optional, Sequence, Tuple
+from typing import Dict, Optional, Sequence, Tuple
 
 import numpy as np
 
@@ -64,6 +66,35 @@ def scale_to_cap(v: float, omega: float, cap: float) -> Tuple[float, float, floa
         return v, omega, 1.0
     k = cap / abs(v)
     return v * k, omega * k, k
+
+
+class FrameGraph:
+    """The latest planar transform of each (parent, child) pair seen (x, y, yaw; m, rad)."""
+
+    def __init__(self) -> None:
+        self.edges: Dict[Tuple[str, str], Tuple[float, float, float]] = {}
+
+    def take(self, parent: str, child: str, x: float, y: float, yaw: float) -> None:
+        """Take the pose of ``child`` in ``parent``."""
+        self.edges[(parent.lstrip('/'), child.lstrip('/'))] = (x, y, yaw)
+
+    def points_in(self, target: str, source: str, xy: np.ndarray) -> Optional[np.ndarray]:
+        """Return (n, 2) points of ``source`` in ``target`` (one transform either way) or None."""
+        target, source = target.lstrip('/'), source.lstrip('/')
+        xy = np.asarray(xy, dtype=float).reshape(-1, 2)
+        if target == source:
+            return xy
+        if (target, source) in self.edges:  # p_target = T p_source
+            x, y, yaw = self.edges[(target, source)]
+            c, s = math.cos(yaw), math.sin(yaw)
+            return np.column_stack((x + c * xy[:, 0] - s * xy[:, 1],
+                                    y + s * xy[:, 0] + c * xy[:, 1]))
+        if (source, target) in self.edges:  # p_source = T p_target
+            x, y, yaw = self.edges[(source, target)]
+            c, s = math.cos(yaw), math.sin(yaw)
+            dx, dy = xy[:, 0] - x, xy[:, 1] - y
+            return np.column_stack((c * dx + s * dy, -s * dx + c * dy))
+        return None
 
 
 # FollowPath's result codes (nav2_msgs/action/FollowPath, Jazzy; a test compares them)

@@ -196,7 +196,8 @@ class Supervisor:
             law = self.factory(self.config.with_controller(self._law_for(first,
                                                                          self.route_law)),
                                first)
-        elif self.fit_plan:
+        elif self.fit_plan and not getattr(reference, 'fitted', False):
+            # (``fitted``: its maker fitted it already, off the control step)
             rate = fit_rate(reference, self.config)
             if rate < 1.0:
                 reference = TimeScaled(reference, rate)

@@ -11,6 +11,7 @@ the executor still gives a zero Twist and a WARN that says why.
 
 from collections import deque
 import functools
+import linecache
 import math
 import threading
 import time
@@ -71,12 +72,12 @@ class ControlLoop:
     p: Dict[str, Any]
 
     def build_control(self, schema_node: str = CONTROLLER, plan_topic: bool = True,
-                      stamped: bool = False) -> None:
+                      stamped: bool = False, host: Any = None) -> None:
         """
         Make the control loop on this node from ``self.p`` (module docstring).
 
         ``plan_topic``: take plans on ``reference/trajectory``; ``stamped``: TwistStamped even
-        without ``cmd_stamped``.
+        without ``cmd_stamped``; ``host``: the node whose executor runs the markers' timer.
         """
         self._schema_node = schema_node
         self.config, limits = configs(self.p)
@@ -116,7 +117,7 @@ class ControlLoop:
             log.warning('visualization_msgs is not installed: no markers')
         elif p['visualization_rate'] > 0.0:
             from .markers import MarkerPublisher
-            self.markers = MarkerPublisher(self, p['visualization_rate'])
+            self.markers = MarkerPublisher(self, p['visualization_rate'], host)
         self.intake = Intake(self, self.estimator, self.supervisor, labels, on_fresh_set=(
             functools.partial(self._tick, True) if p['trigger'] == 'odometry' else None))
         self.plans = PlanKeeper(self, self.supervisor, self.estimator, self.intake.reject,
@@ -129,6 +130,7 @@ class ControlLoop:
         self.watchdog = StepWatchdog(self.config.dt, self._watch)
         self.diag_timer = self.create_timer(1.0 / p['diagnostics_rate'], self._diagnose,
                                             clock=steady)
+        warm_log_sources()
         log.info(f'{self.config.controller} controller at {self.config.control_rate} Hz, '
                  f'd = {self.config.hitch_length} m, |omega| <= {self.config.omega_max} rad/s, '
                  f'|v| <= {self.config.v_max} m/s; inputs: {", ".join(labels.values())}')
@@ -292,6 +294,18 @@ class ControlLoop:
             self.get_clock().now().nanoseconds,
             [(int(status.level), f'{self.get_fully_qualified_name()}: controller', status.message,
               'tractor_trailer', values)]))
+
+
+def warm_log_sources() -> None:
+    """
+    Read this package's node modules into ``linecache`` now, not in a control step.
+
+    rclpy's logger finds each call's source line (``inspect.getframeinfo``): the first line
+    logged from a module read its file, 9 ms of the control step that took the first plan.
+    """
+    from pathlib import Path
+    for path in Path(__file__).parent.glob('*.py'):
+        linecache.getlines(str(path))
 
 
 def stall_cause(node: Any) -> str:

@@ -63,6 +63,9 @@ class PlanKeeper:
         self.active_pub = node.create_publisher(MultiDOFJointTrajectory, 'reference/active',
                                                 LATCHED_QOS)
         self.decoder = LatestWorker(self._decode, 'plan-decoder')
+        #: A stretched plan's knots encoded for reference/active (10^3 knots: 17 ms) off the
+        #: control step.
+        self.encoder = LatestWorker(self._publish_active, 'active-encoder')
         if subscribe:  # (controller_server plans its paths itself: ``take`` them)
             node.create_subscription(MultiDOFJointTrajectory, 'reference/trajectory',
                                      self.on_raw, LATCHED_QOS, raw=True)
@@ -140,17 +143,25 @@ class PlanKeeper:
         if rate == 1.0:  # the bytes received (restamped): no encoding on the control path
             same = start_ns == plan.stamp_ns
             self.active_pub.publish(source[1] if same else restamp(source[1], [4], [start_ns]))
+        elif self.node.p['plan_in_background']:
+            self.encoder.take()  # (nothing to take: what the thread did, it published)
+            self.encoder.submit((start_ns, plan, rate))
         else:
-            self.active_pub.publish(encode_trajectory(
-                start_ns, plan.frame_id, (plan.joint_names or ['trailer'])[0],
-                plan.times / rate, plan.transforms, plan.velocities * rate,
-                plan.accelerations * rate * rate))
+            self._publish_active((start_ns, plan, rate))
         if self.on_plan is not None:
             self.on_plan(reference)
         self.node.get_logger().info(
             f'new trajectory: {n} points, {reference.duration:.3f} s, '
             f'{directions(reference)}, starts at {start_ns * 1e-9:.3f} s'
             + (' (it takes over then)' if how == 'queued' else ''))
+
+    def _publish_active(self, job: tuple) -> None:
+        """Publish a stretched plan on reference/active: (start ns, its cdr.Plan, rate)."""
+        start_ns, plan, rate = job
+        self.active_pub.publish(encode_trajectory(
+            start_ns, plan.frame_id, (plan.joint_names or ['trailer'])[0],
+            plan.times / rate, plan.transforms, plan.velocities * rate,
+            plan.accelerations * rate * rate))
 
     def plan_time(self, now_ns: int) -> float:
         """Time (s) from the running plan's start, after a switch that is due (every step)."""

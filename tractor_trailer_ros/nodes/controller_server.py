@@ -36,6 +36,7 @@ Without nav2_msgs the executable exits 1 with one line saying what to install.
 
 import gc
 import math
+import os
 import sys
 import time
 from typing import Any, Dict, Optional
@@ -53,11 +54,13 @@ from .conversions import ns_to_time
 from .nav2_side import close_bond, make_bond, NavSide
 from .params import declare_parameters
 from .path_planning import Job, PathPlanner
+from ..cdr import encode_path
 from ..core import path_following as codes
 from ..core.footprint import footprint
 from ..core.parameters import SERVER
 from ..core.path_following import distance_to_goal, GoalMonitor, scale_to_cap, speed_cap
 from ..core.supervisor import Decision, Level
+from ..core.timescale import fit_rate, TimeScaled
 
 try:
     from nav2_msgs.action import FollowPath
@@ -94,6 +97,10 @@ class TrailerControllerServer(ControlLoop, LifecycleNode):
     def __init__(self, **kwargs: Any) -> None:
         super().__init__(SERVER, **kwargs)
         self.p: Dict[str, Any] = declare_parameters(self, SERVER)
+        if self.p['use_realtime_priority']:
+            why = realtime_priority()
+            if why:
+                self.get_logger().warning(f'use_realtime_priority: {why}')
         self.goal: Optional[GoalRun] = None
         self.active = False
         self.bond: Any = None
@@ -115,19 +122,19 @@ class TrailerControllerServer(ControlLoop, LifecycleNode):
         """Build the loop, the planner, the action server (rejecting until active)."""
         before = {id(e) for _, e in self._entities()}
         p = self.p
+        self.nav = NavSide(self)  # (first: the markers' timer is on its node)
         try:
             self.build_control(SERVER, plan_topic=False,
-                               stamped=p['enable_stamped_cmd_vel'])
+                               stamped=p['enable_stamped_cmd_vel'], host=self.nav.node)
         except ValueError as exc:
             self.get_logger().error(f'cannot configure: {exc}')
             return TransitionCallbackReturn.FAILURE
-        self.path_planner = PathPlanner(self)
+        self.path_planner = PathPlanner(self, post=self._fit)
         self.path_planner.warm_up()
         # Nav2's side (goals, cancels, the speed limit, footprints) on a node of its own in the
         # same namespace, spun by a thread of its own: rclpy's action server (a goal's path
         # deserialized, its status, the previous goal's result) takes 20-50 ms of Python per
         # goal, which in the control step's executor held up cmd_vel as long
-        self.nav = NavSide(self)
         nav = self.nav.node
         nav.create_subscription(SpeedLimit, p['speed_limit_topic'], self._on_speed_limit, 10)
         self.footprint_pubs = [nav.create_publisher(Polygon, name, 10)
@@ -248,14 +255,22 @@ class TrailerControllerServer(ControlLoop, LifecycleNode):
         path = handle.request.path
         xy = np.array([(ps.pose.position.x, ps.pose.position.y) for ps in path.poses],
                       dtype=float).reshape(-1, 2)
-        run = GoalRun(handle, xy, serialize_message(path), self.nav.executor)
+        frame, mine = path.header.frame_id or self.p['frame_id'], self.p['frame_id']
+        moved = self.nav.frames.points_in(mine, frame, xy)  # (Nav2 plans in map)
+        if frame != mine and moved is not None:
+            xy = moved
+            raw = encode_path(0, mine, [0] * len(xy), np.column_stack(
+                (xy, np.zeros((len(xy), 4)), np.ones(len(xy)))))
+        else:
+            raw = serialize_message(path)
+        run = GoalRun(handle, xy, raw, self.nav.executor)
         self._runs[id(handle)] = run
         handle.execute()
         with self._step_lock:
             previous, self.goal = self.goal, run
             if previous is not None:  # pre-empted: Nav2 aborts it with an empty result
                 previous.done.set_result(('abort', 0, 'pre-empted by a new goal'))
-            why = self._goal_problem(handle.request)
+            why = self._goal_problem(handle.request, moved is not None)
             if why is not None:
                 self._finish('abort', *why)
                 return
@@ -268,7 +283,7 @@ class TrailerControllerServer(ControlLoop, LifecycleNode):
             self.get_logger().info(f'follow_path: {len(xy)} poses'
                                    + (' (pre-empts the running goal)' if previous else ''))
 
-    def _goal_problem(self, request: Any) -> Optional[tuple]:
+    def _goal_problem(self, request: Any, in_frame: bool) -> Optional[tuple]:
         """Return (error_code, error_msg) of a goal the server cannot take, or None."""
         p = self.p
         for field, ids, code in (('controller_id', p['controller_plugins'],
@@ -281,6 +296,10 @@ class TrailerControllerServer(ControlLoop, LifecycleNode):
                 return code, (f"{field} '{value}' is not one of {', '.join(ids) or 'none'}")
         if not request.path.poses:
             return codes.INVALID_PATH, 'the path is empty'
+        if not in_frame:
+            return codes.TF_ERROR, (f"no transform from the path's frame "
+                                    f"'{request.path.header.frame_id}' to '{p['frame_id']}' on "
+                                    '/tf (map -> odom, from AMCL or a SLAM node)')
         return None
 
     def _submit(self, run: GoalRun) -> None:
@@ -333,6 +352,21 @@ class TrailerControllerServer(ControlLoop, LifecycleNode):
         if run is not None and not run.done.done():
             run.done.set_result((outcome, code, msg))
 
+    def _fit(self, out: Any) -> Any:
+        """
+        Stretch a plan from rest to the drive (``fit_plan``) in the planner's thread.
+
+        The supervisor's own fit took 11 ms of the control step; a joined plan keeps the
+        running plan's speed, so it is never stretched.
+        """
+        if out.kind == 'rest' and self.p['fit_plan']:
+            rate = fit_rate(out.sampled, self.config)
+            if rate < 1.0:
+                out.sampled = TimeScaled(out.sampled, rate)
+                out.line += f' (run {1 / rate:.2f} times slower: fit_plan)'
+        out.sampled.fitted = True
+        return out
+
     def _zero_once(self) -> None:
         """Publish one zero command, whatever the state."""
         now_ns = self.get_clock().now().nanoseconds
@@ -365,6 +399,7 @@ class TrailerControllerServer(ControlLoop, LifecycleNode):
                 self._submit(run)
                 continue
             self.plans.take(out.sampled, start, (out.encoded.knots, out.encoded.trajectory))
+            self.get_logger().info(out.line)
             run.planned = True
 
     def _ends_as_running(self, run: GoalRun) -> bool:
@@ -430,7 +465,8 @@ class TrailerControllerServer(ControlLoop, LifecycleNode):
         if not self.active:
             return
         now_ns = self.get_clock().now().nanoseconds
-        q = self.estimator.state(now_ns * 1e-9)
+        with self._step_lock:  # (this thread is the Nav2 side's)
+            q = self.estimator.state(now_ns * 1e-9)
         if q is None:
             return
         p, d = self.p, self.config.hitch_length
@@ -444,6 +480,20 @@ class TrailerControllerServer(ControlLoop, LifecycleNode):
             points=[Point32(x=float(x), y=float(y)) for x, y in world]))
         stamped.header.frame_id, stamped.header.stamp = p['frame_id'], ns_to_time(now_ns)
         self.footprint_stamped.publish(stamped)
+
+
+def realtime_priority(priority: int = 90) -> str:
+    """
+    Give every thread of this process SCHED_FIFO ``priority``, as Nav2's use_realtime_priority.
+
+    Threads started later inherit it. Returns '' or why it could not (no privilege).
+    """
+    try:
+        for tid in os.listdir('/proc/self/task'):
+            os.sched_setscheduler(int(tid), os.SCHED_FIFO, os.sched_param(priority))
+    except (OSError, AttributeError) as exc:
+        return f'SCHED_FIFO {priority} refused ({exc}): normal priority'
+    return ''
 
 
 def main(args: Optional[list] = None) -> int:

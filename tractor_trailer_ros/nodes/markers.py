@@ -111,31 +111,45 @@ class MarkerPublisher:
     The measured vehicle every time, as bytes packed in place (``VehiclePacker``: 8 µs, where
     building and serializing its message took 0.1 ms and slowed the control step after it);
     the plan and the trail of K only with a new plan and every ``PATHS_PERIOD`` s (400 and 500
-    points: about 2 ms, during which the executor runs no control step).
+    points: about 2 ms, during which the executor runs no control step); a new plan is sampled
+    then, not in the control step that takes it. ``host``: the node whose executor runs the
+    timer (the Nav2 server's second node), by default ``node``.
     """
 
-    def __init__(self, node: Any, rate: float) -> None:
+    def __init__(self, node: Any, rate: float, host: Any = None) -> None:
         from rclpy.clock import Clock, ClockType
-        self.node = node
-        self.pub = node.create_publisher(MarkerArray, 'visualization', 1)
+        self.node = node  # (its estimator, config and parameters are drawn)
+        host = host or node  # (the node whose executor runs the timer)
+        #: In another thread than the control step's: the state is read under its lock.
+        self._lock = getattr(node, '_step_lock', None) if host is not node else None
+        self.pub = host.create_publisher(MarkerArray, 'visualization', 1)
         self.plan_points: List[Tuple[float, float]] = []
+        self._plan: Any = None  # a new plan, sampled at the next markers (not in the step)
         self.trail: Deque[Tuple[float, float]] = deque(maxlen=2000)
         self._paths_sent = -math.inf  # steady time of the last plan and trail markers
         self._packer: Optional[VehiclePacker] = None
-        node.create_timer(1.0 / rate, self.publish, clock=Clock(clock_type=ClockType.STEADY_TIME))
+        host.create_timer(1.0 / rate, self.publish, clock=Clock(clock_type=ClockType.STEADY_TIME))
 
     def set_plan(self, reference: Any) -> None:
-        """Take a new plan's path (drawn with the next markers)."""
+        """Take a new plan's path (drawn with the next markers, sampled then)."""
+        self._plan = reference
+        self._paths_sent = -math.inf
+
+    def _sample_plan(self) -> None:
+        reference, self._plan = self._plan, None
         n = int(min(400, max(2, reference.duration * 20)))
         z = reference.samples(np.linspace(0.0, reference.duration, n))[0]
-        self.plan_points = [(float(x), float(y)) for x, y in z]  # (vectorised: in the step)
-        self._paths_sent = -math.inf
+        self.plan_points = [(float(x), float(y)) for x, y in z]
 
     def publish(self) -> None:
         """Publish the markers of the vehicle as the controller measures it now."""
         node = self.node
         now_ns = node.get_clock().now().nanoseconds
-        q = node.estimator.state(now_ns * 1e-9)
+        if self._lock is not None:
+            with self._lock:
+                q = node.estimator.state(now_ns * 1e-9)
+        else:
+            q = node.estimator.state(now_ns * 1e-9)
         if q is None or not np.all(np.isfinite(q)):
             return
         self.trail.append((float(q[0]), float(q[1])))
@@ -143,6 +157,8 @@ class MarkerPublisher:
         steady = time.monotonic()
         if steady - self._paths_sent >= PATHS_PERIOD:
             self._paths_sent = steady
+            if self._plan is not None:
+                self._sample_plan()
             trail = list(self.trail)[::max(1, len(self.trail) // 500)]
             self.pub.publish(vehicle_markers(q, d, frame, ns_to_time(now_ns), self.plan_points,
                                              trail))

@@ -13,6 +13,14 @@ from typing import Any
 
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
+try:  # tf2_msgs is not on PyPI: without it, paths only in frame_id
+    from tf2_msgs.msg import TFMessage
+except ImportError:  # pragma: no cover - depends on the install
+    TFMessage = None
+
+from .common import LATCHED_QOS
+from ..core.path_following import FrameGraph
+from ..decoding import InputError, planar_transform
 
 
 class NavSide:
@@ -23,8 +31,20 @@ class NavSide:
                          context=server.context, start_parameter_services=False)
         self.executor = SingleThreadedExecutor(context=server.context)
         self.executor.add_node(self.node)
+        #: The fixed frames' transforms on /tf: a path in Nav2's map comes to the odometry's.
+        self.frames = FrameGraph()
+        if TFMessage is not None:
+            for topic, qos in (('/tf', 100), ('/tf_static', LATCHED_QOS)):
+                self.node.create_subscription(TFMessage, topic, self._on_tf, qos)
         self._stop = threading.Event()
         self.thread = threading.Thread(target=self._spin, name='nav-side', daemon=True)
+
+    def _on_tf(self, msg: Any) -> None:
+        for tr in msg.transforms:
+            try:
+                self.frames.take(tr.header.frame_id, tr.child_frame_id, *planar_transform(tr))
+            except InputError:
+                continue
 
     def start(self) -> None:
         """Start spinning."""

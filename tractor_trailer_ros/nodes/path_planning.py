@@ -13,7 +13,7 @@ from dataclasses import dataclass
 import math
 import time
 from types import SimpleNamespace
-from typing import Any, Dict, Optional, Tuple
+from typing import Any, Callable, Dict, Optional, Tuple
 
 import numpy as np
 
@@ -62,8 +62,9 @@ class Outcome:
 class PathPlanner:
     """Plans the paths given to ``submit`` in a daemon thread (module docstring)."""
 
-    def __init__(self, node: Any) -> None:
-        self.node = node
+    def __init__(self, node: Any, post: Optional[Callable[['Outcome'], 'Outcome']] = None
+                 ) -> None:
+        self.node, self.post = node, post
         self.worker = LatestWorker(self._outcome, 'path-planner')
         self.submit, self.take = self.worker.submit, self.worker.take
 
@@ -76,7 +77,8 @@ class PathPlanner:
 
     def _outcome(self, job: Job) -> Outcome:
         try:
-            return self._plan(job)
+            out = self._plan(job)
+            return self.post(out) if self.post is not None and out.kind != 'error' else out
         except (CdrError, RouteError, ValueError) as exc:
             return Outcome('error', job, str(exc))
 
