@@ -382,10 +382,25 @@ def test_a_vehicle_that_does_not_move_fails_to_make_progress_and_its_footprint_f
         back = np.column_stack((0.5 + c * rel[:, 0] - s * rel[:, 1],
                                 s * rel[:, 0] + c * rel[:, 1]))
         assert np.allclose(np.sort(back, axis=0), np.sort(world, axis=0), atol=0.01)
-        handle = nav.send(nav.path(5.0))
+        path = nav.path(5.0)
+        path.header.frame_id = 'map'  # (as Nav2 plans): no map -> odom yet
+        res = nav.wait(nav.send(path).get_result_async())
+        assert res.result.error_code == FollowPath.Result.TF_ERROR and "'map'" in \
+            res.result.error_msg
+        from tf2_msgs.msg import TFMessage
+        from geometry_msgs.msg import TransformStamped
+        tf = TransformStamped()
+        tf.header.frame_id, tf.child_frame_id = 'map', 'odom'
+        tf.transform.translation.x, tf.transform.rotation.w = 2.0, 1.0  # odom 2 m along map's x
+        from tractor_trailer_ros.nodes.common import LATCHED_QOS
+        nav.node.create_publisher(TFMessage, '/tf_static', LATCHED_QOS).publish(
+            TFMessage(transforms=[tf]))
+        for ps in path.poses:
+            ps.pose.position.x += 2.0  # the same path, in map
+        handle = nav.send(path)
         t = time.monotonic()
         res = nav.wait(handle.get_result_async(), 30)
-        assert res.status == 6
+        assert res.status == 6, res.result.error_msg  # planned from the trailer: no progress
         assert res.result.error_code == FollowPath.Result.FAILED_TO_MAKE_PROGRESS
         assert time.monotonic() - t >= 2.0
     finally:

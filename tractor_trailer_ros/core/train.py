@@ -1,0 +1,257 @@
+"""
+Tugger trains: a tractor pulling N trailers, each hitched on or behind the previous axle.
+
+The general N-trailer (the first step of issue #26; the laws and nodes still drive model (1)).
+State ``q = [x, y, phi, theta_1, ..., theta_N]``: the **last** trailer's axle midpoint (m), the
+tractor heading phi and each trailer's heading (rad); input ``u = [v, omega]`` of the tractor
+(m/s, rad/s), as model (1). Trailer i has hitch length ``d_i`` (m, its axle to its hitch point)
+and hitch offset ``a_i`` (m, that hitch point behind the previous axle; 0 = on-axle). With
+theta_0 = phi, v_0 = v, omega_0 = omega and beta_i = theta_{i-1} - theta_i:
+
+    omega_i = (v_{i-1} sin beta_i - a_i omega_{i-1} cos beta_i) / d_i
+    v_i     =  v_{i-1} cos beta_i + a_i omega_{i-1} sin beta_i
+
+and the last axle moves at v_N along theta_N. N = 1, a = 0 is model (1).
+
+With every a_i = 0 the train is flat, the last axle midpoint z its flat output (Rouchon,
+Fliess, Levine, Martin 1993): theta_N = arg z', P_{i-1} = P_i + d_i (cos theta_i, sin theta_i),
+theta_{i-1} = arg P_{i-1}', up to the tractor: v = |P_0'| and omega = theta_0'. ``flat_inverse``
+computes it on truncated Taylor series (``Jet``): omega needs z's derivatives up to N + 2.
+Off-axle trains are not flat (Michalek): the MPC is the tool there.
+"""
+
+from dataclasses import dataclass
+import math
+from typing import List, Sequence, Tuple
+
+import numpy as np
+
+from .model import check_positive
+
+#: Most trailers a train may have.
+MAX_TRAILERS = 5
+
+
+@dataclass(frozen=True)
+class Train:
+    """A tractor and N trailers: hitch lengths d_i and offsets a_i (m), tractor first."""
+
+    hitch_lengths: Tuple[float, ...]
+    hitch_offsets: Tuple[float, ...] = ()
+
+    def __post_init__(self) -> None:
+        d = tuple(check_positive('hitch length', v) for v in self.hitch_lengths)
+        if not 1 <= len(d) <= MAX_TRAILERS:
+            raise ValueError(f'a train has 1 to {MAX_TRAILERS} trailers, got {len(d)}')
+        a = tuple(float(v) for v in self.hitch_offsets) or (0.0,) * len(d)
+        if len(a) != len(d):
+            raise ValueError(f'{len(d)} hitch lengths need {len(d)} hitch offsets, got {len(a)}')
+        for i, off in enumerate(a):
+            if not math.isfinite(off) or off < 0.0:
+                raise ValueError(f'hitch offset {i + 1} must be finite and >= 0, got {off!r}')
+            if i > 0 and off >= d[i - 1]:
+                raise ValueError(f'hitch offset {i + 1} ({off} m) must be shorter than trailer '
+                                 f'{i}, {d[i - 1]} m')
+        object.__setattr__(self, 'hitch_lengths', d)
+        object.__setattr__(self, 'hitch_offsets', a)
+
+    @property
+    def n(self) -> int:
+        """Return the number of trailers."""
+        return len(self.hitch_lengths)
+
+    @property
+    def on_axle(self) -> bool:
+        """Tell whether every hitch is on the previous axle (the train is then flat)."""
+        return not any(self.hitch_offsets)
+
+
+def chain(q: Sequence[float], u: Sequence[float], train: Train) -> Tuple[List[float], ...]:
+    """Return the headings, speeds and yaw rates of tractor and trailers (0 ... N) at q, u."""
+    headings = [float(q[2])] + [float(t) for t in q[3:]]
+    v, w = [float(u[0])], [float(u[1])]
+    for i, (d, a) in enumerate(zip(train.hitch_lengths, train.hitch_offsets), start=1):
+        b = headings[i - 1] - headings[i]
+        cb, sb = math.cos(b), math.sin(b)
+        w.append((v[-1] * sb - a * w[-1] * cb) / d)
+        v.append(v[-1] * cb + a * w[-2] * sb)
+    return headings, v, w
+
+
+def dynamics(q: Sequence[float], u: Sequence[float], train: Train) -> np.ndarray:
+    """Right-hand side dq/dt of the train (module docstring) for q (N + 3,) and u (2,)."""
+    headings, v, w = chain(q, u, train)
+    return np.array([v[-1] * math.cos(headings[-1]), v[-1] * math.sin(headings[-1]), w[0],
+                     *w[1:]])
+
+
+def rk4_step(q: np.ndarray, u: Sequence[float], train: Train, dt: float) -> np.ndarray:
+    """Advance the train by one classical Runge-Kutta step of ``dt`` s with ``u`` held."""
+    q = np.asarray(q, dtype=float)
+    k1 = dynamics(q, u, train)
+    k2 = dynamics(q + 0.5 * dt * k1, u, train)
+    k3 = dynamics(q + 0.5 * dt * k2, u, train)
+    k4 = dynamics(q + dt * k3, u, train)
+    return q + dt / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+
+
+def axles(q: Sequence[float], train: Train) -> np.ndarray:
+    """Return the axle midpoints (N + 1, 2), tractor first (m): P_{i-1} = P_i + d_i e(theta_i)."""
+    pts = [np.array([float(q[0]), float(q[1])])]
+    thetas = [float(t) for t in q[3:]]
+    headings = [float(q[2])] + thetas
+    for i in range(train.n, 0, -1):  # (from the last trailer to the tractor)
+        th, d, a = headings[i], train.hitch_lengths[i - 1], train.hitch_offsets[i - 1]
+        hitch = pts[0] + d * np.array([math.cos(th), math.sin(th)])
+        ph = headings[i - 1]
+        pts.insert(0, hitch + a * np.array([math.cos(ph), math.sin(ph)]))
+    return np.array(pts)
+
+
+def hitch_angles(q: Sequence[float]) -> np.ndarray:
+    """Return beta_1 ... beta_N = theta_{i-1} - theta_i (rad), wrapped to (-pi, pi]."""
+    h = np.asarray([q[2], *q[3:]], dtype=float)
+    return np.remainder(h[:-1] - h[1:] + math.pi, 2.0 * math.pi) - math.pi
+
+
+class Jet:
+    """
+    A truncated Taylor series c_0 + c_1 s + ... + c_K s^K of a signal about t (c_k = f^(k)/k!).
+
+    Arithmetic keeps K; ``derivative`` loses one order. What the flat inverse needs: +, -, *,
+    /, sqrt, sin, cos, atan2.
+    """
+
+    def __init__(self, coefficients: Sequence[float]) -> None:
+        self.c = np.asarray(coefficients, dtype=float)
+
+    @classmethod
+    def of_derivatives(cls, values: Sequence[float]) -> 'Jet':
+        """Return the jet of f(t), f'(t), ..., f^(K)(t)."""
+        return cls([v / math.factorial(k) for k, v in enumerate(values)])
+
+    @property
+    def order(self) -> int:
+        """Return K."""
+        return len(self.c) - 1
+
+    @property
+    def value(self) -> float:
+        """Return f(t)."""
+        return float(self.c[0])
+
+    def _lift(self, other: object) -> 'Jet':
+        if isinstance(other, Jet):
+            k = min(self.order, other.order)
+            return other.truncated(k)
+        return Jet(np.concatenate([[float(other)], np.zeros(self.order)]))
+
+    def truncated(self, order: int) -> 'Jet':
+        """Return the series to ``order``."""
+        return Jet(self.c[:order + 1])
+
+    def __add__(self, other: object) -> 'Jet':
+        o = self._lift(other)
+        return Jet(self.c[:o.order + 1] + o.c)
+
+    __radd__ = __add__
+
+    def __neg__(self) -> 'Jet':
+        return Jet(-self.c)
+
+    def __sub__(self, other: object) -> 'Jet':
+        return self + (-self._lift(other))
+
+    def __rsub__(self, other: object) -> 'Jet':
+        return (-self) + other
+
+    def __mul__(self, other: object) -> 'Jet':
+        if not isinstance(other, Jet):
+            return Jet(self.c * float(other))
+        o = self._lift(other)
+        a = self.c[:o.order + 1]
+        return Jet(np.convolve(a, o.c)[:len(a)])
+
+    __rmul__ = __mul__
+
+    def __truediv__(self, other: object) -> 'Jet':
+        if not isinstance(other, Jet):
+            return Jet(self.c / float(other))
+        b = self._lift(other).c
+        a = self.c[:len(b)]
+        q = np.zeros(len(b))
+        for k in range(len(b)):
+            q[k] = (a[k] - np.dot(b[1:k + 1], q[k - 1::-1][:k])) / b[0]
+        return Jet(q)
+
+    def sqrt(self) -> 'Jet':
+        """Return the series of the square root of f (f(t) > 0)."""
+        a, s = self.c, np.zeros(len(self.c))
+        s[0] = math.sqrt(a[0])
+        for k in range(1, len(a)):
+            s[k] = (a[k] - np.dot(s[1:k], s[k - 1:0:-1])) / (2.0 * s[0])
+        return Jet(s)
+
+    def sincos(self) -> Tuple['Jet', 'Jet']:
+        """Return the series of sin(f) and cos(f)."""
+        u, n = self.c, len(self.c)
+        s, c = np.zeros(n), np.zeros(n)
+        s[0], c[0] = math.sin(u[0]), math.cos(u[0])
+        j = np.arange(n)
+        for k in range(1, n):
+            s[k] = np.dot(j[1:k + 1] * u[1:k + 1], c[k - 1::-1][:k]) / k
+            c[k] = -np.dot(j[1:k + 1] * u[1:k + 1], s[k - 1::-1][:k]) / k
+        return Jet(s), Jet(c)
+
+    def derivative(self) -> 'Jet':
+        """Return the series of f' (one order less)."""
+        return Jet(self.c[1:] * np.arange(1, len(self.c)))
+
+    def integral(self, value: float) -> 'Jet':
+        """Return the series of F with F' = f and F(t) = ``value`` (one order more)."""
+        return Jet(np.concatenate([[value], self.c / np.arange(1, len(self.c) + 1)]))
+
+
+def atan2_jet(y: Jet, x: Jet, branch: float = 0.0) -> Jet:
+    """Return the series of atan2(y, x), its value on the 2 pi branch nearest ``branch``."""
+    rate = (x * y.derivative() - y * x.derivative()) / (x * x + y * y).truncated(x.order - 1)
+    value = math.atan2(y.value, x.value)
+    value += 2.0 * math.pi * round((branch - value) / (2.0 * math.pi))
+    return rate.integral(value)
+
+
+def flat_inverse(z: Sequence[Sequence[float]], train: Train, reverse: bool = False
+                 ) -> Tuple[np.ndarray, np.ndarray]:
+    """
+    Return the state q and input (v, omega) of an on-axle train from its flat output.
+
+    ``z``: [x, y] of the last axle and their derivatives, [[x, y], [x', y'], ..., up to order
+    N + 2] (m, s). ``reverse``: the train backs up (each axle moves against its heading).
+    ValueError for an off-axle train, too few derivatives, or an axle at rest.
+    """
+    if not train.on_axle:
+        raise ValueError('an off-axle train is not flat: no flat inverse (use the mpc law)')
+    zz = np.asarray(z, dtype=float)
+    if zz.ndim != 2 or zz.shape[1] != 2 or len(zz) < train.n + 3:
+        raise ValueError(f'{train.n} trailers need z and its derivatives up to order '
+                         f'{train.n + 2}')
+    px, py = Jet.of_derivatives(zz[:, 0]), Jet.of_derivatives(zz[:, 1])
+    sign = -1.0 if reverse else 1.0
+    thetas: List[float] = []
+    speed = 0.0
+    heading = None
+    for i in range(train.n, -1, -1):  # trailer N, ..., trailer 1, then the tractor
+        vx, vy = px.derivative(), py.derivative()
+        if math.hypot(vx.value, vy.value) < 1e-9:
+            raise ValueError('an axle at rest: the flat output gives no heading there')
+        heading = atan2_jet(sign * vy, sign * vx, thetas[0] if thetas else 0.0)
+        thetas.insert(0, heading.value)
+        if i == 0:
+            speed = sign * math.hypot(vx.value, vy.value)
+            break
+        d = train.hitch_lengths[i - 1]
+        s, c = heading.sincos()
+        px, py = px.truncated(heading.order) + d * c, py.truncated(heading.order) + d * s
+    omega = float(heading.derivative().value)
+    q = np.array([zz[0, 0], zz[0, 1], thetas[0], *thetas[1:]])
+    return q, np.array([speed, omega])
