@@ -43,9 +43,16 @@ def _nodes(context, *args, **kwargs):
             return EmitEvent(event=ChangeState(
                 lifecycle_node_matcher=lambda action: action is server,
                 transition_id=transition))
+        started = []  # (once: a later ros2 lifecycle set configure is the user's to follow)
+
+        def activate_once(context, *args, **kwargs):
+            if started:
+                return []
+            started.append(True)
+            return [change(Transition.TRANSITION_ACTIVATE)]
         out += [RegisterEventHandler(OnStateTransition(
-                    target_lifecycle_node=server, goal_state='inactive',
-                    entities=[change(Transition.TRANSITION_ACTIVATE)])),
+                    target_lifecycle_node=server, start_state='configuring',
+                    goal_state='inactive', entities=[OpaqueFunction(function=activate_once)])),
                 change(Transition.TRANSITION_CONFIGURE)]
     if flag('simulate', get('simulate')):
         out.append(Node(package=PACKAGE, executable='plant_simulator', namespace=ns,

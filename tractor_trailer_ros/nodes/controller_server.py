@@ -70,6 +70,8 @@ except ImportError:  # pragma: no cover - depends on the install
 
 #: Seconds a finished goal's result is kept for its client (Nav2's action_server_result_timeout).
 RESULT_TIMEOUT = 10
+#: A plan from rest slower than this rate of its own (fit_plan) is stretched to the drive.
+FIT_BELOW = 0.99
 #: The interpreter's thread switch interval in the server's process (s; main()).
 SWITCH_INTERVAL = 0.0005
 #: Feedback at most this often (s): Nav2's controller_frequency, 20 Hz.
@@ -81,7 +83,8 @@ INSTALL_HINT = ('nav2_msgs is not installed: install ros-jazzy-nav2-msgs (rosdep
 class GoalRun:
     """One follow_path goal: its handle, its path (n, 2) in m, and how it ends (a Future)."""
 
-    def __init__(self, handle: Any, xy: np.ndarray, raw: bytes, executor: Any) -> None:
+    def __init__(self, handle: Any, xy: Optional[np.ndarray], raw: bytes, executor: Any
+                 ) -> None:
         self.handle, self.xy, self.raw = handle, xy, raw
         self.done = Future(executor=executor)  # (outcome, error_code, error_msg)
         self.done.add_done_callback(lambda _: None)  # (so that its end wakes the executor)
@@ -89,6 +92,8 @@ class GoalRun:
         self.monitor: Optional[GoalMonitor] = None  # how it ends (kept through pre-emption)
         self.feedback_at = -math.inf
         self.planned = False
+        self.accepted = time.monotonic()  # steady s
+        self.given: tuple = ('', xy)  # (frame, poses) as the goal gave them
 
 
 class TrailerControllerServer(ControlLoop, LifecycleNode):
@@ -255,22 +260,18 @@ class TrailerControllerServer(ControlLoop, LifecycleNode):
         path = handle.request.path
         xy = np.array([(ps.pose.position.x, ps.pose.position.y) for ps in path.poses],
                       dtype=float).reshape(-1, 2)
-        frame, mine = path.header.frame_id or self.p['frame_id'], self.p['frame_id']
-        moved = self.nav.frames.points_in(mine, frame, xy)  # (Nav2 plans in map)
-        if frame != mine and moved is not None:
-            xy = moved
-            raw = encode_path(0, mine, [0] * len(xy), np.column_stack(
-                (xy, np.zeros((len(xy), 4)), np.ones(len(xy)))))
-        else:
-            raw = serialize_message(path)
-        run = GoalRun(handle, xy, raw, self.nav.executor)
+        frame = path.header.frame_id or self.p['frame_id']
+        mine = frame == self.p['frame_id']
+        run = GoalRun(handle, xy if mine else None, serialize_message(path) if mine else b'',
+                      self.nav.executor)
+        run.given = (frame, xy)  # (a path in map: brought to frame_id once /tf has it)
         self._runs[id(handle)] = run
         handle.execute()
         with self._step_lock:
             previous, self.goal = self.goal, run
             if previous is not None:  # pre-empted: Nav2 aborts it with an empty result
                 previous.done.set_result(('abort', 0, 'pre-empted by a new goal'))
-            why = self._goal_problem(handle.request, moved is not None)
+            why = self._goal_problem(handle.request)
             if why is not None:
                 self._finish('abort', *why)
                 return
@@ -280,10 +281,11 @@ class TrailerControllerServer(ControlLoop, LifecycleNode):
                 self.p['required_movement_radius'], self.p['movement_time_allowance'],
                 self.p['failure_tolerance'])
             self._submit(run)
-            self.get_logger().info(f'follow_path: {len(xy)} poses'
-                                   + (' (pre-empts the running goal)' if previous else ''))
+        # (logged outside the step's lock: rclpy's logger takes a millisecond)
+        self.get_logger().info(f'follow_path: {len(xy)} poses'
+                               + (' (pre-empts the running goal)' if previous else ''))
 
-    def _goal_problem(self, request: Any, in_frame: bool) -> Optional[tuple]:
+    def _goal_problem(self, request: Any) -> Optional[tuple]:
         """Return (error_code, error_msg) of a goal the server cannot take, or None."""
         p = self.p
         for field, ids, code in (('controller_id', p['controller_plugins'],
@@ -296,15 +298,36 @@ class TrailerControllerServer(ControlLoop, LifecycleNode):
                 return code, (f"{field} '{value}' is not one of {', '.join(ids) or 'none'}")
         if not request.path.poses:
             return codes.INVALID_PATH, 'the path is empty'
-        if not in_frame:
-            return codes.TF_ERROR, (f"no transform from the path's frame "
-                                    f"'{request.path.header.frame_id}' to '{p['frame_id']}' on "
-                                    '/tf (map -> odom, from AMCL or a SLAM node)')
         return None
+
+    def _in_frame(self, run: GoalRun) -> bool:
+        """
+        Bring a path given in another frame into ``frame_id`` through /tf (Nav2's map).
+
+        False while the transform has not come; STALE_PATIENCE s after the goal, TF_ERROR.
+        """
+        if run.xy is not None:
+            return True
+        frame, xy = run.given
+        mine = self.p['frame_id']
+        moved = self.nav.frames.points_in(mine, frame, xy)
+        if moved is None:
+            if time.monotonic() - run.accepted > codes.STALE_PATIENCE:
+                self._finish('abort', codes.TF_ERROR, f"no transform from the path's frame "
+                             f"'{frame}' to '{mine}' on /tf (map -> odom: AMCL or a SLAM "
+                             'node) within 1 s')
+            return False
+        run.xy = moved
+        run.raw = encode_path(0, mine, [0] * len(moved), np.column_stack(
+            (moved, np.zeros((len(moved), 4)), np.ones(len(moved)))))
+        return True
 
     def _submit(self, run: GoalRun) -> None:
         """Plan the goal's path: onto the running plan (pre-emption) or from the trailer."""
         q = self.estimator.state(self.get_clock().now().nanoseconds * 1e-9)
+        if not self._in_frame(run):
+            run.job = None
+            return
         if q is None:
             run.job = None  # planned as soon as the trailer's pose is known (_before_step)
             return
@@ -347,6 +370,8 @@ class TrailerControllerServer(ControlLoop, LifecycleNode):
             log.info(f'follow_path succeeded: {msg}')
         elif outcome == 'cancel':
             log.info('follow_path canceled: zero command')
+        elif code == 0:  # (deactivated, shut down: the server's doing, not a failure)
+            log.warning(f'follow_path aborted: {msg}')
         else:
             log.error(f'follow_path aborted ({code}): {msg}')
         if run is not None and not run.done.done():
@@ -357,11 +382,13 @@ class TrailerControllerServer(ControlLoop, LifecycleNode):
         Stretch a plan from rest to the drive (``fit_plan``) in the planner's thread.
 
         The supervisor's own fit took 11 ms of the control step; a joined plan keeps the
-        running plan's speed, so it is never stretched.
+        running plan's speed, so it is never stretched. The planner plans within the same
+        limits, so a plan is at most a little over them (by the fit's margin): within 1 % it
+        runs as planned (a stretched plan's knots are encoded again for reference/active).
         """
         if out.kind == 'rest' and self.p['fit_plan']:
             rate = fit_rate(out.sampled, self.config)
-            if rate < 1.0:
+            if rate < FIT_BELOW:
                 out.sampled = TimeScaled(out.sampled, rate)
                 out.line += f' (run {1 / rate:.2f} times slower: fit_plan)'
         out.sampled.fitted = True
@@ -405,7 +432,7 @@ class TrailerControllerServer(ControlLoop, LifecycleNode):
     def _ends_as_running(self, run: GoalRun) -> bool:
         """Tell whether a path that cannot be joined (too short) ends where the plan ends."""
         ref = self.supervisor.reference
-        if run.job is None or run.job.running is None or ref is None:
+        if run.job is None or run.job.running is None or ref is None or run.xy is None:
             return False
         end = ref.sample(ref.duration).z
         near = max(self.p['goal_tolerance'], self.p['path_tolerance'])
@@ -431,7 +458,7 @@ class TrailerControllerServer(ControlLoop, LifecycleNode):
             return
         if self._scale < 1.0 and self.supervisor.started:  # capped: the plan's clock slows alike
             self.plans.queue.start += int((1.0 - self._scale) * self.config.dt * 1e9)
-        if steady - run.feedback_at >= FEEDBACK_PERIOD:
+        if steady - run.feedback_at >= FEEDBACK_PERIOD and run.xy is not None:
             run.feedback_at = steady
             fb = FollowPath.Feedback()
             fb.distance_to_goal = distance_to_goal(run.xy, float(q[0]), float(q[1]))
@@ -486,7 +513,9 @@ def realtime_priority(priority: int = 90) -> str:
     """
     Give every thread of this process SCHED_FIFO ``priority``, as Nav2's use_realtime_priority.
 
-    Threads started later inherit it. Returns '' or why it could not (no privilege).
+    Threads started later inherit it: all at one priority, so that no thread holding the GIL
+    is preempted by another process (a worker at normal priority, tried, held the control step
+    up to 0.37 s on a loaded machine). Returns '' or why it could not.
     """
     try:
         for tid in os.listdir('/proc/self/task'):

@@ -27,8 +27,11 @@ class NavSide:
     """A node beside the server for Nav2's interfaces, spun by a thread of its own."""
 
     def __init__(self, server: Any) -> None:
+        # (no global arguments: a launch file's ``-r __node:=controller_server`` renames every
+        # node of the process, which would give two nodes the server's name)
         self.node = Node(f'{server.get_name()}_nav', namespace=server.get_namespace(),
-                         context=server.context, start_parameter_services=False)
+                         context=server.context, start_parameter_services=False,
+                         use_global_arguments=False)
         self.executor = SingleThreadedExecutor(context=server.context)
         self.executor.add_node(self.node)
         #: The fixed frames' transforms on /tf: a path in Nav2's map comes to the odometry's.
