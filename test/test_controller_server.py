@@ -7,9 +7,12 @@ services and a bond). Commands are TwistStamped (``enable_stamped_cmd_vel``), so
 from the server's own stamps, not from this process's scheduling.
 """
 
+import importlib.util
 import math
 import os
 from pathlib import Path
+import shutil
+import signal
 import subprocess
 import sys
 import time
@@ -420,3 +423,34 @@ def test_without_nav2_msgs_the_server_exits_1_with_one_line():
 def _hint():
     from tractor_trailer_ros.nodes.controller_server import INSTALL_HINT
     return INSTALL_HINT
+
+
+@pytest.mark.skipif(shutil.which('ros2') is None or importlib.util.find_spec('launch_ros') is None,
+                    reason='ros2 launch is not installed (ros-extras, or a ROS machine)')
+def test_nav2_launch_in_a_namespace_with_a_preset_serves_follow_path(ctx):
+    """``ros2 launch ... nav2.launch.py namespace:=agv3 plant:=realistic``: autostart, a goal."""
+    proc = subprocess.Popen(['ros2', 'launch', 'tractor_trailer_ros', 'nav2.launch.py',
+                             'namespace:=agv3', 'plant:=realistic', 'controller:=flat'],
+                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+                            env=dict(os.environ), start_new_session=True)
+    nav = Navigator(ctx, '/agv3')
+    try:
+        assert nav.spin_until(lambda: nav.pose is not None and nav.footprints, 60)
+        assert nav.state() == 'active'  # (configured and activated by the launch file)
+        path = nav.path(3.0, bend=0.5)
+        end = path.poses[-1].pose.position
+        handle = nav.send(path)
+        assert handle.accepted
+        res = nav.wait(handle.get_result_async(), 60)
+        assert res.status == 4, res.result.error_msg
+        nav.spin_until(lambda: False, 0.3)
+        assert math.hypot(nav.pose[0] - end.x, nav.pose[1] - end.y) <= 0.05
+    finally:
+        nav.close()
+        os.killpg(proc.pid, signal.SIGINT)
+        try:
+            out = proc.communicate(timeout=20)[0]
+        except subprocess.TimeoutExpired:
+            os.killpg(proc.pid, signal.SIGKILL)
+            out = proc.communicate()[0]
+    assert 'Traceback' not in out and 'process has died' not in out, out
