@@ -49,6 +49,8 @@ from tractor_trailer_ros.nodes.conversions import plan_bytes
 from trajectory_msgs.msg import MultiDOFJointTrajectory
 
 PERIOD = 0.01
+#: The controller's extra parameters without and with ``--realtime``.
+RT = {False: (), True: ('use_realtime_priority:=true',)}
 
 
 class Probe:
@@ -135,7 +137,7 @@ def big_path(n: int = 100_000) -> bytes:
     return encode_path(0, 'odom', [0] * n, poses)
 
 
-def run_case(case: str) -> Dict[str, Any]:
+def run_case(case: str, realtime: bool = False) -> Dict[str, Any]:
     """Run one case of the module docstring; return its numbers."""
     # (for trajectory_publisher the probe plays the controller: its plans start once it
     # subscribes, controller_node)
@@ -146,13 +148,15 @@ def run_case(case: str) -> Dict[str, Any]:
         if case.startswith('path'):
             proc = node_process('trajectory_publisher', 'path_topic:=plan')
             if case == 'path-chain':
-                others.append(node_process('flatness_controller', 'controller:=flat'))
+                others.append(node_process('flatness_controller', 'controller:=flat',
+                                           *RT[realtime]))
                 probe.arrivals_of = 'cmd_vel'
             raw = big_path()
             send = (lambda: probe.path.publish(raw))
         else:
             extra = ['max_plan_knots:=1000'] if case == 'plan-refused' else []
-            proc = node_process('flatness_controller', 'controller:=flat', *extra)
+            proc = node_process('flatness_controller', 'controller:=flat', *extra,
+                                *RT[realtime])
             send = (lambda: probe.traj.publish(
                 big_plan(probe.node.get_clock().now().nanoseconds)))
         if case.startswith('path'):  # a first, short path: the plan runs, reference/odom flows
@@ -194,8 +198,11 @@ def main() -> int:
     """Print one row per case; exit 1 if a target is missed."""
     ap = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
     ap.add_argument('--json', action='store_true')
+    ap.add_argument('--realtime', action='store_true',
+                    help='the controller with use_realtime_priority (SCHED_FIFO 90)')
+    ap.add_argument('--cases', default='plan,plan-refused,path,path-chain')
     args = ap.parse_args()
-    rows = [run_case(c) for c in ('plan', 'plan-refused', 'path', 'path-chain')]
+    rows = [run_case(c, args.realtime) for c in args.cases.split(',')]
     ok = all(r['largest_gap_periods'] <= 3.0 and r['sigint_exit_s'] <= 1.0
              and not r['traceback'] for r in rows)
     if args.json:

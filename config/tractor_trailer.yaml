@@ -51,6 +51,7 @@
     pose_source: odometry         # odometry | tf (a robot that publishes only /tf)
     trigger: timer                # timer (control_rate) | odometry (a command per fresh odometry set)
     visualization_rate: 5.0       # MarkerArray on visualization for RViz / Foxglove (Hz); 0 = off
+    use_realtime_priority: false  # SCHED_FIFO 90 for the node's threads (CAP_SYS_NICE)
 
 /**/plant_simulator:
   ros__parameters:
@@ -133,7 +134,6 @@
     speed_limit_topic: speed_limit  # nav2_msgs/SpeedLimit
     publish_zero_velocity: true   # * a zero command at every goal's end
     enable_stamped_cmd_vel: false # Nav2's name for cmd_stamped (TwistStamped)
-    use_realtime_priority: false  # SCHED_FIFO 90 for the server's threads (CAP_SYS_NICE)
     footprint_topics: [local_costmap/footprint, global_costmap/footprint]  # Polygon, base frame
     footprint_rate: 10.0          # footprints per second (Hz; 0 = off)
     tractor_outline: [0.4, 0.6, 0.6]   # tractor body: behind P, ahead of P, width (m)

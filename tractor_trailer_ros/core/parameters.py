@@ -208,6 +208,9 @@ SCHEMA: Tuple[Param, ...] = (
     Param('pose_source', 'odometry', '', 'poses from the odometry topics, or from /tf (odom -> '
           'base_frame_id, odom -> trailer_frame_id) for a robot that publishes only TF', _C,
           choices=('odometry', 'tf')),
+    Param('use_realtime_priority', False, '', "Nav2's: run the node's threads at soft real-time "
+          'priority (SCHED_FIFO 90; needs CAP_SYS_NICE or root, else one WARN): cmd_vel keeps '
+          'its period on a loaded machine', _C),
     # -- shared by several nodes -------------------------------------------------------------
     Param('frame_id', 'odom', '', 'fixed frame of odometry and plan (REP-105); the controller '
           'rejects a plan in another frame', _CPT),
@@ -331,9 +334,6 @@ SCHEMA: Tuple[Param, ...] = (
           '(succeeded, aborted, canceled)', _S, runtime=True),
     Param('enable_stamped_cmd_vel', False, '', "Nav2's name for cmd_stamped: cmd_vel is "
           'geometry_msgs/TwistStamped (either true makes it so)', _S),
-    Param('use_realtime_priority', False, '', "Nav2's: run the server's threads at soft real-time "
-          'priority (SCHED_FIFO 90; needs CAP_SYS_NICE or root, else one WARN): cmd_vel keeps '
-          'its period on a loaded machine', _S),
     Param('footprint_topics', ['local_costmap/footprint', 'global_costmap/footprint'], '',
           "topics of the costmaps' footprint (geometry_msgs/Polygon in base_frame_id, as "
           "Nav2's Costmap2DROS reads it): the hull of tractor and trailer at the hitch angle",

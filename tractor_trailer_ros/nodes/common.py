@@ -144,6 +144,22 @@ def command_line_overrides(argv: List[str], node_name: str) -> Tuple[List[Any], 
     return overrides(values, node_name), warnings
 
 
+def realtime_priority(priority: int = 90) -> str:
+    """
+    Give every thread of this process SCHED_FIFO ``priority``, as Nav2's use_realtime_priority.
+
+    Threads started later inherit it: all at one priority, so that no thread holding the GIL
+    is preempted by another process (a worker at normal priority, tried, held the control step
+    up to 0.37 s on a loaded machine). Returns '' or why it could not.
+    """
+    try:
+        for tid in os.listdir('/proc/self/task'):
+            os.sched_setscheduler(int(tid), os.SCHED_FIFO, os.sched_param(priority))
+    except (OSError, AttributeError) as exc:
+        return f'SCHED_FIFO {priority} refused ({exc}): normal priority'
+    return ''
+
+
 def run_node(factory: Callable[..., Node], args: Optional[List[str]] = None,
              on_shutdown: Optional[Callable[[Node], None]] = None,
              node_name: Optional[str] = None,

@@ -36,7 +36,6 @@ Without nav2_msgs the executable exits 1 with one line saying what to install.
 
 import gc
 import math
-import os
 import sys
 import time
 from typing import Any, Dict, Optional
@@ -48,7 +47,7 @@ from rclpy.lifecycle import LifecycleNode, LifecycleState, TransitionCallbackRet
 from rclpy.serialization import serialize_message
 from rclpy.task import Future
 
-from .common import run_node
+from .common import realtime_priority, run_node
 from .control_loop import ControlLoop
 from .conversions import ns_to_time
 from .nav2_side import close_bond, make_bond, NavSide
@@ -507,22 +506,6 @@ class TrailerControllerServer(ControlLoop, LifecycleNode):
             points=[Point32(x=float(x), y=float(y)) for x, y in world]))
         stamped.header.frame_id, stamped.header.stamp = p['frame_id'], ns_to_time(now_ns)
         self.footprint_stamped.publish(stamped)
-
-
-def realtime_priority(priority: int = 90) -> str:
-    """
-    Give every thread of this process SCHED_FIFO ``priority``, as Nav2's use_realtime_priority.
-
-    Threads started later inherit it: all at one priority, so that no thread holding the GIL
-    is preempted by another process (a worker at normal priority, tried, held the control step
-    up to 0.37 s on a loaded machine). Returns '' or why it could not.
-    """
-    try:
-        for tid in os.listdir('/proc/self/task'):
-            os.sched_setscheduler(int(tid), os.SCHED_FIFO, os.sched_param(priority))
-    except (OSError, AttributeError) as exc:
-        return f'SCHED_FIFO {priority} refused ({exc}): normal priority'
-    return ''
 
 
 def main(args: Optional[list] = None) -> int:

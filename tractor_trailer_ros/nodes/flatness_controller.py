@@ -21,7 +21,7 @@ from typing import Any, Optional
 
 from rclpy.node import Node
 
-from .common import run_node
+from .common import realtime_priority, run_node
 from .control_loop import cmd_packer, configs, ControlLoop, HAVE_MARKERS, stall_cause  # noqa: F401
 from .controller_plans import directions  # noqa: F401 - re-exported
 from .params import declare_parameters
@@ -34,6 +34,10 @@ class FlatnessControllerNode(ControlLoop, Node):
     def __init__(self, **kwargs: Any) -> None:
         super().__init__('flatness_controller', **kwargs)
         self.p = declare_parameters(self, CONTROLLER)
+        if self.p['use_realtime_priority']:
+            why = realtime_priority()
+            if why:
+                self.get_logger().warning(f'use_realtime_priority: {why}')
         self.build_control()
 
 
