@@ -30,11 +30,11 @@ import math
 from pathlib import Path
 import sys
 import time
-from typing import Any, Dict, List
+from typing import Any, Dict, List, Optional
 
 from diagnostic_msgs.msg import DiagnosticArray
 from faults import node_process, stop  # (bench/faults.py: a node as its own process)
-from geometry_msgs.msg import Twist
+from geometry_msgs.msg import Twist, TwistStamped
 from nav_msgs.msg import Odometry
 from nav_msgs.msg import Path as PathMsg
 import numpy as np
@@ -56,7 +56,7 @@ RT = {False: (), True: ('use_realtime_priority:=true',)}
 class Probe:
     """Odometry of a vehicle at rest at the origin; arrival times of what the node sends."""
 
-    def __init__(self, name: str = 'big_input_probe') -> None:
+    def __init__(self, name: str = 'big_input_probe', stamped: bool = False) -> None:
         self.ctx = Context()
         rclpy.init(context=self.ctx)
         self.node = rclpy.create_node(name, context=self.ctx)
@@ -75,8 +75,11 @@ class Probe:
         self.arrivals_of = ''  # (a topic: only its messages count)
         self.missed = -1  # the controller's own count of late control steps (diagnostics)
         n.create_subscription(DiagnosticArray, 'diagnostics', self._diagnostics, 10)
-        for msg_type, topic in ((Twist, 'cmd_vel'), (Odometry, 'reference/odom')):
-            n.create_subscription(msg_type, topic, lambda m, t=topic: self._arrived(t), 10)
+        #: The stamps of cmd_vel (TwistStamped, ``stamped``): when the node sent each (s).
+        self.sent: List[float] = []
+        for msg_type, topic in ((TwistStamped if stamped else Twist, 'cmd_vel'),
+                                (Odometry, 'reference/odom')):
+            n.create_subscription(msg_type, topic, lambda m, t=topic: self._arrived(t, m), 10)
         n.create_timer(PERIOD, self._publish)
 
     def _diagnostics(self, msg: DiagnosticArray) -> None:
@@ -85,9 +88,16 @@ class Probe:
                 if kv.key == 'missed_periods':
                     self.missed = int(kv.value)
 
-    def _arrived(self, topic: str) -> None:
+    def _arrived(self, topic: str, msg: Any) -> None:
         if not self.arrivals_of or topic == self.arrivals_of:
             self.arrivals.append(time.monotonic())
+        if topic == 'cmd_vel' and hasattr(msg, 'header'):
+            self.sent.append(msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec)
+
+    def largest_sent_gap(self, since_wall: float) -> Optional[float]:
+        """Largest gap (s) between the node's own cmd_vel stamps after ``since_wall`` (s)."""
+        t = np.array([s for s in self.sent if s >= since_wall])
+        return float(np.diff(t).max()) if len(t) > 1 else None
 
     def _publish(self) -> None:
         now = self.node.get_clock().now().nanoseconds
@@ -141,7 +151,8 @@ def run_case(case: str, realtime: bool = False) -> Dict[str, Any]:
     """Run one case of the module docstring; return its numbers."""
     # (for trajectory_publisher the probe plays the controller: its plans start once it
     # subscribes, controller_node)
-    probe = Probe('flatness_controller' if case == 'path' else 'big_input_probe')
+    stamped = case.startswith('plan')  # (the controller's own stamps: its side of a gap)
+    probe = Probe('flatness_controller' if case == 'path' else 'big_input_probe', stamped)
     proc = None
     try:
         others = []
@@ -156,7 +167,7 @@ def run_case(case: str, realtime: bool = False) -> Dict[str, Any]:
         else:
             extra = ['max_plan_knots:=1000'] if case == 'plan-refused' else []
             proc = node_process('flatness_controller', 'controller:=flat', *extra,
-                                *RT[realtime])
+                                *RT[realtime], 'cmd_stamped:=true')
             send = (lambda: probe.traj.publish(
                 big_plan(probe.node.get_clock().now().nanoseconds)))
         if case.startswith('path'):  # a first, short path: the plan runs, reference/odom flows
@@ -169,10 +180,12 @@ def run_case(case: str, realtime: bool = False) -> Dict[str, Any]:
         probe.spin(3.0)
         base = probe.largest_gap(t_base)  # (the same 3 s before: the machine's own jitter)
         missed0 = probe.missed
+        wall0 = time.time()
         send()
         t0 = time.monotonic()  # (after the probe's own publishing of the big message)
         probe.spin(5.0)
         gap = probe.largest_gap(t0)
+        sent_gap = probe.largest_sent_gap(wall0)
         missed = probe.missed - missed0 if missed0 >= 0 else None
         send()  # a second one, and SIGINT while it is being taken
         probe.spin(0.05)
@@ -182,6 +195,7 @@ def run_case(case: str, realtime: bool = False) -> Dict[str, Any]:
         proc = None
         out = stopped['output']
         return {'case': case, 'largest_gap_periods': gap / PERIOD,
+                'largest_sent_gap_periods': None if sent_gap is None else sent_gap / PERIOD,
                 'baseline_gap_periods': base / PERIOD, 'missed_periods': missed,
                 'sigint_exit_s': exit_s, 'exit': stopped['exit'],
                 'traceback': stopped['traceback'],
@@ -208,12 +222,14 @@ def main() -> int:
     if args.json:
         print(json.dumps(rows, indent=1))
     else:
-        print('| case | largest gap / period (<= 3) | the same before the input | control '
-              "steps late > 2 periods (the controller's count) | SIGINT to exit s (<= 1) | exit "
-              '| what the node said |')
-        print('|---|---|---|---|---|---|---|---|')
+        print("| case | largest gap / period (<= 3) | the same in the node's own stamps | "
+              'the same before the input | control steps late > 2 periods while tracking (the '
+              "controller's count) | SIGINT to exit s (<= 1) | exit | what the node said |")
+        print('|---|---|---|---|---|---|---|---|---|')
         for r in rows:
+            sent = r['largest_sent_gap_periods']
             print(f"| {r['case']} | {r['largest_gap_periods']:.2f} | "
+                  f"{'-' if sent is None else f'{sent:.2f}'} | "
                   f"{r['baseline_gap_periods']:.2f} | "
                   f"{'-' if r['missed_periods'] is None else r['missed_periods']} | "
                   f"{r['sigint_exit_s']:.2f} | {r['exit']} | "

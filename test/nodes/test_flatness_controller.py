@@ -123,9 +123,11 @@ def _all_finite(cmds):
 def test_zero_until_plan_and_start_then_feedforward(ctx, executor, spin, controller):
     node = _controller(ctx, executor, controller=controller)
     feed = Feeder(ctx, executor)
-    assert spin(lambda: len(feed.cmds) >= 5)
+    # (on a loaded machine the first /clock can come after the watchdog's 0.2 s: its zeros
+    # and status come first, 'no /clock received yet', then the steps')
+    waiting = 'waiting for reference'
+    assert spin(lambda: len(feed.cmds) >= 5 and node.status[1].startswith(waiting))
     assert all(v == 0.0 and w == 0.0 for _, v, w in feed.cmds)
-    assert node.status[1].startswith('waiting for reference')
     feed.send_plan()
     assert spin(lambda: feed.t_ns > START_NS + 3_000_000_000)
     t, v, w = feed.cmds[-1]
