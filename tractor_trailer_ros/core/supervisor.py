@@ -161,7 +161,9 @@ class Supervisor:
         self.straightening = False  # stopped backing up, turning the hitch straight
         self._inputs_late = False
         self._shift = 0.0  # s to move the plan's start by (after braking)
-        self.status = WAITING_PLAN
+        #: The status without a plan (the Nav2 server waits for a goal, not a topic).
+        self.idle = WAITING_PLAN
+        self.status = self.idle
         self.last_decision = -math.inf
         self.events: List[Tuple[Level, str]] = []
         self.counts = {'commands': 0, 'saturated': 0, 'rejected_inputs': 0, 'stale': 0,
@@ -230,7 +232,7 @@ class Supervisor:
         """Drop the plan and its law: zero commands until the next plan (a goal that ended)."""
         self.reference = self.controller = self.route = self.approach = self.braking = None
         self.started = self.preparing = self.straightening = False
-        self.status = WAITING_PLAN
+        self.status = self.idle
 
     @property
     def moving(self) -> bool:
@@ -428,7 +430,7 @@ class Supervisor:
 
     def _decide(self, now: float, t: float, q: Optional[np.ndarray]) -> Decision:
         if self.reference is None or self.controller is None:
-            return self._zero(WAITING_PLAN)
+            return self._zero(self.idle)
         timeout = self.limits.input_timeout
         stale = [n for n, rx in self.received.items() if now - rx > timeout]
         if stale:

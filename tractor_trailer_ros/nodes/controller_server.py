@@ -58,7 +58,7 @@ from ..core import path_following as codes
 from ..core.footprint import footprint
 from ..core.parameters import SERVER
 from ..core.path_following import distance_to_goal, GoalMonitor, scale_to_cap, speed_cap
-from ..core.supervisor import Decision, Level
+from ..core.supervisor import Decision, Level, Status
 from ..core.timescale import fit_rate, TimeScaled
 
 try:
@@ -69,6 +69,8 @@ except ImportError:  # pragma: no cover - depends on the install
 
 #: Seconds a finished goal's result is kept for its client (Nav2's action_server_result_timeout).
 RESULT_TIMEOUT = 10
+#: The status between goals.
+IDLE = Status(Level.OK, 'waiting for a follow_path goal')
 #: A plan from rest slower than this rate of its own (fit_plan) is stretched to the drive.
 FIT_BELOW = 0.99
 #: The interpreter's thread switch interval in the server's process (s; main()).
@@ -133,6 +135,7 @@ class TrailerControllerServer(ControlLoop, LifecycleNode):
         except ValueError as exc:
             self.get_logger().error(f'cannot configure: {exc}')
             return TransitionCallbackReturn.FAILURE
+        self.supervisor.idle = self.supervisor.status = IDLE
         self.path_planner = PathPlanner(self, post=self._fit)
         self.path_planner.warm_up()
         # Nav2's side (goals, cancels, the speed limit, footprints) on a node of its own in the
