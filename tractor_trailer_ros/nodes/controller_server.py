@@ -11,12 +11,14 @@ Jazzy's semantics, the path being the **trailer's** (K, the axle midpoint):
   destroyed (configure again builds it anew).
 - A goal's path is planned from the trailer's pose as ``trajectory_publisher`` plans a path
   (``path_planning``: forward or ``path_direction`` reverse, in a thread) and tracked by the
-  controller's laws and safety rules (``flatness_controller.ControlLoop``). An empty path
+  controller's laws and safety rules (``control_loop.ControlLoop``). A path in another frame
+  (Nav2's ``map``) is brought into ``frame_id`` through /tf (TF_ERROR, 102, if no transform
+  comes within 1 s). The goal rules themselves are pure: ``core.path_following``. An empty path
   aborts with INVALID_PATH (103), so does one it cannot plan; an unknown ``controller_id`` with
   INVALID_CONTROLLER (101), an unknown goal or progress checker with UNKNOWN (100).
 - A new goal while one runs pre-empts it in place (the old one aborted with an empty result,
   as Nav2's SimpleActionServer does): its path is joined onto the running plan ``replan_lead``
-  s ahead, without a stop. Cancel: a zero command at the next step, CANCELED.
+  s ahead, without a stop. Cancel: a zero command at once, CANCELED at the next step.
 - Ends: goal reached (``goal_tolerance`` on the trailer) -> SUCCEEDED; the trailer not moving
   ``required_movement_radius`` in ``movement_time_allowance`` while the plan runs, or the goal
   approach not within ``finish_timeout`` after it -> FAILED_TO_MAKE_PROGRESS (105);
@@ -31,7 +33,9 @@ Jazzy's semantics, the path being the **trailer's** (K, the axle midpoint):
   PolygonStamped in ``frame_id`` on ``footprint``. Idle, it publishes no command: Nav2's
   behaviour server and teleop share ``cmd_vel``.
 
-Without nav2_msgs the executable exits 1 with one line saying what to install.
+Nav2's interfaces live on a second node (``nav2_side``: ``<name>_nav``), spun by a thread of its
+own, so that rclpy's work per goal never holds up the control step. Without nav2_msgs the
+executable exits 1 with one line saying what to install.
 """
 
 import gc
