@@ -73,7 +73,10 @@ def test_the_lock_step_demo_gives_the_same_run_on_both_executors(tmp_path, capfd
     from tractor_trailer_ros.apps.demo import run
     from tractor_trailer_ros.config_file import node_values, preset_files
     from tractor_trailer_ros.core.parameters import NODES
-    params = dict(node_values(preset_files(plant), NODES), controller='flat')
+    # (lock-step only: the plant's liveness fallback, a step without a command after
+    # lockstep_timeout of wall time, fired on a loaded machine and changed the run by a period)
+    params = dict(node_values(preset_files(plant), NODES), controller='flat',
+                  lockstep_timeout=10.0)
     a, _ = run('paper', params, str(tmp_path / 'events'), executor_kind='events')
     b, _ = run('paper', params, str(tmp_path / 'single'), executor_kind='single')
     assert a['status'].startswith('goal reached') and b['status'].startswith('goal reached')
