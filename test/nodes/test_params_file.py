@@ -116,3 +116,21 @@ def test_a_later_file_wins_and_a_section_that_misses_the_namespace_is_named(tmp_
     finally:
         traj.destroy_node()
         rclpy.try_shutdown(context=ctx)
+
+
+def test_nav2s_nested_progress_checker_values_are_taken_and_the_rest_named(tmp_path):
+    """A Nav2 controller_server section: its progress checker's values apply, others named."""
+    from tractor_trailer_ros.nodes.common import command_line_overrides
+    f = tmp_path / 'nav2_params.yaml'
+    f.write_text('controller_server:\n  ros__parameters:\n    controller_frequency: 20.0\n'
+                 '    progress_checker:\n      plugin: "nav2_controller::SimpleProgressChecker"\n'
+                 '      required_movement_radius: 0.3\n    FollowPath:\n'
+                 '      plugin: "dwb_core::DWBLocalPlanner"\n')
+    params, warnings = command_line_overrides(['--ros-args', '--params-file', str(f)],
+                                              'controller_server')
+    values = {p.name: p.value for p in params}
+    assert values['required_movement_radius'] == 0.3
+    assert len(warnings) == 1
+    assert 'taken: progress_checker.required_movement_radius as required_movement_radius' in \
+        warnings[0]
+    assert 'ignored: FollowPath.plugin, progress_checker.plugin' in warnings[0]

@@ -141,7 +141,22 @@ def command_line_overrides(argv: List[str], node_name: str) -> Tuple[List[Any], 
                     f"params file {argv[i + 1]}: section '{key}' does not apply to "
                     f"{node_fqn(name, namespace)} (a name without '/' is the root namespace); "
                     f"'/**/{name}' applies in every namespace")
+    nested = sorted(k for k in values if '.' in k)  # (Nav2's plugin parameters, e.g.)
+    if nested:
+        taken = [f'{k} as {NAV2_NESTED[k]}' for k in nested if k in NAV2_NESTED]
+        for k in nested:
+            if k in NAV2_NESTED and NAV2_NESTED[k] not in values:
+                values[NAV2_NESTED[k]] = values[k]
+        left = [k for k in nested if k not in NAV2_NESTED]
+        warnings.append(f'{node_fqn(name, namespace)}: ' + '; '.join(
+            ([f"taken: {', '.join(taken)}"] if taken else [])
+            + ([f"not parameters here, ignored: {', '.join(left)}"] if left else [])))
     return overrides(values, node_name), warnings
+
+
+#: Nav2's nested names of what the controller_server drop-in calls otherwise (same meaning).
+NAV2_NESTED = {'progress_checker.required_movement_radius': 'required_movement_radius',
+               'progress_checker.movement_time_allowance': 'movement_time_allowance'}
 
 
 def realtime_priority(priority: int = 90) -> str:
