@@ -328,8 +328,12 @@ class TrailerControllerServer(ControlLoop, LifecycleNode):
             (moved, np.zeros((len(moved), 4)), np.ones(len(moved)))))
         return True
 
-    def _submit(self, run: GoalRun) -> None:
-        """Plan the goal's path: onto the running plan (pre-emption) or from the trailer."""
+    def _submit(self, run: GoalRun, attempt: int = 0) -> None:
+        """
+        Plan the goal's path: onto the running plan (pre-emption) or from the trailer.
+
+        ``attempt``: a join planned too late is tried again with the lead doubled, twice.
+        """
         q = self.estimator.state(self.get_clock().now().nanoseconds * 1e-9)
         if not self._in_frame(run):
             run.job = None
@@ -343,8 +347,9 @@ class TrailerControllerServer(ControlLoop, LifecycleNode):
         plan = self.plans.queue.pending or (sup.reference, start)  # (join the newest plan)
         cap = self._cap if math.isfinite(self._cap) else 0.0
         run.job = Job(run.raw, (float(q[0]), float(q[1]), float(q[3])),
-                      plan if running else None, self.p['replan_lead'] if running else 0.0,
-                      v_max=cap)
+                      plan if running else None,
+                      self.p['replan_lead'] * 2 ** attempt if running else 0.0,
+                      attempt=attempt, v_max=cap)
         self.path_planner.submit(run.job)
 
     async def _execute(self, handle: Any) -> Any:
@@ -428,8 +433,11 @@ class TrailerControllerServer(ControlLoop, LifecycleNode):
                 return
             start = now_ns if out.kind == 'rest' else out.start_ns
             if out.kind == 'joined' and now_ns > out.start_ns - 5_000_000:
-                out.job.lead *= 2.0  # too late for its join: again, further ahead
-                self._submit(run)
+                if out.job.attempt >= 2:  # (as trajectory_publisher)
+                    self._finish('abort', codes.INVALID_PATH, 'planning the join took longer '
+                                 f'than {out.job.lead:.2f} s (replan_lead, doubled twice)')
+                    return
+                self._submit(run, out.job.attempt + 1)  # too late: again, further ahead
                 continue
             self.plans.take(out.sampled, start, (out.encoded.knots, out.encoded.trajectory))
             self.get_logger().info(out.line)
