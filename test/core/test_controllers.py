@@ -122,3 +122,33 @@ def test_control_rate_must_divide_the_plant_step():
     s = make_scenario('paper', 0.5)
     with pytest.raises(ValueError, match='control_rate'):
         simulate(make_controller(ControllerConfig(control_rate=30.0), s.reference), s.q0)
+
+
+@pytest.mark.parametrize('reverse', [False, True])
+def test_flat_recovers_from_a_clamp_at_zero_with_its_speed_state_decelerating(reverse):
+    """
+    A clamp at v = 0 (v would take the plan's other sign) must not freeze the law.
+
+    The state a first step into a reference's jerk spike left (seen on the server: v_K small
+    in the plan's sense, a against it, under a drive lag): the old anti-windup stopped the jerk
+    that recovers a, by the sign of v_K, and the tractor stood at v = 0 while the plan ran on.
+    """
+    from tractor_trailer_ros.core.model import rk4_step
+    sign = -1.0 if reverse else 1.0
+    ref = CubicSCurve((0, 0), (sign * 10.0, 0.5), 12.0, reverse=reverse)
+    cfg = ControllerConfig(controller='flat', flat_poles=(-2.0, -2.0, -2.0), drive_lag=0.05,
+                           accel_limit=1.0, angular_accel_limit=2.0, v_eps=0.3)
+    law = make_controller(cfg, ref)
+    q = ref.state(0.0, cfg.hitch_length).q
+    law.reset(0.0, q)
+    law.v_k, law.a = sign * 0.02, -sign * 0.44
+    speeds = []
+    for k in range(300):  # 3 s
+        t = k * cfg.dt
+        cmd = law.step(t, q, ref.sample(t))
+        speeds.append(sign * cmd.v)
+        q = rk4_step(q, np.array([cmd.v, cmd.omega]), cfg.hitch_length, cfg.dt)
+    assert min(speeds) >= 0.0  # never the plan's other sign
+    assert max(speeds[:100]) > 0.05  # moving within the first second
+    err = math.hypot(q[0] - ref.sample(3.0).z[0], q[1] - ref.sample(3.0).z[1])
+    assert err < 0.05

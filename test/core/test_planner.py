@@ -76,3 +76,28 @@ def test_sampled_trajectory_approximates_a_curve_and_validates():
         SampledTrajectory(np.array([0.0, 1.0, 1.0]), z, z, z)
     with pytest.raises(ValueError, match='finite'):
         SampledTrajectory(np.array([0.0, 1.0, np.nan]), z, z, z)
+
+
+def test_sampled_route_starts_and_stops_without_a_jerk_spike():
+    """
+    Knots at rest carry the acceleration the plan leaves rest with (at a cusp, both sides').
+
+    Not the 0 of the plan held at rest: the quintic of the first period then swung through
+    +-600 m/s^3 (a flat law's first step saw it).
+    """
+    from tractor_trailer_ros.core.planner import sample_reference
+    from tractor_trailer_ros.core.routes import parse_route, plan_route, RouteLimits
+    limits = RouteLimits(0.5, 1.0, 1.0, 1.0, 2.0, 1.2)
+    route = plan_route(parse_route({'segments': [
+        {'direction': 'forward', 'waypoints': [[0, 0], [3, 0], [5, 1]]},
+        {'direction': 'reverse', 'waypoints': [[5, 1], [3, 0]]}]})[1], limits)
+    knots = sample_reference(route, 100.0)
+    jerk = max(np.hypot(*route.sample(t).dddz) for t in np.linspace(0.0, route.duration, 5001))
+    for t in np.concatenate([np.linspace(0.0, 0.02, 41),
+                             np.linspace(route.duration - 0.02, route.duration, 41)]):
+        assert np.hypot(*knots.sample(float(t)).dddz) < 10.0 * jerk + 1e-6, t
+    start = route.sample(1e-9).ddz
+    assert np.hypot(*start) > 0.03 and np.allclose(knots.sample(0.0).ddz, start)
+    cusp = int(np.argmin(np.abs(knots.times - route.offsets[1])))
+    sides = [route.sample(route.offsets[1] + e).ddz for e in (-1e-6, 1e-6)]
+    assert np.allclose(knots.ddz[cusp], np.mean(sides, axis=0), atol=1e-6)

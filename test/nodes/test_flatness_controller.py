@@ -534,3 +534,19 @@ def test_a_plan_over_max_plan_knots_is_refused_by_its_count(ctx, executor, spin)
     assert spin(lambda: lines)
     assert len(lines) == 1 and '2001 points, more than max_plan_knots 1500' in lines[0]
     assert node.supervisor.reference is kept
+
+
+def test_a_measurement_is_taken_under_the_step_lock(ctx, executor):
+    """
+    Odometry is taken under the step's lock, as commands are recorded.
+
+    The watchdog's zero and a server's cancel record commands from threads of their own: the
+    observer integrating the command history must hold the lock too.
+    """
+    node = _controller(ctx, executor, use_sim_time=False)
+    held = []
+    update = node.estimator.update
+    node.estimator.update = lambda *a: (held.append(node._step_lock.locked()), update(*a))
+    node.intake.on_trailer(_odom_bytes(node.get_clock().now().nanoseconds, 'trailer_link'))
+    assert held == [True]
+    assert not node._step_lock.locked()  # (released: the step it triggers takes it again)

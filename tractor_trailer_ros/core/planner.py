@@ -264,4 +264,21 @@ def sample_reference(reference: Reference, rate: float) -> SampledTrajectory:
         times = np.unique(np.concatenate([times, offsets]))
         times = times[np.concatenate([[True], np.diff(times) > 1e-6])]
     z, dz, ddz = reference.samples(times)
+    # A plan at rest at its ends (and at a route's cusps) has z'' = 0 there, yet starts with
+    # the acceleration of its profile: a knot at rest takes z'' from just inside (at a cusp,
+    # the mean of both sides, which point the same way), or the quintic of the first interval
+    # swings from 0 to that acceleration in one period: a jerk of +-600 m/s^3 at 100 Hz, which
+    # a flat law's first step can land on.
+    eps = 1e-9 * max(1.0, reference.duration)
+    ends = [(0, times[0] + eps, None), (len(times) - 1, times[-1] - eps, None)]
+    if offsets is not None:
+        ends += [(int(i), times[i] - eps, times[i] + eps)
+                 for i in np.flatnonzero(np.isin(times, np.asarray(offsets)))
+                 if 0 < i < len(times) - 1]
+    for i, t_a, t_b in ends:
+        if math.hypot(*dz[i]) >= REST_SPEED:
+            continue
+        side = reference.samples(np.array([t_a] if t_b is None else [t_a, t_b]))[2].mean(0)
+        if math.hypot(*(side - ddz[i])) > 1e-6:  # (a plan that starts smoothly keeps its own)
+            ddz[i] = side
     return SampledTrajectory(times, z, dz, ddz, reference.reverse)

@@ -112,6 +112,9 @@ class ControlLoop:
             TwistStamped if stamped else Twist, 'cmd_vel', 10)
         self._cmd_bytes = cmd_packer(stamped, p['base_frame_id'])
         self.diag_pub = self.create_publisher(DiagnosticArray, 'diagnostics', 10)
+        #: Held by a control step and by whatever commands or reads the state from another
+        #: thread (the watchdog, markers, a server's action callbacks, the intake).
+        self._step_lock = threading.Lock()
         self.markers = None
         if p['visualization_rate'] > 0.0 and not HAVE_MARKERS:
             log.warning('visualization_msgs is not installed: no markers')
@@ -126,7 +129,7 @@ class ControlLoop:
         self._param_handler = self.add_on_set_parameters_callback(self._on_set_parameters)
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.timer = self.create_timer(self.config.dt, self._tick)
-        self._step_lock = threading.Lock()
+        self.intake.lock = self._step_lock
         self.watchdog = StepWatchdog(self.config.dt, self._watch)
         self.diag_timer = self.create_timer(1.0 / p['diagnostics_rate'], self._diagnose,
                                             clock=steady)

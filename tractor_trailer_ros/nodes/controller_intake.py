@@ -10,6 +10,7 @@ source, or out of order). With ``trigger: odometry`` a step follows as soon as e
 brought news since the last one, whatever their stamps.
 """
 
+import contextlib
 import time
 from typing import Any, Callable, Dict, Optional, Sequence
 
@@ -43,6 +44,8 @@ class Intake:
         self.node, self.estimator, self.supervisor = node, estimator, supervisor
         self.labels = labels
         self.on_fresh_set = on_fresh_set
+        #: Held while a measurement is taken: the node's step lock (ControlLoop sets it).
+        self.lock: Any = contextlib.nullcontext()
         self._stamps: Dict[str, int] = {}  # the newest stamp taken of each input (ns)
         self._fresh: set = set()  # inputs taken since the last step
         p = node.p
@@ -90,8 +93,11 @@ class Intake:
                 'taken', throttle_duration_sec=5.0)
             return
         self._stamps[name] = stamp
-        self.estimator.update(name, values, stamp * 1e-9)
-        self.supervisor.received_input(name, time.monotonic())
+        # (under the step's lock: the watchdog and a server's action threads command too, and
+        # a command recorded while the observer integrates the history breaks its iteration)
+        with self.lock:
+            self.estimator.update(name, values, stamp * 1e-9)
+            self.supervisor.received_input(name, time.monotonic())
         if self.on_fresh_set is not None:
             self._fresh.add(name)
             if len(self._fresh) == len(self.estimator.required):

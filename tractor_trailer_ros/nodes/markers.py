@@ -120,8 +120,8 @@ class MarkerPublisher:
         from rclpy.clock import Clock, ClockType
         self.node = node  # (its estimator, config and parameters are drawn)
         host = host or node  # (the node whose executor runs the timer)
-        #: In another thread than the control step's: the state is read under its lock.
-        self._lock = getattr(node, '_step_lock', None) if host is not node else None
+        #: The state is read under the step's lock (the watchdog records commands meanwhile).
+        self._lock = getattr(node, '_step_lock', None)
         self.pub = host.create_publisher(MarkerArray, 'visualization', 1)
         self.plan_points: List[Tuple[float, float]] = []
         self._plan: Any = None  # a new plan, sampled at the next markers (not in the step)

@@ -163,7 +163,8 @@ def limit_omega(omega: float, beta: float, theta_dot: float, cfg: ControllerConf
     below room / dt, so one period cannot step past it.
     With ``angular_accel_limit`` alpha, omega cannot fall back at once: beta would overshoot by
     (omega - theta')^2 / (2 alpha) (and by the lag times the rate); so omega - theta' is held
-    below sqrt(2 alpha room), room being what is left to the limit (braking curve).
+    below sqrt(2 alpha room), room being what is left to the limit (braking curve; in steps
+    of alpha dt a period, r dt / 2 further: r^2 / (2 alpha) + r dt / 2 <= room).
     ``omega_now`` is the omega in force (rad/s).
     """
     limited = False
@@ -174,9 +175,10 @@ def limit_omega(omega: float, beta: float, theta_dot: float, cfg: ControllerConf
         rate_now = max(side * (omega_now - theta_dot), 0.0) if alpha > 0.0 else 0.0
         room = cfg.hitch_limit - b - cfg.drive_lag * rate_now
         allowed = room / cfg.dt  # at most the limit after one period (no overshoot)
-        if alpha > 0.0:
-            allowed = min(allowed, math.sqrt(2.0 * alpha * room) if room > 0.0
-                          else -math.sqrt(2.0 * alpha * -room))
+        if alpha > 0.0:  # (braking in steps of alpha dt per period: r dt / 2 further)
+            half = 0.5 * alpha * cfg.dt
+            allowed = min(allowed, math.sqrt(half * half + 2.0 * alpha * room) - half
+                          if room > 0.0 else -math.sqrt(2.0 * alpha * -room))
         if excess > allowed:
             omega, limited = theta_dot + side * allowed, True
     omega, sat = clamp(omega, cfg.omega_max)

@@ -99,17 +99,22 @@ class FlatTracker(Controller):
         cos_b = math.cos(beta)
         v_hold = v_k + 0.5 * a * dt + jerk * dt * dt / 6.0
         lead = cfg.drive_lag * (a + v_k * math.tan(beta) * (omega - theta_dot)) / cos_b
-        v_cmd, v_sat = clamp_speed(v_hold / cos_b + lead, beta, cfg, self.reference.reverse)
+        v_wanted = v_hold / cos_b + lead
+        v_cmd, v_sat = clamp_speed(v_wanted, beta, cfg, self.reference.reverse)
         omega, w_sat2, limited2 = self.hitch_guard(omega, v_cmd, beta)
         w_sat, limited = w_sat or w_sat2, limited or limited2
         v_cmd, omega, v_lim, w_lim = self.drive_limit(v_cmd, omega)
         w_sat = w_sat or w_lim
         if v_sat and not v_lim:
-            # anti-windup at |v| = v_max
+            # anti-windup at the clamp (|v| = v_max, the reverse guard, or v = 0 where v would
+            # take the plan's other sign): stop (v_K, a) only in the direction the clamp held
+            # back. (With the sign of v_K instead, a clamp at v = 0 with a small v_K > 0 froze
+            # a < 0 and blocked the jerk that recovers it: the tractor stood while the plan ran.)
             v_k = (v_cmd - lead) * cos_b
-            if a * v_k > 0.0:
+            held = v_wanted - v_cmd
+            if a * held > 0.0:
                 a = 0.0
-            if jerk * v_k > 0.0:
+            if jerk * held > 0.0:
                 jerk = 0.0
         elif v_lim:
             # anti-windup under the drive's rate limit: the extension state follows the drive
