@@ -7,7 +7,9 @@ a probe here publishes a standing vehicle's odometry at 100 Hz and records, on t
 every message the node sends at its own rate (``cmd_vel`` of the controller, ``reference/odom``
 of ``trajectory_publisher``). Cases:
 
-- ``plan``: a 100 001-knot ``reference/trajectory`` (1000 s at 100 Hz) to the controller;
+- ``plan``: a 100 001-knot ``reference/trajectory`` (1000 s at 100 Hz) to the controller, with
+  each ``plan_receiver`` of ``--receivers`` (``node``: rclpy takes it in the node's process,
+  holding the interpreter's lock about 63 ms; ``process``: a child takes it, ``plan_relay``);
 - ``plan-refused``: the same with ``max_plan_knots`` 1000 (one ERROR line expected);
 - ``path``: a 100 000-pose ``nav_msgs/Path`` (1 km, every 0.01 m) to ``trajectory_publisher``
   while a plan runs (it is joined onto it); its ``reference/odom`` is measured;
@@ -21,7 +23,7 @@ than two periods late (its diagnostics: what the tractor's drive sees, transport
 the time from SIGINT (sent to the node under test while a second big input is being taken) to
 its exit (target <= 1 s).
 
-    python bench/big_inputs.py [--json]
+    python bench/big_inputs.py [--json] [--realtime] [--cases plan,path] [--receivers process]
 """
 
 import argparse
@@ -147,8 +149,8 @@ def big_path(n: int = 100_000) -> bytes:
     return encode_path(0, 'odom', [0] * n, poses)
 
 
-def run_case(case: str, realtime: bool = False) -> Dict[str, Any]:
-    """Run one case of the module docstring; return its numbers."""
+def run_case(case: str, realtime: bool = False, receiver: str = 'node') -> Dict[str, Any]:
+    """Run one case of the module docstring (the controller's ``plan_receiver``)."""
     # (for trajectory_publisher the probe plays the controller: its plans start once it
     # subscribes, controller_node)
     stamped = case.startswith('plan')  # (the controller's own stamps: its side of a gap)
@@ -167,7 +169,8 @@ def run_case(case: str, realtime: bool = False) -> Dict[str, Any]:
         else:
             extra = ['max_plan_knots:=1000'] if case == 'plan-refused' else []
             proc = node_process('flatness_controller', 'controller:=flat', *extra,
-                                *RT[realtime], 'cmd_stamped:=true')
+                                *RT[realtime], 'cmd_stamped:=true',
+                                f'plan_receiver:={receiver}')
             send = (lambda: probe.traj.publish(
                 big_plan(probe.node.get_clock().now().nanoseconds)))
         if case.startswith('path'):  # a first, short path: the plan runs, reference/odom flows
@@ -215,20 +218,26 @@ def main() -> int:
     ap.add_argument('--realtime', action='store_true',
                     help='the controller with use_realtime_priority (SCHED_FIFO 90)')
     ap.add_argument('--cases', default='plan,plan-refused,path,path-chain')
+    ap.add_argument('--receivers', default='node,process',
+                    help="the controller's plan_receiver values for the plan cases")
     args = ap.parse_args()
-    rows = [run_case(c, args.realtime) for c in args.cases.split(',')]
+    rows = []
+    for case in args.cases.split(','):
+        for receiver in (args.receivers.split(',') if case.startswith('plan') else ['node']):
+            rows.append(dict(run_case(case, args.realtime, receiver), receiver=receiver))
     ok = all(r['largest_gap_periods'] <= 3.0 and r['sigint_exit_s'] <= 1.0
              and not r['traceback'] for r in rows)
     if args.json:
         print(json.dumps(rows, indent=1))
     else:
-        print("| case | largest gap / period (<= 3) | the same in the node's own stamps | "
-              'the same before the input | control steps late > 2 periods while tracking (the '
-              "controller's count) | SIGINT to exit s (<= 1) | exit | what the node said |")
-        print('|---|---|---|---|---|---|---|---|---|')
+        print("| case | plan_receiver | largest gap / period (<= 3) | the same in the node's own "
+              'stamps | the same before the input | control steps late > 2 periods while '
+              "tracking (the controller's count) | SIGINT to exit s (<= 1) | exit | what the node "
+              'said |')
+        print('|---|---|---|---|---|---|---|---|---|---|')
         for r in rows:
             sent = r['largest_sent_gap_periods']
-            print(f"| {r['case']} | {r['largest_gap_periods']:.2f} | "
+            print(f"| {r['case']} | {r['receiver']} | {r['largest_gap_periods']:.2f} | "
                   f"{'-' if sent is None else f'{sent:.2f}'} | "
                   f"{r['baseline_gap_periods']:.2f} | "
                   f"{'-' if r['missed_periods'] is None else r['missed_periods']} | "

@@ -550,3 +550,38 @@ def test_a_measurement_is_taken_under_the_step_lock(ctx, executor):
     node.intake.on_trailer(_odom_bytes(node.get_clock().now().nanoseconds, 'trailer_link'))
     assert held == [True]
     assert not node._step_lock.locked()  # (released: the step it triggers takes it again)
+
+
+def test_plan_receiver_process_takes_plans_through_a_child_and_falls_back(ctx, executor, spin):
+    """
+    With plan_receiver process the plan comes through the relay's child process.
+
+    If the child dies, the node says so and subscribes itself.
+    """
+    node = _controller(ctx, executor, plan_receiver='process')
+    relay = node.plans.relay
+    assert relay is not None and relay.process.is_alive()
+    assert relay.topic == '/reference/trajectory'
+    assert spin(relay.ready.is_set, 30.0)  # (subscribed: a latched plan reaches it)
+    feed = Feeder(ctx, executor)
+    errors = []
+    log = node.get_logger()
+    log.error = lambda line, **kw: errors.append(line)
+    feed.send_plan()
+    assert spin(lambda: node.supervisor.reference is not None, 20.0)
+    assert node.supervisor.reference.duration == pytest.approx(REF.duration)
+    relay.process.kill()
+    assert spin(lambda: node.plans.relay is None, 10.0)
+    assert 'plan relay process ended' in errors[-1]
+    node.supervisor.clear_plan()
+    feed.send_plan()  # (the node's own subscription now)
+    assert spin(lambda: node.supervisor.reference is not None, 20.0)
+
+
+def test_plan_relay_child_ends_with_the_node(ctx, executor, spin):
+    node = _controller(ctx, executor, plan_receiver='process')
+    process = node.plans.relay.process
+    assert spin(node.plans.relay.ready.is_set, 30.0)
+    executor.remove_node(node)
+    node.destroy_node()
+    assert not process.is_alive() and process.exitcode is not None

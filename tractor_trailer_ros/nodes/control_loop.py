@@ -241,10 +241,13 @@ class ControlLoop:
             self._step_lock.release()
 
     def destroy_node(self) -> None:
-        """Stop the watchdog thread, then destroy the node."""
+        """Stop the watchdog thread and the plan relay, then destroy the node."""
         watchdog = getattr(self, 'watchdog', None)
         if watchdog is not None:
             watchdog.stop()
+        plans = getattr(self, 'plans', None)
+        if plans is not None:
+            plans.stop()
         super().destroy_node()
 
     def _apply(self, decision: Decision, now_ns: Optional[int] = None) -> None:

@@ -24,6 +24,7 @@ from trajectory_msgs.msg import MultiDOFJointTrajectory
 
 from .common import LATCHED_QOS
 from .latest_worker import LatestWorker
+from .plan_relay import PlanRelay
 from ..cdr import CdrError, decode_trajectory, encode_trajectory, restamp, trajectory_header
 from ..core.estimation import StateEstimator
 from ..core.replan import PlanQueue
@@ -66,9 +67,36 @@ class PlanKeeper:
         #: A stretched plan's knots encoded for reference/active (10^3 knots: 17 ms) off the
         #: control step.
         self.encoder = LatestWorker(self._publish_active, 'active-encoder')
-        if subscribe:  # (controller_server plans its paths itself: ``take`` them)
-            node.create_subscription(MultiDOFJointTrajectory, 'reference/trajectory',
-                                     self.on_raw, LATCHED_QOS, raw=True)
+        self.relay: Optional[PlanRelay] = None
+        if not subscribe:  # (controller_server plans its paths itself: ``take`` them)
+            return
+        if node.p.get('plan_receiver') == 'process' and node.p['plan_in_background']:
+            self.relay = PlanRelay(node, 'reference/trajectory', self._relayed,
+                                   self._relay_died)
+        else:
+            self._subscribe()
+
+    def _subscribe(self) -> None:
+        self.node.create_subscription(MultiDOFJointTrajectory, 'reference/trajectory',
+                                      self.on_raw, LATCHED_QOS, raw=True)
+
+    def _relayed(self, raw: bytes) -> None:
+        """Take a plan from the relay's thread (under the step's lock, as the executor's)."""
+        with self.node._step_lock:
+            self.on_raw(raw)
+
+    def _relay_died(self) -> None:
+        self.node.get_logger().error(
+            'plan_receiver: the plan relay process ended: reference/trajectory is taken by the '
+            'node itself from now on')
+        self.relay = None
+        self._subscribe()
+
+    def stop(self) -> None:
+        """Stop the plan relay's process, if any."""
+        if self.relay is not None:
+            relay, self.relay = self.relay, None
+            relay.stop()
 
     def _refuse(self, why: str) -> None:
         self.reject('reference/trajectory', f'{why}; keeping the previous plan')

@@ -1,0 +1,105 @@
+"""
+``plan_receiver: process``: ``reference/trajectory`` taken in a process of its own.
+
+rclpy takes a message in one C call that holds the interpreter's lock: a 100 001-knot plan
+(18.4 MB) holds it for about 63 ms, six control periods in which the control step cannot run,
+whatever thread the subscription is in. Here a child process (spawned, with its own rclpy
+context and node ``<node>_plan_relay``, no global arguments) subscribes to the topic as the
+node resolved it (remaps and namespace applied) with the same QoS, and writes each plan's bytes
+to a pipe; a thread of the node reads them (the kernel copies them, the lock released) and hands
+them to ``PlanKeeper.on_raw`` as if the node had taken them. The child exits when the node stops
+or dies (it polls its parent), and ignores SIGINT (the node stops it). If it dies, the node
+says so and subscribes itself.
+"""
+
+import multiprocessing
+import os
+import signal
+import threading
+from typing import Any, Callable, Optional
+
+#: How often the child checks that its parent lives (s).
+POLL = 0.2
+
+
+def _serve(topic: str, domain_id: int, name: str, namespace: str, parent: int,
+           conn: Any) -> None:  # pragma: no cover - runs in the child process
+    """Relay ``topic``'s messages as bytes to ``conn`` until the parent goes."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    import rclpy
+    from rclpy.context import Context
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.signals import SignalHandlerOptions
+    from trajectory_msgs.msg import MultiDOFJointTrajectory
+    from .common import LATCHED_QOS
+    ctx = Context()
+    rclpy.init(args=[], context=ctx, domain_id=domain_id,
+               signal_handler_options=SignalHandlerOptions.NO)
+    node = rclpy.create_node(name, namespace=namespace, context=ctx,
+                             use_global_arguments=False, start_parameter_services=False)
+    broken = []
+
+    def relay(raw: bytes) -> None:
+        try:
+            conn.send_bytes(raw)
+        except OSError:
+            broken.append(True)
+
+    node.create_subscription(MultiDOFJointTrajectory, topic, relay, LATCHED_QOS, raw=True)
+    ex = SingleThreadedExecutor(context=ctx)
+    ex.add_node(node)
+    conn.send_bytes(b'')  # (ready: subscribed)
+    try:
+        while os.getppid() == parent and not broken and ctx.ok():
+            ex.spin_once(timeout_sec=POLL)
+    finally:
+        ex.shutdown()
+        node.destroy_node()
+        ctx.try_shutdown()
+        conn.close()
+
+
+class PlanRelay:
+    """The child process and the node's reading thread (module docstring)."""
+
+    def __init__(self, node: Any, topic: str, on_raw: Callable[[bytes], None],
+                 on_death: Callable[[], None]) -> None:
+        self.node, self.on_raw, self.on_death = node, on_raw, on_death
+        self.topic = node.resolve_topic_name(topic)
+        mp = multiprocessing.get_context('spawn')
+        self._conn, child = mp.Pipe(duplex=False)
+        self._stopping = False
+        self.ready = threading.Event()
+        self.process = mp.Process(
+            target=_serve, name='plan-relay', daemon=True,
+            args=(self.topic, node.context.get_domain_id(), f'{node.get_name()}_plan_relay',
+                  node.get_namespace(), os.getpid(), child))
+        self.process.start()
+        child.close()
+        self.thread = threading.Thread(target=self._read, name='plan-relay-reader', daemon=True)
+        self.thread.start()
+
+    def _read(self) -> None:
+        while True:
+            try:
+                raw = self._conn.recv_bytes()
+            except (EOFError, OSError):
+                break
+            if not raw:
+                self.ready.set()
+                continue
+            self.on_raw(raw)
+        if not self._stopping:
+            self.on_death()
+
+    def stop(self, timeout: float = 1.0) -> None:
+        """Stop the child and the reading thread."""
+        self._stopping = True
+        proc: Optional[Any] = self.process
+        if proc is not None and proc.is_alive():
+            proc.terminate()
+            proc.join(timeout)
+            if proc.is_alive():
+                proc.kill()
+                proc.join(timeout)
+        self._conn.close()
