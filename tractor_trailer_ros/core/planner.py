@@ -57,6 +57,23 @@ class Reference:
         return (np.array([s.z for s in out]), np.array([s.dz for s in out]),
                 np.array([s.ddz for s in out]))
 
+    def derivatives(self, t: float, order: int) -> np.ndarray:
+        """
+        Return z and its derivatives up to ``order`` at t (s): shape (order + 1, 2).
+
+        Beyond z''' (what a tugger train's flat tracker needs: z^(N + 2)), by central
+        differences of z''' (h = 1 ms); a reference that knows them exactly says so.
+        """
+        s = self.sample(t)
+        out = [s.z, s.dz, s.ddz, s.dddz][:order + 1]
+        h = 1e-3
+        for k in range(4, order + 1):
+            m = k - 3  # (the m-th derivative of z''')
+            taps = np.array([self.sample(t + (j - m / 2.0) * h).dddz for j in range(m + 1)])
+            binomial = np.array([math.comb(m, j) * (-1.0) ** (m - j) for j in range(m + 1)])
+            out.append(binomial @ taps / h ** m)
+        return np.array(out, dtype=float)
+
     def rest_heading(self, t: float) -> float:
         """Heading (rad) of K where the reference is at rest, from a neighbouring instant."""
         span = max(self.duration, 1.0)
@@ -117,6 +134,11 @@ class CubicSCurve(Reference):
         return FlatSample(t, self.start + s0 * self.delta, s1 * self.delta, s2 * self.delta,
                           6.0 * d * self.delta)
 
+    def derivatives(self, t: float, order: int) -> np.ndarray:
+        """Return z, z', ... to ``order`` at t (s), exactly (a cubic: 0 beyond z''')."""
+        s = self.sample(t)
+        return np.array(([s.z, s.dz, s.ddz, s.dddz] + [np.zeros(2)] * order)[:order + 1])
+
 
 class FigureEight(Reference):
     """
@@ -156,6 +178,16 @@ class FigureEight(Reference):
             p, p1, p2, p3 = self._phase(self.duration - t)
             return total - p, p1, -p2, p3
         return w * tr / 2.0 + w * (t - tr), w, 0.0, 0.0
+
+    def derivatives(self, t: float, order: int) -> np.ndarray:
+        """Return z, z', ... to ``order`` at t (s); exact without a ramp."""
+        if self.ramp > 0.0:
+            return super().derivatives(t, order)
+        a, w, p = self.amplitude, self.w, self.w * t
+        return np.array([self.center * (k == 0) + np.array(
+            [a * w ** k * math.sin(p + k * math.pi / 2.0),
+             0.5 * a * (2.0 * w) ** k * math.sin(2.0 * p + k * math.pi / 2.0)])
+            for k in range(order + 1)])
 
     def sample(self, t: float) -> FlatSample:
         """Flat output and derivatives at time t (s)."""

@@ -1,7 +1,8 @@
 """
 Tugger trains: a tractor pulling N trailers, each hitched on or behind the previous axle.
 
-The general N-trailer (the first step of issue #26; the laws and nodes still drive model (1)).
+The general N-trailer (issue #26: ``controllers.train_flat`` tracks an on-axle train in the
+core; the supervisor, the other laws and the nodes still drive model (1)).
 State ``q = [x, y, phi, theta_1, ..., theta_N]``: the **last** trailer's axle midpoint (m), the
 tractor heading phi and each trailer's heading (rad); input ``u = [v, omega]`` of the tractor
 (m/s, rad/s), as model (1). Trailer i has hitch length ``d_i`` (m, its axle to its hitch point)

@@ -1,0 +1,111 @@
+"""The exact flat tracker of an on-axle tugger train (issue #26): N trailers, the last axle."""
+
+import math
+
+import numpy as np
+import pytest
+
+from tractor_trailer_ros.core.controllers import ControllerConfig
+from tractor_trailer_ros.core.controllers.flat import FlatTracker
+from tractor_trailer_ros.core.controllers.train_flat import TrainFlatTracker
+from tractor_trailer_ros.core.model import rk4_step as rk4_single
+from tractor_trailer_ros.core.planner import CubicSCurve, FigureEight, paper_reference
+from tractor_trailer_ros.core.scenarios import make_scenario
+from tractor_trailer_ros.core.train import flat_inverse, hitch_angles, rk4_step, Train
+
+
+def _start(reference, train):
+    """Return the train at rest on the reference's start, or on its flat inverse in motion."""
+    r = reference.derivatives(0.0, train.n + 2)
+    if math.hypot(*r[1]) < 1e-6:
+        h = reference.rest_heading(0.0)
+        return np.array([r[0][0], r[0][1]] + [h] * (train.n + 1))
+    return flat_inverse(r, train, reference.reverse)[0]
+
+
+def _run(train, reference, t_end, offset=None, **cfg):
+    """Track from the start (plus ``offset``): the last axle's errors (m), the largest |beta|."""
+    config = ControllerConfig(controller='flat', hitch_length=train.hitch_lengths[-1], **cfg)
+    law = TrainFlatTracker(config, train, reference)
+    q = _start(reference, train) + (0.0 if offset is None else np.asarray(offset))
+    law.reset(0.0, q)
+    errors, beta = [], 0.0
+    for k in range(int(round(t_end / config.dt))):
+        cmd = law.step(k * config.dt, q)
+        for _ in range(10):  # (the plant at 1 ms, the command held for the period)
+            q = rk4_step(q, (cmd.v, cmd.omega), train, config.dt / 10)
+        z = reference.sample((k + 1) * config.dt).z
+        errors.append(math.hypot(q[0] - z[0], q[1] - z[1]))
+        beta = max(beta, float(np.abs(hitch_angles(q)).max()))
+    return np.array(errors), beta
+
+
+def _rms(e):
+    return float(np.sqrt(np.mean(e ** 2)))
+
+
+def test_two_trailers_on_the_papers_s_curve_from_a_consistent_start():
+    """The issue's target: position RMS <= 0.1 mm with two on-axle trailers (d = 0.5 m)."""
+    scenario = make_scenario('paper-consistent', 0.5)
+    errors, _ = _run(Train((0.5, 0.5)), scenario.reference, scenario.reference.duration)
+    assert _rms(errors) <= 1e-4
+
+
+@pytest.mark.parametrize('n', [2, 3])
+def test_trains_track_a_figure_eight_in_motion_and_converge_from_an_offset(n):
+    """Curvature throughout (omega up to 10 rad/s here: the law, not the limit, is tested)."""
+    train = Train((0.5,) * n)
+    errors, _ = _run(train, FigureEight(), 12.0, omega_max=10.0)
+    assert _rms(errors) < 1e-3
+    offset = [0.1, -0.1] + [0.0] * (n + 1)
+    errors, _ = _run(train, FigureEight(), 12.0, offset=offset, omega_max=10.0)
+    assert errors[0] > 0.1 and errors[-500:].max() < 2e-3
+
+
+@pytest.mark.parametrize('n', [1, 2, 3])
+def test_trains_back_along_a_line_exactly(n):
+    """Backing up, open-loop unstable: from a consistent start the law holds every trailer."""
+    reference = CubicSCurve((0.0, 0.0), (-4.0, -1.0), 12.0, reverse=True)
+    errors, beta = _run(Train((0.5,) * n), reference, 12.0)
+    assert _rms(errors) < 1e-6 and beta < 1e-3
+
+
+def test_one_trailer_tracks_as_the_flat_law_does():
+    """N = 1 is model (1): on the figure-eight both laws stay within 0.6 mm of the plan."""
+    reference, config = FigureEight(), ControllerConfig(controller='flat', omega_max=10.0)
+    errors, _ = _run(Train((0.5,)), reference, 10.0, omega_max=10.0)
+    law = FlatTracker(config, reference)
+    q = reference.state(0.0, 0.5).q
+    law.reset(0.0, q)
+    single = []
+    for k in range(1000):
+        cmd = law.step(k * config.dt, q, reference.sample(k * config.dt))
+        for _ in range(10):
+            q = rk4_single(q, np.array([cmd.v, cmd.omega]), 0.5, config.dt / 10)
+        z = reference.sample((k + 1) * config.dt).z
+        single.append(math.hypot(q[0] - z[0], q[1] - z[1]))
+    assert errors.max() < 6e-4 and max(single) < 6e-4
+
+
+def test_a_clamp_at_zero_on_a_forward_plan_does_not_freeze_the_train():
+    """The anti-windup stops only the direction the clamp held (as flat's)."""
+    train = Train((0.5, 0.5))
+    reference = paper_reference()
+    config = ControllerConfig(controller='flat', hitch_length=0.5)
+    law = TrainFlatTracker(config, train, reference)
+    q = _start(reference, train)
+    law.reset(0.0, q)
+    law.xi = np.array([0.02, -0.5, 0.0])  # (v_N, v_N', v_N'': decelerating at rest)
+    speeds = []
+    for k in range(300):
+        cmd = law.step(k * config.dt, q)
+        speeds.append(cmd.v)
+        q = rk4_step(q, (cmd.v, cmd.omega), train, config.dt)
+    assert min(speeds) >= 0.0 and max(speeds[:150]) > 0.05
+
+
+def test_off_axle_trains_and_wrong_poles_are_refused_by_name():
+    with pytest.raises(ValueError, match='mpc'):
+        TrainFlatTracker(ControllerConfig(), Train((0.5,), (0.2,)), paper_reference())
+    with pytest.raises(ValueError, match='4 poles'):
+        TrainFlatTracker(ControllerConfig(), Train((0.5, 0.5)), paper_reference(), [-2.0] * 3)

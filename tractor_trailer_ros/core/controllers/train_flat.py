@@ -1,0 +1,153 @@
+"""
+The exact flat tracker of an on-axle tugger train: N trailers, the last axle tracked (#26).
+
+The last axle midpoint z is the train's flat output (``core.train``); omega first shows in
+z^(N + 2), and so does the (N + 1)-th derivative of the last axle's speed v_N. The law extends
+the state by xi = (v_N, v_N', ..., v_N^(N)) (a chain of integrators with input mu = v_N^(N+1))
+and linearises exactly: from the measured train and xi, truncated Taylor series (``Jet``) of
+the train's motion give z^(1 ... N + 1) and z^(N + 2) = A + B (mu, omega), affine in the new
+inputs; the virtual input w = z_r^(N+2) - sum_j k_j (z^(j) - z_r^(j)) (poles ``train_poles``,
+N + 2 of them) is met by solving B (mu, omega) = w - A. The tractor is commanded v = v_N /
+prod cos(beta_i) (the hold interval's mean, as ``flat``) and omega. N = 1 is the ``flat`` law's
+linearisation (without its drive-limit and hitch guards, which this law does not have yet).
+
+Below ``v_eps`` the omega channel's gain, which goes as |v_N|^(N + 1), is floored at its value
+at v_eps (the ``flat`` law's regularisation); |v| <= v_max and the plan's sign clamp v with
+the same anti-windup as ``flat`` (the extension stops only in the direction the clamp held).
+"""
+
+import math
+from typing import List, Optional, Sequence, Tuple
+
+import numpy as np
+
+from .base import clamp, Command, ControllerConfig
+from ..flatness import REST_SPEED
+from ..planner import Reference
+from ..train import hitch_angles, Jet, Train
+
+
+def train_series(q: Sequence[float], xi: Sequence[float], mu: float, omega: float,
+                 train: Train) -> Tuple[Jet, Jet]:
+    """
+    Return the Taylor series of the last axle's (x, y) to order N + 2 about now.
+
+    ``q`` the train's state [x, y, phi, theta_1, ..., theta_N], ``xi`` (v_N, ..., v_N^(N))
+    (m/s, m/s^2, ...), ``mu`` = v_N^(N+1) and ``omega`` (rad/s) held: on-axle, v_{i-1} =
+    v_i / cos(beta_i), theta_i' = v_{i-1} sin(beta_i) / d_i, phi' = omega.
+    """
+    n = train.n
+    top = n + 2
+    speed = Jet.of_derivatives(list(xi) + [mu])  # (order N + 1)
+    yaw = Jet([omega] + [0.0] * (top - 1))
+    states = [Jet([float(c)]) for c in q]  # x, y, phi, theta_1 ... theta_N (order 0)
+    for k in range(top):
+        headings = states[2:]
+        v = speed.truncated(k)
+        rates: List[Jet] = [None] * (n + 1)  # type: ignore[list-item]
+        rates[0] = yaw.truncated(k)
+        for i in range(n, 0, -1):  # (the last trailer first: v_{i-1} from v_i)
+            s, c = (headings[i - 1] - headings[i]).sincos()
+            v_prev = v / c
+            rates[i] = v_prev * s / train.hitch_lengths[i - 1]
+            v = v_prev
+        s_n, c_n = headings[n].sincos()
+        v_n = speed.truncated(k)
+        derivs = [v_n * c_n, v_n * s_n] + rates
+        states = [jet.integral(float(q[j])) for j, jet in enumerate(derivs)]
+    return states[0], states[1]
+
+
+def _derivatives(jet: Jet) -> np.ndarray:
+    """Return f, f', ..., f^(K) of a series."""
+    return np.array([c * math.factorial(k) for k, c in enumerate(jet.c)])
+
+
+class TrainFlatTracker:
+    """The law of the module docstring for ``train`` on ``reference`` (the last axle's)."""
+
+    name = 'flat'
+
+    def __init__(self, config: ControllerConfig, train: Train, reference: Reference,
+                 poles: Optional[Sequence[float]] = None) -> None:
+        if not train.on_axle:
+            raise ValueError('the flat law drives on-axle trains only (an off-axle hitch is not '
+                             'flat): use the mpc law')
+        self.config, self.train, self.reference = config, train, reference
+        n = train.n
+        poles = list(poles) if poles is not None else [-2.0] * (n + 2)
+        if len(poles) != n + 2 or any(p >= 0.0 for p in poles):
+            raise ValueError(f'{n} trailers need {n + 2} poles, all < 0, got {poles!r}')
+        self.gains = np.real(np.poly(poles))[1:][::-1]  # k_0 ... k_{N+1}
+        self.xi = np.zeros(n + 1)
+        self._omega: Optional[float] = None  # the law's last omega (rad/s), before the hold
+
+    def reset(self, t: float, q: Sequence[float]) -> None:
+        """Start (v_N, ...) from the reference's speed and its derivatives at t (s)."""
+        n = self.train.n
+        r = self.reference.derivatives(t, n + 2)
+        sign = -1.0 if self.reference.reverse else 1.0
+        if math.hypot(*r[1]) >= REST_SPEED:
+            dx, dy = Jet.of_derivatives(r[1:, 0]), Jet.of_derivatives(r[1:, 1])
+            speed = (dx * dx + dy * dy).sqrt() * sign
+        else:  # at rest: v_N along the trailer's heading there (exact on a straight start)
+            h = self.reference.rest_heading(t)
+            speed = Jet.of_derivatives(r[1:] @ np.array([math.cos(h), math.sin(h)]))
+        self.xi = _derivatives(speed)[:n + 1]
+        self._omega = None
+
+    def step(self, t: float, q: Sequence[float]) -> Command:
+        """Command (v, omega) for the measured train q at t (s); advance xi by dt."""
+        if t > self.reference.duration:
+            return Command(0.0, 0.0, finished=True)
+        cfg, train, n = self.config, self.train, self.train.n
+        top = n + 2
+        r = self.reference.derivatives(t, top)
+        x0, y0 = train_series(q, self.xi, 0.0, 0.0, train)
+        z = np.stack([_derivatives(x0), _derivatives(y0)], axis=1)  # (N + 3, 2)
+        xm, ym = train_series(q, self.xi, 1.0, 0.0, train)
+        xw, yw = train_series(q, self.xi, 0.0, 1.0, train)
+        a = z[top]
+        b = np.column_stack([[_derivatives(xm)[top], _derivatives(ym)[top]],
+                             [_derivatives(xw)[top], _derivatives(yw)[top]]]) - a[:, None]
+        w = r[top] - sum(k * (z[j] - r[j]) for j, k in enumerate(self.gains))
+        theta = float(q[-1])
+        tangent = np.array([math.cos(theta), math.sin(theta)])
+        normal = np.array([-tangent[1], tangent[0]])
+        need = w - a
+        b_omega = float(normal @ b[:, 1])
+        v_n = float(self.xi[0])
+        if abs(v_n) < cfg.v_eps:  # (the gain goes as |v_N|^(N+1): floored at v_eps)
+            scale = (cfg.v_eps / max(abs(v_n), 1e-9)) ** (n + 1)
+            b_omega = math.copysign(max(abs(b_omega) * scale, 1e-12), b_omega or 1.0)
+        omega = float(normal @ need) / b_omega
+        mu = float(tangent @ (need - b[:, 1] * omega)) / float(tangent @ b[:, 0])
+        # (held for dt, omega is sent as the law's value mid-interval: extrapolated from the
+        # last one, as ``flat`` sends v_K's mean; it removes an O(dt) lag the chain amplifies)
+        last, self._omega = self._omega, omega
+        if last is not None:
+            omega += 0.5 * (omega - last)
+        omega, w_sat = clamp(omega, cfg.omega_max)
+        return self._command(q, mu, omega, w_sat)
+
+    def _command(self, q: Sequence[float], mu: float, omega: float, w_sat: bool) -> Command:
+        """Hold v (the interval's mean), clamp it, advance xi exactly over dt."""
+        cfg, n = self.config, self.train.n
+        dt, xi = cfg.dt, self.xi
+        cos_all = float(np.prod(np.cos(hitch_angles(q))))
+        mean = sum(xi[k] * dt ** k / math.factorial(k + 1) for k in range(n + 1))
+        mean += mu * dt ** (n + 1) / math.factorial(n + 2)
+        v_wanted = mean / cos_all
+        v, v_sat = clamp(v_wanted, cfg.v_max)
+        if (v < 0.0) if not self.reference.reverse else (v > 0.0):
+            v, v_sat = 0.0, True
+        new = np.array([sum(xi[j] * dt ** (j - k) / math.factorial(j - k)
+                            for j in range(k, n + 1))
+                        + mu * dt ** (n + 1 - k) / math.factorial(n + 1 - k)
+                        for k in range(n + 1)])
+        if v_sat:  # (anti-windup: the extension stops in the direction the clamp held)
+            held = v_wanted - v
+            new[0] = v * cos_all + (new[0] - mean)
+            new[1:] = [0.0 if c * held > 0.0 else c for c in new[1:]]
+        self.xi = new
+        return Command(v, omega, v_sat, w_sat)
