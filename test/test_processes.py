@@ -177,9 +177,12 @@ def test_ctrl_c_stops_a_fleet_at_once_with_what_it_has():
     import os
     import signal
     import time
+    # (as from a terminal: a suite run in the background of a non-interactive shell has SIGINT
+    # ignored, and a child inherits that)
     proc = subprocess.Popen([sys.executable, '-m', 'tractor_trailer_ros.apps.fleet',
                              '--vehicles', '2', '--processes', '1', '--json'],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     worker, deadline = None, time.monotonic() + 60.0
     while time.monotonic() < deadline:  # a worker with DDS threads: its context is up
         for pid in filter(str.isdigit, os.listdir('/proc')):

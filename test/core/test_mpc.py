@@ -227,3 +227,42 @@ def test_the_hitch_stays_within_hitch_limit_at_every_plant_step_not_only_at_the_
     from tractor_trailer_ros.config_file import preset_files
     r = run_scenario('paper', preset_files('ideal'), True, 'mpc')
     assert r['goal_reached'] and r['max_hitch_angle'] <= ControllerConfig().hitch_limit
+
+
+def test_solves_too_slow_for_mpc_period_leave_flat_driving_until_they_recover():
+    """Asynchronous only: a median solve over 2 mpc periods hands over; under 1.5 back."""
+    import dataclasses
+    sc = make_scenario('paper', 0.5)
+    cfg = ControllerConfig(controller='mpc')
+    law = MpcController(cfg, sc.reference, asynchronous=True)
+    law.prepare(0.0, sc.q0)
+    law.reset(0.0, sc.q0)
+    law.worker.stop()  # (no real solve comes meanwhile: the results are given below)
+    good = law.solution
+
+    def solved(seconds):
+        law._accept(dataclasses.replace(good, solve_time=seconds))
+
+    def step():
+        before = law.stats['fallback_steps']
+        law.step(0.0, sc.q0, sc.reference.sample(0.0))
+        return law.stats['fallback_steps'] > before
+
+    assert not step()  # (the prepared solution drives)
+    for _ in range(5):
+        solved(4.0 * cfg.mpc_period)
+    assert law.slow and step()
+    lines = [line for warn, line in law.take_notes() if warn]
+    assert any('median of the last 5' in line and 'flat tracker drives' in line
+               for line in lines)
+    for _ in range(2):
+        solved(0.1 * cfg.mpc_period)
+    assert law.slow and step()  # (the median of the last 5 is still slow)
+    solved(0.1 * cfg.mpc_period)
+    assert not law.slow and not step()
+    assert law.diagnostics()['mpc_too_slow'] == 'false'
+    sync = MpcController(cfg, sc.reference)
+    sync.prepare(0.0, sc.q0)
+    for _ in range(5):
+        sync._accept(dataclasses.replace(sync.solution, solve_time=1.0))
+    assert not sync.slow  # (lock-step or the core: wall time is not the plan's)

@@ -38,6 +38,10 @@ SOLVER_NICENESS = 5
 #: holds hitch_limit itself at every period, as a backstop.
 NODE_MARGIN = math.radians(1.0)
 GUARD_MARGIN = 0.0
+#: Asynchronous: once the median of the last SLOW_SOLVES solve times exceeds SLOW_ABOVE mpc
+#: periods (a machine too busy for mpc_period: each solution comes from a state that old, and
+#: is played open loop meanwhile), the flat tracker drives until it is back below SLOW_BELOW.
+SLOW_SOLVES, SLOW_ABOVE, SLOW_BELOW = 5, 2.0, 1.5
 
 
 def settings_of(config: ControllerConfig) -> Any:
@@ -184,6 +188,7 @@ class MpcController(Controller):
         self.using_fallback = False
         self.drive = Drive.from_config(config)
         self.stats = {'solves': 0, 'failed': 0, 'late': 0, 'fallback_steps': 0}
+        self.slow = False  # (SLOW_*: the solves too slow for mpc_period, flat drives)
         self.solve_times: Deque[float] = deque(maxlen=2000)  # s, the latest solves
 
     def _gains(self) -> None:
@@ -235,6 +240,19 @@ class MpcController(Controller):
         self.stats['solves'] += 1
         self.solve_times.append(res.solve_time)
         self.solution = res
+        if self.asynchronous and len(self.solve_times) >= SLOW_SOLVES:
+            recent = sorted(list(self.solve_times)[-SLOW_SOLVES:])
+            median, period = recent[SLOW_SOLVES // 2], self.config.mpc_period
+            if not self.slow and median > SLOW_ABOVE * period:
+                self.slow = True
+                self.notes.append((True, f'mpc: its solves take {1e3 * median:.0f} ms (median '
+                                   f'of the last {SLOW_SOLVES}), over {SLOW_ABOVE:g} mpc_period:'
+                                   ' the flat tracker drives until they are back under '
+                                   f'{SLOW_BELOW:g} (a busy machine, or mpc_period too short)'))
+            elif self.slow and median < SLOW_BELOW * period:
+                self.slow = False
+                self.notes.append((False, f'mpc: its solves take {1e3 * median:.0f} ms again '
+                                   f'(under {SLOW_BELOW:g} mpc_period)'))
 
     def prepare(self, t: float, q: np.ndarray) -> None:
         """Solve once from q at t (s), before the start (cold start: more iterations)."""
@@ -289,12 +307,14 @@ class MpcController(Controller):
         self._due(t, q)
         sol = self.solution
         fresh = (sol is not None and t - sol.t0 <= MAX_AGE_PERIODS * cfg.mpc_period + 1e-9
-                 and t < sol.t_end)
+                 and t < sol.t_end and not self.slow)
         beta = hitch_angle(float(q[2]), float(q[3]))
         if not fresh:
             if not self.using_fallback:
                 self.using_fallback = True
-                if self.stats['solves'] == 0 and self.problem is not None:
+                if self.slow:
+                    pass  # (said when the solves became slow)
+                elif self.stats['solves'] == 0 and self.problem is not None:
                     # unprepared (the plan came after its start): not a fault
                     self.notes.append((False, 'mpc: the first solve is running; the flat '
                                        'tracker drives meanwhile'))
@@ -333,6 +353,7 @@ class MpcController(Controller):
             out['mpc_solve_ms_p50'] = f'{np.percentile(ts, 50):.2f}'
             out['mpc_solve_ms_p99'] = f'{np.percentile(ts, 99):.2f}'
         out['mpc_fallback'] = 'flat' if self.using_fallback else 'none'
+        out['mpc_too_slow'] = str(self.slow).lower()
         return out
 
     def take_notes(self) -> List[Tuple[bool, str]]:
