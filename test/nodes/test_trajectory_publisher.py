@@ -232,3 +232,17 @@ def test_a_path_while_a_plan_runs_is_joined_onto_it_ahead(ctx, executor, spin):
     o = before[-1]
     z = first.sample((time_to_ns(o.header.stamp) - start) * 1e-9).z
     assert o.pose.pose.position.x == pytest.approx(z[0], abs=1e-6)
+
+
+def test_a_plan_starts_once_the_controllers_plan_relay_subscribes(ctx, executor, spin):
+    """``plan_receiver: process``: the controller's child takes the plan, under its name."""
+    node = TrajectoryPublisherNode(context=ctx, parameter_overrides=[
+        Parameter('start_on_odom', value=False)])
+    executor.add_node(node)
+    assert not node._controller_ready()
+    probe = rclpy_node(ctx, 'flatness_controller_plan_relay')
+    probe.create_subscription(MultiDOFJointTrajectory, 'reference/trajectory', lambda m: None,
+                              LATCHED_QOS)
+    executor.add_node(probe)
+    assert spin(lambda: node.traj_pub.get_subscription_count() > 0)
+    assert spin(lambda: node.start_ns is not None)

@@ -20,6 +20,8 @@ from typing import Any, Callable, Optional
 
 #: How often the child checks that its parent lives (s).
 POLL = 0.2
+#: The child's node name: the controller's with this suffix.
+RELAY_SUFFIX = '_plan_relay'
 
 
 def _serve(topic: str, domain_id: int, name: str, namespace: str, parent: int,
@@ -72,7 +74,7 @@ class PlanRelay:
         self.ready = threading.Event()
         self.process = mp.Process(
             target=_serve, name='plan-relay', daemon=True,
-            args=(self.topic, node.context.get_domain_id(), f'{node.get_name()}_plan_relay',
+            args=(self.topic, node.context.get_domain_id(), node.get_name() + RELAY_SUFFIX,
                   node.get_namespace(), os.getpid(), child))
         self.process.start()
         child.close()

@@ -32,6 +32,7 @@ from .conversions import EncodedPlan
 from .packed import odometry_packer
 from .params import declare_parameters
 from .path_planning import Job, PathPlanner, route_limits
+from .plan_relay import RELAY_SUFFIX
 from ..config_file import route_path
 from ..core.parameters import TRAJECTORY
 from ..core.planner import CubicSCurve, Reference
@@ -114,9 +115,13 @@ class TrajectoryPublisherNode(Node):
         self._encoded = (self.reference, enc)
 
     def _controller_ready(self) -> bool:
-        """Tell whether ``controller_node`` subscribes to the plan (or nothing to wait for)."""
+        """
+        Tell whether ``controller_node`` subscribes to the plan (or nothing to wait for).
+
+        With ``plan_receiver: process`` its child ``<controller_node>_plan_relay`` does.
+        """
         name = self.p['controller_node']
-        return not name or any(info.node_name == name for info in
+        return not name or any(info.node_name in (name, name + RELAY_SUFFIX) for info in
                                self.get_subscriptions_info_by_topic(self.traj_pub.topic_name))
 
     def _request_start(self) -> None:
