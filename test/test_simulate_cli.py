@@ -110,3 +110,31 @@ def test_demo_follows_the_dock_route_over_topics(tmp_path, capsys):
     x, y = a.series.x_ref[cusps[0]], a.series.y_ref[cusps[0]]
     assert abs(x - 9.0) < 0.05 and abs(y - 7.0) < 0.05
     assert any(f.endswith('path.png') for f in map(str, write_plots(a, str(tmp_path / 'p'))))
+
+
+def test_a_train_of_two_carts_tracks_the_papers_s_curve_and_reports_each_joint(capsys):
+    r = _json(capsys, '--scenario', 'paper-consistent', '--hitch-lengths', '0.5,0.5')
+    assert r['hitch_lengths'] == [0.5, 0.5] and r['hitch_offsets'] == [0.0, 0.0]
+    assert r['position_rms'] <= 1e-4 and r['goal_reached'] and not r['jackknifed']
+    assert len(r['max_hitch_angles']) == 2
+    r = _json(capsys, '--scenario', 'figure-eight', '--hitch-lengths', '0.5,0.5')
+    assert r['goal_reached'] and 0.5 < min(r['max_hitch_angles']) < 1.2  # (it turns)
+
+
+def test_goal_and_duration_set_the_s_curve(capsys):
+    r = _json(capsys, '--scenario', 'paper-consistent', '--controller', 'flat', '--goal', '8,4',
+              '--duration', '12')
+    assert r['samples'] == 12001 and r['errors']['position']['rms'] < 1e-3
+
+
+@pytest.mark.parametrize('argv,needle', [
+    (['--hitch-lengths', '0.5,0.5', '--hitch-offsets', '0.2,0'], 'use the mpc law'),
+    (['--hitch-lengths', '0.5,0.5', '--plant', 'realistic'], 'ideal loop'),
+    (['--hitch-lengths', '0.5,0.5', '--controller', 'paper'], '--controller flat'),
+    (['--hitch-lengths', '0.5,0,0.5'], 'hitch length'),
+    (['--scenario', 'figure-eight', '--goal', '1,2'], 'paper-consistent'),
+])
+def test_train_and_s_curve_mistakes_are_one_line(capsys, argv, needle):
+    assert main(argv) == 1
+    err = capsys.readouterr().err
+    assert err.startswith('simulate: error:') and needle in err and err.count('\n') == 1

@@ -17,7 +17,7 @@ import argparse
 import dataclasses
 import math
 import sys
-from typing import Any, Dict, List, Optional, Sequence
+from typing import Any, Dict, List, Optional, Sequence, Tuple
 
 import numpy as np
 
@@ -53,14 +53,55 @@ def build_parser() -> argparse.ArgumentParser:
                    help="controller's initial v (m/s; default: the reference's, 0 at rest)")
     p.add_argument('--t-end', type=float, default=None, help='s (default: trajectory duration)')
     p.add_argument('--plant-dt', type=float, default=1e-3, help='RK4 step (s)')
+    p.add_argument('--goal', type=_pair, default=None, metavar='X,Y',
+                   help='the S-curve of the paper and paper-consistent scenarios ends here (m)')
+    p.add_argument('--duration', type=float, default=None,
+                   help="... in this many seconds (default the paper's 10 s)")
+    p.add_argument('--hitch-lengths', type=_floats, default=None, metavar='D1,D2,...',
+                   help='a tugger train: d_i of each trailer (m), tractor first; the last '
+                        'axle is tracked (the exact flat law, ideal loop, so far on-axle only)')
+    p.add_argument('--hitch-offsets', type=_floats, default=None, metavar='A1,A2,...',
+                   help="each trailer's hitch this far behind the previous axle (m; default 0)")
     p.add_argument('--json', action='store_true', help='print one JSON object (SI units)')
     return p
+
+
+def _floats(text: str) -> List[float]:
+    try:
+        return [float(v) for v in text.split(',') if v.strip()]
+    except ValueError:
+        raise argparse.ArgumentTypeError(f'not a list of numbers: {text!r}') from None
+
+
+def _pair(text: str) -> Tuple[float, float]:
+    values = _floats(text)
+    if len(values) != 2:
+        raise argparse.ArgumentTypeError(f'X,Y expected, got {text!r}')
+    return values[0], values[1]
+
+
+def scenario_for(name: str, d: float, goal: Optional[Tuple[float, float]] = None,
+                 duration: Optional[float] = None) -> Any:
+    """Return the scenario ``name``; ``goal`` / ``duration`` move the paper S-curve's end."""
+    sc = make_scenario(name, d)
+    if goal is None and duration is None:
+        return sc
+    if name not in ('paper', 'paper-consistent'):
+        raise ValueError(f'--goal and --duration set the S-curve of the paper and '
+                         f'paper-consistent scenarios, not of {name!r}')
+    from ..core.planner import CubicSCurve
+    paper = sc.reference
+    ref = CubicSCurve(paper.start, goal if goal is not None else paper.goal,
+                      duration if duration is not None else paper.duration)
+    q0 = sc.q0 if name == 'paper' else ref.state(0.0, d).q
+    return dataclasses.replace(sc, reference=ref, q0=q0)
 
 
 def run_scenario(scenario: str, files: Sequence[str], supervised: bool,
                  controller: Optional[str] = None, seed: Optional[int] = None,
                  overrides: Optional[Dict[str, Any]] = None, t_end: Optional[float] = None,
-                 plant_dt: float = 1e-3) -> Dict[str, Any]:
+                 plant_dt: float = 1e-3, goal: Optional[Tuple[float, float]] = None,
+                 duration: Optional[float] = None) -> Dict[str, Any]:
     """
     Run ``scenario`` with the parameters of ``files`` (in order); return the JSON report.
 
@@ -68,7 +109,7 @@ def run_scenario(scenario: str, files: Sequence[str], supervised: bool,
     """
     ctl = load_layers(files, CONTROLLER)
     cfg = ControllerConfig.from_params(ctl, controller=controller, **(overrides or {}))
-    sc = make_scenario(scenario, cfg.hitch_length)
+    sc = scenario_for(scenario, cfg.hitch_length, goal, duration)
     law = make_controller(cfg, sc.reference)
     extra: Dict[str, Any] = {}
     if supervised:
@@ -117,11 +158,55 @@ def run(args: argparse.Namespace) -> Dict[str, Any]:
                               ('control_rate', args.control_rate),
                               ('omega_max', args.omega_max), ('v_max', args.v_max),
                               ('initial_speed', args.initial_speed)) if v is not None}
+    if args.hitch_lengths is not None or args.hitch_offsets is not None:
+        return run_train(args, files, over)
     if args.route:
         return run_route(args.route, files, args.controller, args.seed, over, args.t_end,
                          args.plant_dt, plant=args.plant is not None)
     return run_scenario(args.scenario, files, args.plant is not None, args.controller,
-                        args.seed, over, args.t_end, args.plant_dt)
+                        args.seed, over, args.t_end, args.plant_dt, args.goal, args.duration)
+
+
+def run_train(args: argparse.Namespace, files: Sequence[str], over: Dict[str, Any]
+              ) -> Dict[str, Any]:
+    """
+    Run a tugger train (``--hitch-lengths``) through the scenario; return its JSON report.
+
+    The ideal loop of the paper with the exact flat law of an on-axle train, the last axle
+    tracked. The report: ``position_rms`` / ``position_max`` (m, the last axle from the plan),
+    ``goal_error`` (m), ``max_hitch_angles`` (rad, one per joint), ``jackknifed``,
+    ``goal_reached``.
+    """
+    from ..core.controllers.train_flat import TrainFlatTracker
+    from ..core.train import simulate_train, start_state, Train
+    lengths = args.hitch_lengths or [over.get('hitch_length', default('hitch_length'))]
+    train = Train(tuple(lengths), tuple(args.hitch_offsets or ()))
+    if args.plant is not None or args.route:
+        raise ValueError('a train runs the ideal loop of a scenario so far: no --plant, no '
+                         '--route')
+    ctl = load_layers(files, CONTROLLER)
+    if args.controller not in (None, 'flat'):
+        raise ValueError(f'the {args.controller} law drives one trailer; a train: --controller '
+                         'flat (the mpc law on trains: not yet)')
+    over = dict(over, hitch_length=train.hitch_lengths[-1])
+    cfg = ControllerConfig.from_params(ctl, controller='flat', **over)
+    sc = scenario_for(args.scenario, cfg.hitch_length, args.goal, args.duration)
+    law = TrainFlatTracker(cfg, train, sc.reference)
+    q0 = start_state(sc.q0, train)
+    law.reset(0.0, q0)
+    t_end = args.t_end if args.t_end is not None else sc.reference.duration
+    r = simulate_train(law, train, q0, t_end, args.plant_dt)
+    goal = sc.reference.sample(sc.reference.duration).z
+    error = float(math.hypot(*(r['q'][-1, :2] - goal)))
+    hitch = np.abs(r['hitch']).max(axis=0)
+    limit = ctl.get('jackknife_limit', default('jackknife_limit'))
+    return {'scenario': sc.name, 'controller': 'flat', 'hitch_lengths': list(train.hitch_lengths),
+            'hitch_offsets': list(train.hitch_offsets), 'control_rate': cfg.control_rate,
+            'samples': int(len(r['t'])), 'position_rms': float(np.sqrt(np.mean(r['error'] ** 2))),
+            'position_max': float(r['error'].max()), 'goal_error': error,
+            'max_hitch_angles': [float(b) for b in hitch],
+            'jackknifed': bool((hitch >= limit).any()),
+            'goal_reached': bool(error <= ctl.get('goal_tolerance', default('goal_tolerance')))}
 
 
 def run_route(path: str, files: Sequence[str], controller: Optional[str] = None,
@@ -185,7 +270,16 @@ def main(argv: Optional[List[str]] = None) -> int:
     except (ConfigError, ValueError, TypeError) as exc:
         print(f'simulate: error: {exc}', file=sys.stderr)
         return 1
-    print(to_json(report) if args.json else markdown_table(report))
+    if args.json:
+        print(to_json(report))
+    elif 'hitch_lengths' in report:
+        print(f"Scenario `{report['scenario']}`, flat law, trailers "
+              f"{', '.join(f'{d:g}' for d in report['hitch_lengths'])} m: last axle RMS "
+              f"{1e3 * report['position_rms']:.3g} mm, max {1e3 * report['position_max']:.3g} "
+              f"mm, goal {1e3 * report['goal_error']:.3g} mm off; max |beta_i| "
+              f"{', '.join(f'{math.degrees(b):.1f}' for b in report['max_hitch_angles'])} deg")
+    else:
+        print(markdown_table(report))
     return 0
 
 

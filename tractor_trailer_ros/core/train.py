@@ -23,7 +23,7 @@ Off-axle trains are not flat (Michalek): the MPC is the tool there.
 
 from dataclasses import dataclass
 import math
-from typing import List, Sequence, Tuple
+from typing import Any, Dict, List, Sequence, Tuple
 
 import numpy as np
 
@@ -256,3 +256,43 @@ def flat_inverse(z: Sequence[Sequence[float]], train: Train, reverse: bool = Fal
     omega = float(heading.derivative().value)
     q = np.array([zz[0, 0], zz[0, 1], thetas[0], *thetas[1:]])
     return q, np.array([speed, omega])
+
+
+def start_state(q0: Sequence[float], train: Train) -> np.ndarray:
+    """Return the train at a model (1) start [x, y, phi, theta]: every trailer along theta."""
+    return np.array([float(q0[0]), float(q0[1]), float(q0[2])] + [float(q0[3])] * train.n)
+
+
+def simulate_train(law: Any, train: Train, q0: Sequence[float], t_end: float,
+                   plant_dt: float = 1e-3) -> Dict[str, Any]:
+    """
+    Run ``law`` (``step(t, q)``, e.g. ``TrainFlatTracker``) on the ideal train from q0.
+
+    The paper's loop: the law sees the true state, its command is held for its period, RK4 at
+    ``plant_dt`` s. Returns arrays per control period: ``t`` (s), ``q`` (n, N + 3), ``v``,
+    ``omega``, ``ref_z`` (n, 2), ``error`` (m, the last axle from the reference) and
+    ``hitch`` (n, N, rad).
+    """
+    dt = law.config.dt
+    sub = max(1, int(round(dt / plant_dt)))
+    q = np.asarray(q0, dtype=float)
+    rows: Dict[str, List[Any]] = {k: [] for k in ('t', 'q', 'v', 'omega', 'ref_z')}
+    for k in range(int(round(t_end / dt)) + 1):
+        t = k * dt
+        z = law.reference.sample(t).z
+        for key, value in zip(rows, (t, q.copy(), None, None, z)):
+            if value is not None:
+                rows[key].append(value)
+        if k * dt >= t_end - 1e-12:
+            rows['v'].append(0.0)
+            rows['omega'].append(0.0)
+            break
+        cmd = law.step(t, q)
+        rows['v'].append(cmd.v)
+        rows['omega'].append(cmd.omega)
+        for _ in range(sub):
+            q = rk4_step(q, (cmd.v, cmd.omega), train, dt / sub)
+    out = {key: np.array(value) for key, value in rows.items()}
+    out['error'] = np.hypot(*(out['q'][:, :2] - out['ref_z']).T)
+    out['hitch'] = np.array([hitch_angles(qq) for qq in out['q']])
+    return out
