@@ -105,15 +105,16 @@ class TrainFlatTracker:
         r = self.reference.derivatives(t, top)
         x0, y0 = train_series(q, self.xi, 0.0, 0.0, train)
         z = np.stack([_derivatives(x0), _derivatives(y0)], axis=1)  # (N + 3, 2)
-        xm, ym = train_series(q, self.xi, 1.0, 0.0, train)
         xw, yw = train_series(q, self.xi, 0.0, 1.0, train)
         a = z[top]
-        b = np.column_stack([[_derivatives(xm)[top], _derivatives(ym)[top]],
-                             [_derivatives(xw)[top], _derivatives(yw)[top]]]) - a[:, None]
-        w = r[top] - sum(k * (z[j] - r[j]) for j, k in enumerate(self.gains))
         theta = float(q[-1])
         tangent = np.array([math.cos(theta), math.sin(theta)])
         normal = np.array([-tangent[1], tangent[0]])
+        # (mu enters z^(N+2) = (v_N e(theta_N))^(N+1) only as mu e(theta_N): its column is
+        # the tangent; omega's is measured on one more series)
+        b = np.column_stack([tangent, [_derivatives(xw)[top] - a[0],
+                                       _derivatives(yw)[top] - a[1]]])
+        w = r[top] - sum(k * (z[j] - r[j]) for j, k in enumerate(self.gains))
         need = w - a
         b_omega = float(normal @ b[:, 1])
         v_n = float(self.xi[0])
