@@ -109,3 +109,21 @@ def test_off_axle_trains_and_wrong_poles_are_refused_by_name():
         TrainFlatTracker(ControllerConfig(), Train((0.5,), (0.2,)), paper_reference())
     with pytest.raises(ValueError, match='4 poles'):
         TrainFlatTracker(ControllerConfig(), Train((0.5, 0.5)), paper_reference(), [-2.0] * 3)
+
+
+def test_the_first_joint_stays_within_hitch_limit_where_the_plan_asks_for_more():
+    """The figure-eight needs 49 deg at joint 1 of two carts; hitch_limit 0.5 rad holds it."""
+    free, beta_free = _run(Train((0.5, 0.5)), FigureEight(), 12.0, omega_max=10.0)
+    assert beta_free > 0.6
+    config = dict(omega_max=10.0, hitch_limit=0.5)
+    train = Train((0.5, 0.5))
+    law = TrainFlatTracker(ControllerConfig(controller='flat', **config), train, FigureEight())
+    q = _start(FigureEight(), train)
+    law.reset(0.0, q)
+    worst = 0.0
+    for k in range(1200):
+        cmd = law.step(k * 0.01, q)
+        for _ in range(10):
+            q = rk4_step(q, (cmd.v, cmd.omega), train, 1e-3)
+            worst = max(worst, abs(float(hitch_angles(q)[0])))
+    assert worst <= 0.5 + 1e-3

@@ -9,19 +9,21 @@ the train's motion give z^(1 ... N + 1) and z^(N + 2) = A + B (mu, omega), affin
 inputs; the virtual input w = z_r^(N+2) - sum_j k_j (z^(j) - z_r^(j)) (poles ``train_poles``,
 N + 2 of them) is met by solving B (mu, omega) = w - A. The tractor is commanded v = v_N /
 prod cos(beta_i) (the hold interval's mean, as ``flat``) and omega. N = 1 is the ``flat`` law's
-linearisation (without its drive-limit and hitch guards, which this law does not have yet).
+linearisation. The first joint, the one omega drives, is kept within ``hitch_limit``
+(``limit_omega``, as ``flat``); the others and the drive's rate limits are not guarded yet.
 
 Below ``v_eps`` the omega channel's gain, which goes as |v_N|^(N + 1), is floored at its value
 at v_eps (the ``flat`` law's regularisation); |v| <= v_max and the plan's sign clamp v with
 the same anti-windup as ``flat`` (the extension stops only in the direction the clamp held).
 """
 
+import dataclasses
 import math
 from typing import List, Optional, Sequence, Tuple
 
 import numpy as np
 
-from .base import clamp, Command, ControllerConfig
+from .base import clamp, Command, ControllerConfig, limit_omega
 from ..flatness import REST_SPEED
 from ..planner import Reference
 from ..train import hitch_angles, Jet, Train
@@ -81,6 +83,7 @@ class TrainFlatTracker:
         self.gains = np.real(np.poly(poles))[1:][::-1]  # k_0 ... k_{N+1}
         self.xi = np.zeros(n + 1)
         self._omega: Optional[float] = None  # the law's last omega (rad/s), before the hold
+        self._omega_sent = 0.0  # the omega in force (rad/s), for the hitch guard
 
     def reset(self, t: float, q: Sequence[float]) -> None:
         """Start (v_N, ...) from the reference's speed and its derivatives at t (s)."""
@@ -128,8 +131,16 @@ class TrainFlatTracker:
         last, self._omega = self._omega, omega
         if last is not None:
             omega += 0.5 * (omega - last)
-        omega, w_sat = clamp(omega, cfg.omega_max)
-        return self._command(q, mu, omega, w_sat)
+        # the first joint is the one omega drives (beta_1' = omega - theta_1'): held within
+        # hitch_limit as ``flat`` holds its one (the others: not yet, see the module docstring)
+        beta = hitch_angles(q)
+        v_tractor = v_n / float(np.prod(np.cos(beta)))
+        theta_1_dot = v_tractor * math.sin(beta[0]) / train.hitch_lengths[0]
+        omega, w_sat, guarded = limit_omega(omega, float(beta[0]), theta_1_dot, cfg,
+                                            self._omega_sent)
+        cmd = self._command(q, mu, omega, w_sat)
+        self._omega_sent = cmd.omega
+        return dataclasses.replace(cmd, hitch_limited=guarded)
 
     def _command(self, q: Sequence[float], mu: float, omega: float, w_sat: bool) -> Command:
         """Hold v (the interval's mean), clamp it, advance xi exactly over dt."""
