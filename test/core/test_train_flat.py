@@ -113,11 +113,11 @@ def test_off_axle_trains_and_wrong_poles_are_refused_by_name():
 
 def test_the_first_joint_stays_within_hitch_limit_where_the_plan_asks_for_more():
     """The figure-eight needs 49 deg at joint 1 of two carts; hitch_limit 0.5 rad holds it."""
-    free, beta_free = _run(Train((0.5, 0.5)), FigureEight(), 12.0, omega_max=10.0)
+    _, beta_free = _run(Train((0.5, 0.5)), FigureEight(), 12.0, omega_max=10.0)
     assert beta_free > 0.6
-    config = dict(omega_max=10.0, hitch_limit=0.5)
     train = Train((0.5, 0.5))
-    law = TrainFlatTracker(ControllerConfig(controller='flat', **config), train, FigureEight())
+    law = TrainFlatTracker(ControllerConfig(controller='flat', omega_max=10.0, hitch_limit=0.5),
+                           train, FigureEight())
     q = _start(FigureEight(), train)
     law.reset(0.0, q)
     worst = 0.0
