@@ -73,8 +73,12 @@ class PlanKeeper:
         if node.p.get('plan_receiver') == 'process' and node.p['plan_in_background']:
             self.relay = PlanRelay(node, 'reference/trajectory', self._relayed,
                                    self._relay_died)
-        else:
-            self._subscribe()
+            return
+        if node.p.get('plan_receiver') == 'process':
+            node.get_logger().warning('plan_receiver process needs plan_in_background (plans '
+                                      'taken in lock-step are taken in the executor): the node '
+                                      'takes reference/trajectory itself')
+        self._subscribe()
 
     def _subscribe(self) -> None:
         self.node.create_subscription(MultiDOFJointTrajectory, 'reference/trajectory',
