@@ -567,9 +567,16 @@ def test_plan_receiver_process_takes_plans_through_a_child_and_falls_back(ctx, e
     errors = []
     log = node.get_logger()
     log.error = lambda line, **kw: errors.append(line)
+    active = []
+    feed.node.create_subscription(MultiDOFJointTrajectory, 'reference/active', active.append,
+                                  LATCHED_QOS)
     feed.send_plan()
     assert spin(lambda: node.supervisor.reference is not None, 20.0)
     assert node.supervisor.reference.duration == pytest.approx(REF.duration)
+    assert spin(lambda: bool(active), 20.0)  # (the plan as tracked: the child publishes it)
+    assert len(active[-1].points) == 1001
+    publishers = feed.node.get_publishers_info_by_topic('/reference/active')
+    assert 'flatness_controller_plan_relay' in {p.node_name for p in publishers}
     relay.process.kill()
     assert spin(lambda: node.plans.relay is None, 10.0)
     assert 'plan relay process ended' in errors[-1]

@@ -71,8 +71,8 @@ class PlanKeeper:
         if not subscribe:  # (controller_server plans its paths itself: ``take`` them)
             return
         if node.p.get('plan_receiver') == 'process' and node.p['plan_in_background']:
-            self.relay = PlanRelay(node, 'reference/trajectory', self._relayed,
-                                   self._relay_died)
+            self.relay = PlanRelay(node, 'reference/trajectory', 'reference/active',
+                                   self._relayed, self._relay_died)
             return
         if node.p.get('plan_receiver') == 'process':
             node.get_logger().warning('plan_receiver process needs plan_in_background (plans '
@@ -83,6 +83,14 @@ class PlanKeeper:
     def _subscribe(self) -> None:
         self.node.create_subscription(MultiDOFJointTrajectory, 'reference/trajectory',
                                       self.on_raw, LATCHED_QOS, raw=True)
+
+    def _active(self, raw: bytes) -> None:
+        """Publish the plan as tracked: through the relay's child if there is one."""
+        relay = self.relay
+        if relay is not None:
+            relay.publish(raw)
+        else:
+            self.active_pub.publish(raw)
 
     def _relayed(self, raw: bytes) -> None:
         """Take a plan from the relay's thread (under the step's lock, as the executor's)."""
@@ -134,7 +142,8 @@ class PlanKeeper:
             self.decoder.put(self._decode(raw))
             self.poll()
         else:
-            self.decoder.submit(bytes(raw))  # (a newer plan replaces one not yet decoded)
+            # (a newer plan replaces one not yet decoded; the relay's buffer is not copied)
+            self.decoder.submit(raw if isinstance(raw, (bytes, bytearray)) else bytes(raw))
 
     def _decode(self, raw: bytes) -> tuple:
         """Return (reference, start ns, (cdr.Plan, bytes)), or (None, why, None)."""
@@ -174,7 +183,7 @@ class PlanKeeper:
         n = len(plan.times)
         if rate == 1.0:  # the bytes received (restamped): no encoding on the control path
             same = start_ns == plan.stamp_ns
-            self.active_pub.publish(source[1] if same else restamp(source[1], [4], [start_ns]))
+            self._active(source[1] if same else restamp(source[1], [4], [start_ns]))
         elif self.node.p['plan_in_background']:
             self.encoder.take()  # (nothing to take: what the thread did, it published)
             self.encoder.submit((start_ns, plan, rate))
@@ -190,7 +199,7 @@ class PlanKeeper:
     def _publish_active(self, job: tuple) -> None:
         """Publish a stretched plan on reference/active: (start ns, its cdr.Plan, rate)."""
         start_ns, plan, rate = job
-        self.active_pub.publish(encode_trajectory(
+        self._active(encode_trajectory(
             start_ns, plan.frame_id, (plan.joint_names or ['trailer'])[0],
             plan.times / rate, plan.transforms, plan.velocities * rate,
             plan.accelerations * rate * rate))

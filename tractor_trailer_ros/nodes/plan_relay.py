@@ -7,7 +7,8 @@ whatever thread the subscription is in. Here a child process (spawned, with its 
 context and node ``<node>_plan_relay``, no global arguments) subscribes to the topic as the
 node resolved it (remaps and namespace applied) with the same QoS, and writes each plan's bytes
 to a pipe; a thread of the node reads them (the kernel copies them, the lock released) and hands
-them to ``PlanKeeper.on_raw`` as if the node had taken them. The child exits when the node stops
+them to ``PlanKeeper.on_raw`` as if the node had taken them. The child also publishes
+``reference/active`` for the node (``publish``): the plan as tracked is as big as the plan. The child exits when the node stops
 or dies (it polls its parent), and ignores SIGINT (the node stops it). If it dies, the node
 says so and subscribes itself.
 """
@@ -15,18 +16,28 @@ says so and subscribes itself.
 import multiprocessing
 import os
 import signal
+import struct
 import threading
 from typing import Any, Callable, Optional
 
+from .latest_worker import LatestWorker
+
 #: How often the child checks that its parent lives (s).
 POLL = 0.2
+#: Bytes per read of the pipe.
+CHUNK = 1 << 20
 #: The child's node name: the controller's with this suffix.
 RELAY_SUFFIX = '_plan_relay'
 
 
-def _serve(topic: str, domain_id: int, name: str, namespace: str, parent: int,
-           conn: Any) -> None:  # pragma: no cover - runs in the child process
-    """Relay ``topic``'s messages as bytes to ``conn`` until the parent goes."""
+def _serve(topic: str, active: str, domain_id: int, name: str, namespace: str, parent: int,
+           conn: Any, requests: Any) -> None:  # pragma: no cover - runs in the child process
+    """
+    Relay ``topic``'s messages as bytes to ``conn`` until the parent goes.
+
+    What the parent sends on ``requests`` is published on ``active`` (reference/active: the
+    plan as tracked, as big as the plan; rclpy's publish of 18 MB holds the lock 23-37 ms).
+    """
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     import rclpy
     from rclpy.context import Context
@@ -48,6 +59,18 @@ def _serve(topic: str, domain_id: int, name: str, namespace: str, parent: int,
             broken.append(True)
 
     node.create_subscription(MultiDOFJointTrajectory, topic, relay, LATCHED_QOS, raw=True)
+    active_pub = node.create_publisher(MultiDOFJointTrajectory, active, LATCHED_QOS)
+
+    def publish_requests() -> None:
+        while True:
+            try:
+                raw = requests.recv_bytes()
+            except (EOFError, OSError):
+                broken.append(True)
+                return
+            active_pub.publish(raw)
+
+    threading.Thread(target=publish_requests, name='active-publisher', daemon=True).start()
     ex = SingleThreadedExecutor(context=ctx)
     ex.add_node(node)
     conn.send_bytes(b'')  # (ready: subscribed)
@@ -64,27 +87,59 @@ def _serve(topic: str, domain_id: int, name: str, namespace: str, parent: int,
 class PlanRelay:
     """The child process and the node's reading thread (module docstring)."""
 
-    def __init__(self, node: Any, topic: str, on_raw: Callable[[bytes], None],
+    def __init__(self, node: Any, topic: str, active: str, on_raw: Callable[[bytes], None],
                  on_death: Callable[[], None]) -> None:
         self.node, self.on_raw, self.on_death = node, on_raw, on_death
         self.topic = node.resolve_topic_name(topic)
+        #: Where ``publish`` sends (the child publishes it): reference/active, resolved.
+        self.active = node.resolve_topic_name(active)
         mp = multiprocessing.get_context('spawn')
         self._conn, child = mp.Pipe(duplex=False)
+        child_requests, self._requests = mp.Pipe(duplex=False)
         self._stopping = False
         self.ready = threading.Event()
         self.process = mp.Process(
             target=_serve, name='plan-relay', daemon=True,
-            args=(self.topic, node.context.get_domain_id(), node.get_name() + RELAY_SUFFIX,
-                  node.get_namespace(), os.getpid(), child))
+            args=(self.topic, self.active, node.context.get_domain_id(),
+                  node.get_name() + RELAY_SUFFIX, node.get_namespace(), os.getpid(), child,
+                  child_requests))
         self.process.start()
         child.close()
+        child_requests.close()
+        #: The bytes to publish, written to the child by a thread of their own (a write of 18
+        #: MB waits for the child to read it; the lock is free meanwhile).
+        self._sender = LatestWorker(self._send, 'plan-relay-sender')
         self.thread = threading.Thread(target=self._read, name='plan-relay-reader', daemon=True)
         self.thread.start()
+
+    def _recv(self) -> bytearray:
+        """
+        Read one message of the child's ``send_bytes`` straight into a buffer.
+
+        (``recv_bytes`` collects it in a BytesIO and copies it out: two copies of 18 MB with
+        the lock held; here the kernel copies, in reads that release it.)
+        """
+        fd = self._conn.fileno()
+        header = self._exactly(fd, bytearray(4))
+        (size,) = struct.unpack('!i', header)
+        if size == -1:  # (multiprocessing's header of a message over 2 GiB)
+            (size,) = struct.unpack('!Q', self._exactly(fd, bytearray(8)))
+        return self._exactly(fd, bytearray(size))
+
+    @staticmethod
+    def _exactly(fd: int, buf: bytearray) -> bytearray:
+        view, got = memoryview(buf), 0
+        while got < len(buf):
+            n = os.readv(fd, [view[got:got + CHUNK]])
+            if n == 0:
+                raise EOFError('the plan relay closed its pipe')
+            got += n
+        return buf
 
     def _read(self) -> None:
         while True:
             try:
-                raw = self._conn.recv_bytes()
+                raw = self._recv()
             except (EOFError, OSError):
                 break
             if not raw:
@@ -93,6 +148,16 @@ class PlanRelay:
             self.on_raw(raw)
         if not self._stopping:
             self.on_death()
+
+    def publish(self, raw: bytes) -> None:
+        """Have the child publish ``raw`` on ``active`` (a newer one replaces one waiting)."""
+        self._sender.submit(raw)
+
+    def _send(self, raw: bytes) -> None:
+        try:
+            self._requests.send_bytes(raw)
+        except OSError:
+            pass  # (the child is gone: the reading thread says so)
 
     def stop(self, timeout: float = 1.0) -> None:
         """Stop the child and the reading thread."""
@@ -105,3 +170,4 @@ class PlanRelay:
                 proc.kill()
                 proc.join(timeout)
         self._conn.close()
+        self._requests.close()
