@@ -8,9 +8,9 @@ context and node ``<node>_plan_relay``, no global arguments) subscribes to the t
 node resolved it (remaps and namespace applied) with the same QoS, and writes each plan's bytes
 to a pipe; a thread of the node reads them (the kernel copies them, the lock released) and hands
 them to ``PlanKeeper.on_raw`` as if the node had taken them. The child also publishes
-``reference/active`` for the node (``publish``): the plan as tracked is as big as the plan. The child exits when the node stops
-or dies (it polls its parent), and ignores SIGINT (the node stops it). If it dies, the node
-says so and subscribes itself.
+``reference/active`` for the node (``publish``): the plan as tracked is as big as the plan.
+The child exits when the node stops or dies (it polls its parent), and ignores SIGINT (the
+node stops it). If it dies, the node says so and subscribes itself.
 """
 
 import multiprocessing
