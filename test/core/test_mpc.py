@@ -104,13 +104,19 @@ def test_a_failing_solver_keeps_the_last_solution_then_the_flat_tracker_drives_t
     assert tracking_errors(r.series())['position']['rms'] < 0.5
 
 
-def test_asynchronous_solves_never_block_the_step():
-    """A solve that hangs: steps return at once (late counted), the result is taken later."""
+def _started_asynchronous():
+    """Return (scenario, config, law): an asynchronous mpc law prepared and reset at 0."""
     sc = make_scenario('paper', 0.5)
     cfg = ControllerConfig(controller='mpc')
     law = MpcController(cfg, sc.reference, asynchronous=True)
     law.prepare(0.0, sc.q0)
     law.reset(0.0, sc.q0)
+    return sc, cfg, law
+
+
+def test_asynchronous_solves_never_block_the_step():
+    """A solve that hangs: steps return at once (late counted), the result is taken later."""
+    sc, cfg, law = _started_asynchronous()
     gate, started, finished = threading.Event(), threading.Event(), threading.Event()
     real = law.problem.solve
 
@@ -232,11 +238,7 @@ def test_the_hitch_stays_within_hitch_limit_at_every_plant_step_not_only_at_the_
 def test_solves_too_slow_for_mpc_period_leave_flat_driving_until_they_recover():
     """Asynchronous only: a median solve over 2 mpc periods hands over; under 1.5 back."""
     import dataclasses
-    sc = make_scenario('paper', 0.5)
-    cfg = ControllerConfig(controller='mpc')
-    law = MpcController(cfg, sc.reference, asynchronous=True)
-    law.prepare(0.0, sc.q0)
-    law.reset(0.0, sc.q0)
+    sc, cfg, law = _started_asynchronous()
     law.worker.stop()  # (no real solve comes meanwhile: the results are given below)
     good = law.solution
 

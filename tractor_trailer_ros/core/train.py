@@ -277,21 +277,18 @@ def simulate_train(law: Any, train: Train, q0: Sequence[float], t_end: float,
     sub = max(1, int(round(dt / plant_dt)))
     q = np.asarray(q0, dtype=float)
     rows: Dict[str, List[Any]] = {k: [] for k in ('t', 'q', 'v', 'omega', 'ref_z')}
-    for k in range(int(round(t_end / dt)) + 1):
+    steps = int(round(t_end / dt))
+    for k in range(steps + 1):
         t = k * dt
-        z = law.reference.sample(t).z
-        for key, value in zip(rows, (t, q.copy(), None, None, z)):
-            if value is not None:
-                rows[key].append(value)
-        if k * dt >= t_end - 1e-12:
-            rows['v'].append(0.0)
-            rows['omega'].append(0.0)
-            break
-        cmd = law.step(t, q)
-        rows['v'].append(cmd.v)
-        rows['omega'].append(cmd.omega)
-        for _ in range(sub):
-            q = rk4_step(q, (cmd.v, cmd.omega), train, dt / sub)
+        v = w = 0.0
+        if k < steps:
+            cmd = law.step(t, q)
+            v, w = cmd.v, cmd.omega
+        for key, value in zip(rows, (t, q.copy(), v, w, law.reference.sample(t).z)):
+            rows[key].append(value)
+        if k < steps:
+            for _ in range(sub):
+                q = rk4_step(q, (v, w), train, dt / sub)
     out = {key: np.array(value) for key, value in rows.items()}
     out['error'] = np.hypot(*(out['q'][:, :2] - out['ref_z']).T)
     out['hitch'] = np.array([hitch_angles(qq) for qq in out['q']])
