@@ -1,7 +1,9 @@
 """Pieces shared by the node modules: QoS profiles and the Jazzy ``main()`` shape."""
 
 import contextlib
+import ctypes
 import faulthandler
+import functools
 import gc
 import os
 import signal
@@ -92,6 +94,43 @@ class _Stop:
     @classmethod
     def handler(cls, signum: int, frame: object) -> None:
         cls.requested = True
+
+
+@functools.lru_cache(maxsize=1)
+def _c_signal() -> Optional[Callable[[int, int], Any]]:
+    """Return the C library's ``signal()``, or None where there is none."""
+    try:
+        c_signal = ctypes.CDLL(None, use_errno=True).signal
+    except (AttributeError, OSError):  # pragma: no cover - no C library's signal()
+        return None
+    c_signal.restype = ctypes.c_void_p
+    c_signal.argtypes = [ctypes.c_int, ctypes.c_void_p]
+    return c_signal
+
+
+def _dropped(signum: int, frame: object) -> None:
+    """Do nothing: a stop signal caught while the process stops anyway."""
+
+
+def ignore_stop_signals(stops: Tuple[int, ...] = (signal.SIGINT, signal.SIGTERM)) -> None:
+    """
+    Ignore ``stops`` (SIGINT and SIGTERM) from now on, without the interpreter's race message.
+
+    ``signal.signal(SIGINT, SIG_IGN)`` alone has a window: a signal caught between its check of
+    pending signals and the kernel's change (``ros2 launch`` forwards the SIGINT a terminal's
+    group got too, milliseconds apart) is left pending with the handler already "ignore", and
+    the next check prints "OSError: Signal 2 ignored due to race condition" with a traceback.
+    Here a Python no-op takes such signals first, the kernel is told to ignore them (no signal
+    is caught after that), then Python's table says so: a signal caught before runs the no-op.
+    """
+    for sig in stops:
+        signal.signal(sig, _dropped)
+    c_signal = _c_signal()
+    for sig in stops:
+        if c_signal is not None:
+            c_signal(int(sig), 1)  # SIG_IGN
+    for sig in stops:
+        signal.signal(sig, signal.SIG_IGN)
 
 
 #: Wall seconds a process's ROS teardown may take before it exits anyway (teardown_watchdog).
@@ -229,8 +268,7 @@ def run_node(factory: Callable[..., Node], args: Optional[List[str]] = None,
         print(f'[ERROR] {exc}', file=sys.stderr)
         code = 1
     finally:
-        signal.signal(signal.SIGINT, signal.SIG_IGN)
-        signal.signal(signal.SIGTERM, signal.SIG_IGN)
+        ignore_stop_signals()
         if node is not None and on_shutdown is not None:
             on_shutdown(node)  # (the zero command, the bag closed: before anything can hang)
         with teardown_watchdog():

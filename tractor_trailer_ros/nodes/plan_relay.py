@@ -38,13 +38,14 @@ def _serve(topic: str, active: str, domain_id: int, name: str, namespace: str, p
     What the parent sends on ``requests`` is published on ``active`` (reference/active: the
     plan as tracked, as big as the plan; rclpy's publish of 18 MB holds the lock 23-37 ms).
     """
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGINT, lambda signum, frame: None)  # (the node stops this process)
+    from .common import ignore_stop_signals, LATCHED_QOS
+    ignore_stop_signals((signal.SIGINT,))
     import rclpy
     from rclpy.context import Context
     from rclpy.executors import SingleThreadedExecutor
     from rclpy.signals import SignalHandlerOptions
     from trajectory_msgs.msg import MultiDOFJointTrajectory
-    from .common import LATCHED_QOS
     ctx = Context()
     rclpy.init(args=[], context=ctx, domain_id=domain_id,
                signal_handler_options=SignalHandlerOptions.NO)
