@@ -5,7 +5,8 @@ Big inputs across processes: the control loop and the planner keep their pace, S
 Each case starts the node under test as its own process (as ``ros2 run`` would) on DDS loopback;
 a probe here publishes a standing vehicle's odometry at 100 Hz and records, on the steady clock,
 every message the node sends at its own rate (``cmd_vel`` of the controller, ``reference/odom``
-of ``trajectory_publisher``). Cases:
+of ``trajectory_publisher``); the big inputs come from a third process (``Sender``, as from a
+planner). Cases:
 
 - ``plan``: a 100 001-knot ``reference/trajectory`` (1000 s at 100 Hz) to the controller, with
   each ``plan_receiver`` of ``--receivers`` (``node``: rclpy takes it in the node's process,
@@ -29,6 +30,7 @@ its exit (target <= 1 s).
 import argparse
 import json
 import math
+import multiprocessing
 from pathlib import Path
 import sys
 import time
@@ -67,8 +69,6 @@ class Probe:
         self.arrivals: List[float] = []
         n = self.node
         self.odom = [n.create_publisher(Odometry, t, 10) for t in ('trailer/odom', 'tractor/odom')]
-        self.traj = n.create_publisher(MultiDOFJointTrajectory, 'reference/trajectory',
-                                       LATCHED_QOS)
         self.path = n.create_publisher(PathMsg, 'plan', 10)
         if name == 'flatness_controller':  # (as the controller: trajectory_publisher's plans
             # start once it subscribes)
@@ -76,6 +76,8 @@ class Probe:
                                   lambda m: None, LATCHED_QOS, raw=True)
         self.arrivals_of = ''  # (a topic: only its messages count)
         self.missed = -1  # the controller's own count of late control steps (diagnostics)
+        #: (steady time, the controller's longest step gap in the window before it, s)
+        self.step_gaps: List[tuple] = []
         n.create_subscription(DiagnosticArray, 'diagnostics', self._diagnostics, 10)
         #: The stamps of cmd_vel (TwistStamped, ``stamped``): when the node sent each (s).
         self.sent: List[float] = []
@@ -89,6 +91,13 @@ class Probe:
             for kv in st.values:
                 if kv.key == 'missed_periods':
                     self.missed = int(kv.value)
+                elif kv.key == 'longest_step_gap':
+                    self.step_gaps.append((time.monotonic(), float(kv.value)))
+
+    def longest_step_gap(self, since: float) -> Optional[float]:
+        """Return the controller's longest step gap (s) in its diagnostics after ``since``."""
+        gaps = [g for t, g in self.step_gaps if t >= since]
+        return max(gaps) if gaps else None
 
     def _arrived(self, topic: str, msg: Any) -> None:
         if not self.arrivals_of or topic == self.arrivals_of:
@@ -98,7 +107,7 @@ class Probe:
 
     def largest_sent_gap(self, since_wall: float) -> Optional[float]:
         """Largest gap (s) between the node's own cmd_vel stamps after ``since_wall`` (s)."""
-        t = np.array([s for s in self.sent if s >= since_wall])
+        t = np.sort([s for s in self.sent if s >= since_wall])  # (a repaired one comes late)
         return float(np.diff(t).max()) if len(t) > 1 else None
 
     def _publish(self) -> None:
@@ -149,12 +158,80 @@ def big_path(n: int = 100_000) -> bytes:
     return encode_path(0, 'odom', [0] * n, poses)
 
 
+def _serve_inputs(conn: Any) -> None:  # runs in the sender's process
+    """Publish a big plan or path on each request of ``conn``: ('plan', 0) or ('path', poses)."""
+    ctx = Context()
+    rclpy.init(context=ctx)
+    node = rclpy.create_node('big_input_sender', context=ctx)
+    ex = SingleThreadedExecutor(context=ctx)
+    ex.add_node(node)
+    pubs = {'plan': node.create_publisher(MultiDOFJointTrajectory, 'reference/trajectory',
+                                          LATCHED_QOS),
+            'path': node.create_publisher(PathMsg, 'plan', 10)}
+    try:
+        while True:
+            ex.spin_once(timeout_sec=0.01)
+            if not conn.poll():
+                continue
+            request = conn.recv()
+            if request is None:
+                break
+            kind, poses = request
+            pub = pubs[kind]
+            end = time.monotonic() + 30.0
+            while pub.get_subscription_count() == 0 and time.monotonic() < end:
+                ex.spin_once(timeout_sec=0.01)  # (a volatile path needs its reader first)
+            pub.publish(big_plan(node.get_clock().now().nanoseconds) if kind == 'plan'
+                        else big_path(poses))
+            conn.send(kind)
+    finally:
+        node.destroy_node()
+        ex.shutdown()
+        rclpy.shutdown(context=ctx)
+
+
+class Sender:
+    """
+    The big inputs' publisher: a process of its own, as a planner is.
+
+    (Published from the probe, an 18 MB plan held the probe's own process 30-60 ms: the
+    commands it then missed read as the controller's gaps, which the controller's own log of
+    its publishing did not have.)
+    """
+
+    def __init__(self) -> None:
+        mp = multiprocessing.get_context('spawn')
+        self.conn, child = mp.Pipe()
+        self.process = mp.Process(target=_serve_inputs, args=(child,), daemon=True)
+        self.process.start()
+
+    def send(self, probe: Probe, kind: str, poses: int = 100_000) -> None:
+        """Publish a big ``kind`` ('plan' or 'path'), the probe spinning meanwhile."""
+        self.conn.send((kind, poses))
+        end = time.monotonic() + 60.0
+        while not self.conn.poll() and time.monotonic() < end:
+            probe.ex.spin_once(timeout_sec=0.005)
+        if self.conn.recv() != kind:
+            raise RuntimeError(f'the sender did not send the {kind}')
+
+    def close(self) -> None:
+        """End the sender's process."""
+        try:
+            self.conn.send(None)
+        except OSError:
+            pass
+        self.process.join(10.0)
+        if self.process.is_alive():
+            self.process.kill()
+
+
 def run_case(case: str, realtime: bool = False, receiver: str = 'node') -> Dict[str, Any]:
     """Run one case of the module docstring (the controller's ``plan_receiver``)."""
     # (for trajectory_publisher the probe plays the controller: its plans start once it
     # subscribes, controller_node)
     stamped = case.startswith('plan')  # (the controller's own stamps: its side of a gap)
     probe = Probe('flatness_controller' if case == 'path' else 'big_input_probe', stamped)
+    sender = Sender()
     proc = None
     try:
         others = []
@@ -164,19 +241,17 @@ def run_case(case: str, realtime: bool = False, receiver: str = 'node') -> Dict[
                 others.append(node_process('flatness_controller', 'controller:=flat',
                                            *RT[realtime]))
                 probe.arrivals_of = 'cmd_vel'
-            raw = big_path()
-            send = (lambda: probe.path.publish(raw))
+            send = (lambda: sender.send(probe, 'path'))
         else:
             extra = ['max_plan_knots:=1000'] if case == 'plan-refused' else []
             proc = node_process('flatness_controller', 'controller:=flat', *extra,
                                 *RT[realtime], 'cmd_stamped:=true',
                                 f'plan_receiver:={receiver}')
-            send = (lambda: probe.traj.publish(
-                big_plan(probe.node.get_clock().now().nanoseconds)))
+            send = (lambda: sender.send(probe, 'plan'))
         if case.startswith('path'):  # a first, short path: the plan runs, reference/odom flows
             probe.wait_for(lambda: probe.path.get_subscription_count() > 0, 30.0)
             probe.spin(0.5)  # (its first odometry: the trailer's pose)
-            probe.path.publish(big_path(2_000))
+            sender.send(probe, 'path', 2_000)
         if not probe.wait_for(lambda: len(probe.arrivals) > 50, 30.0):
             raise RuntimeError(f"{case}: the node sent nothing: {stop(proc)['output']}")
         t_base = time.monotonic()
@@ -185,10 +260,11 @@ def run_case(case: str, realtime: bool = False, receiver: str = 'node') -> Dict[
         missed0 = probe.missed
         wall0 = time.time()
         send()
-        t0 = time.monotonic()  # (after the probe's own publishing of the big message)
+        t0 = time.monotonic()  # (after the sender published the big message)
         probe.spin(5.0)
         gap = probe.largest_gap(t0)
         sent_gap = probe.largest_sent_gap(wall0)
+        step_gap = probe.longest_step_gap(t0)
         missed = probe.missed - missed0 if missed0 >= 0 else None
         send()  # a second one, and SIGINT while it is being taken
         probe.spin(0.05)
@@ -199,6 +275,7 @@ def run_case(case: str, realtime: bool = False, receiver: str = 'node') -> Dict[
         out = stopped['output']
         return {'case': case, 'largest_gap_periods': gap / PERIOD,
                 'largest_sent_gap_periods': None if sent_gap is None else sent_gap / PERIOD,
+                'step_gap_periods': None if step_gap is None else step_gap / PERIOD,
                 'baseline_gap_periods': base / PERIOD, 'missed_periods': missed,
                 'sigint_exit_s': exit_s, 'exit': stopped['exit'],
                 'traceback': stopped['traceback'],
@@ -208,6 +285,7 @@ def run_case(case: str, realtime: bool = False, receiver: str = 'node') -> Dict[
     finally:
         for p in others + ([proc] if proc is not None else []):
             stop(p)
+        sender.close()
         probe.close()
 
 
@@ -231,14 +309,15 @@ def main() -> int:
         print(json.dumps(rows, indent=1))
     else:
         print("| case | plan_receiver | largest gap / period (<= 3) | the same in the node's own "
-              'stamps | the same before the input | control steps late > 2 periods while '
-              "tracking (the controller's count) | SIGINT to exit s (<= 1) | exit | what the node "
-              'said |')
-        print('|---|---|---|---|---|---|---|---|---|---|')
+              "stamps | the controller's longest step gap | the same before the input | "
+              "control steps late > 2 periods while tracking (the controller's count) | "
+              'SIGINT to exit s (<= 1) | exit | what the node said |')
+        print('|---|---|---|---|---|---|---|---|---|---|---|')
         for r in rows:
-            sent = r['largest_sent_gap_periods']
+            sent, step = r['largest_sent_gap_periods'], r['step_gap_periods']
             print(f"| {r['case']} | {r['receiver']} | {r['largest_gap_periods']:.2f} | "
                   f"{'-' if sent is None else f'{sent:.2f}'} | "
+                  f"{'-' if step is None else f'{step:.2f}'} | "
                   f"{r['baseline_gap_periods']:.2f} | "
                   f"{'-' if r['missed_periods'] is None else r['missed_periods']} | "
                   f"{r['sigint_exit_s']:.2f} | {r['exit']} | "

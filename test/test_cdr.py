@@ -104,3 +104,85 @@ def test_plans_and_paths_encode_as_rclpy_serializes_and_decode_back():
     np.testing.assert_array_equal(xy, [[0.0, 0.0], [0.5, -1.0], [1.0, -2.0], [1.5, -3.0]])
     with pytest.raises(CdrError):
         decode_path(bytes(serialize_message(other))[:-9], 10)
+
+
+def _trajectory_msg(frame, joints, counts, seed):
+    """Build a MultiDOFJointTrajectory of (transforms, velocities, accelerations) per point."""
+    from geometry_msgs.msg import Transform, Twist
+    from trajectory_msgs.msg import MultiDOFJointTrajectory, MultiDOFJointTrajectoryPoint
+    rng = np.random.default_rng(seed)
+    msg = MultiDOFJointTrajectory()
+    msg.header.frame_id = frame
+    msg.header.stamp.sec, msg.header.stamp.nanosec = 17, 250
+    msg.joint_names = joints
+    for i, (m_tf, m_vel, m_acc) in enumerate(counts):
+        pt = MultiDOFJointTrajectoryPoint()
+        for _ in range(m_tf):
+            tf = Transform()
+            (tf.translation.x, tf.translation.y, tf.translation.z, tf.rotation.x,
+             tf.rotation.y, tf.rotation.z, tf.rotation.w) = (float(v) for v in rng.normal(size=7))
+            pt.transforms.append(tf)
+        for rows, m in ((pt.velocities, m_vel), (pt.accelerations, m_acc)):
+            for _ in range(m):
+                tw = Twist()
+                (tw.linear.x, tw.linear.y, tw.linear.z, tw.angular.x, tw.angular.y,
+                 tw.angular.z) = (float(v) for v in rng.normal(size=6))
+                rows.append(tw)
+        pt.time_from_start.sec, pt.time_from_start.nanosec = i, 10_000_000 * i
+        msg.points.append(pt)
+    return msg
+
+
+@pytest.mark.parametrize('frame', ['', 'o', 'odom', 'map_', 'a_long_frame'])
+@pytest.mark.parametrize('joints', [[], ['trailer'], ['a', 'bc']])
+def test_regular_plans_decode_strided_as_point_by_point_and_as_rclpy(frame, joints):
+    from rclpy.serialization import serialize_message
+    from tractor_trailer_ros.cdr import _body, _looped_points, _regular_points
+    from tractor_trailer_ros.cdr import decode_trajectory, trajectory_header
+    msg = _trajectory_msg(frame, joints, [(1, 1, 1)] * 5, seed=len(frame) + len(joints))
+    raw = bytes(serialize_message(msg))
+    _, _, _, n, pos = trajectory_header(raw)
+    strided = _regular_points(_body(raw), pos, n)
+    assert strided is not None  # (the frame and joints move the points' alignment: both kinds)
+    for got, want in zip(strided, _looped_points(_body(raw), pos, n)):
+        np.testing.assert_array_equal(got, want)
+    one = bytes(serialize_message(_trajectory_msg(frame, joints, [(1, 1, 1)], seed=1)))
+    _, _, _, n1, pos1 = trajectory_header(one)
+    for got, want in zip(_regular_points(_body(one), pos1, n1),
+                         _looped_points(_body(one), pos1, n1)):
+        np.testing.assert_array_equal(got, want)
+    plan = decode_trajectory(raw, 10)
+    assert (plan.stamp_ns, plan.frame_id, plan.joint_names) == (17_000_000_250, frame, joints)
+    np.testing.assert_array_equal(plan.times, [i + 0.01 * i for i in range(5)])
+    for i, pt in enumerate(msg.points):
+        tr, rot = pt.transforms[0].translation, pt.transforms[0].rotation
+        assert list(plan.transforms[i]) == [tr.x, tr.y, tr.z, rot.x, rot.y, rot.z, rot.w]
+        assert plan.velocities[i, 0] == pt.velocities[0].linear.x
+        assert plan.accelerations[i, 5] == pt.accelerations[0].angular.z
+
+
+def test_irregular_plans_are_read_point_by_point_and_truncation_is_an_error():
+    from rclpy.serialization import serialize_message
+    from tractor_trailer_ros.cdr import decode_trajectory
+    msg = _trajectory_msg('odom', ['trailer'], [(1, 1, 1), (2, 0, 1), (1, 1, 0), (1, 2, 1)], 3)
+    raw = bytes(serialize_message(msg))
+    plan = decode_trajectory(raw, 10)
+    assert plan.transforms[1, 0] == msg.points[1].transforms[0].translation.x  # (the first)
+    assert not plan.velocities[1].any() and not plan.accelerations[2].any()
+    assert plan.velocities[3, 1] == msg.points[3].velocities[0].linear.y
+    regular = bytes(serialize_message(_trajectory_msg('odom', [], [(1, 1, 1)] * 3, 4)))
+    for cut in (1, 8, 60):
+        with pytest.raises(CdrError, match='truncated'):
+            decode_trajectory(regular[:-cut], 10)
+
+
+def test_restamp_in_place_changes_only_the_stamp_of_a_writable_buffer():
+    from tractor_trailer_ros.cdr import decode_trajectory, restamp, restamp_in_place, writable
+    from rclpy.serialization import serialize_message
+    raw = bytes(serialize_message(_trajectory_msg('odom', ['trailer'], [(1, 1, 1)] * 4, 5)))
+    buf = memoryview(np.frombuffer(raw, dtype=np.uint8).copy())
+    assert writable(buf) and writable(bytearray(raw)) and not writable(raw)
+    assert not writable(memoryview(raw))
+    assert restamp_in_place(buf, 4, 1_234_000_000_567) is buf
+    assert bytes(buf) == restamp(raw, [4], [1_234_000_000_567])
+    assert decode_trajectory(buf, 10).stamp_ns == 1_234_000_000_567

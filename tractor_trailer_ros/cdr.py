@@ -15,7 +15,7 @@ the same decoder. ``encode_diagnostics`` writes the controller's DiagnosticArray
 from collections import namedtuple
 import math
 import struct
-from typing import Any, Optional, Sequence, Tuple
+from typing import Any, List, Optional, Sequence, Tuple
 
 _TIME = struct.Struct('<iI')
 _U32 = struct.Struct('<I')
@@ -179,19 +179,70 @@ def trajectory_header(raw: Any) -> Tuple[int, str, list, int, int]:
     return sec * 1_000_000_000 + nsec, frame, joints, n, pos
 
 
+def _point_layout(start: int) -> Tuple[List[int], List[int], int, int]:
+    """
+    Lay out a point of one transform, velocity and acceleration from ``start`` (body bytes).
+
+    Return the offsets of the three counts and of their data, of time_from_start, and where
+    the next point starts. (From a start aligned to 8 the next is aligned to 8 too: every
+    point after the first lies at one stride.)
+    """
+    counts, data, pos = [], [], start
+    for width in (56, 48, 48):
+        pos = (pos + 3) & ~3
+        counts.append(pos)
+        pos = (pos + 4 + 7) & ~7
+        data.append(pos)
+        pos += width
+    pos = (pos + 3) & ~3
+    return counts, data, pos, pos + 8
+
+
+def _regular_points(b: memoryview, pos: int, n: int) -> Optional[tuple]:
+    """Return (times, transforms, velocities, accelerations) of regular points, else None."""
+    import numpy as np
+    first = (pos + 3) & ~3
+    rest = _point_layout(first)[3]
+    stride = _point_layout(rest)[3] - rest
+    if n == 0 or rest + (n - 1) * stride > len(b):
+        return None
+    blocks = []
+    for start, count in ((first, 1), (rest, n - 1))[:2 if n > 1 else 1]:
+        counts, data, time_at, _ = _point_layout(start)
+
+        def column(offset: int, dtype: str, width: int) -> Any:
+            shape, strides = ((count, width), (stride, 8)) if width else ((count,), (stride,))
+            return np.ndarray(shape, dtype=dtype, buffer=b, offset=offset, strides=strides)
+
+        if not all(np.all(column(at, '<u4', 0) == 1) for at in counts):
+            return None
+        blocks.append([column(time_at, '<i4', 0) + column(time_at + 4, '<u4', 0) * 1e-9]
+                      + [column(at, '<f8', w) for at, w in zip(data, (7, 6, 6))])
+    return tuple(np.concatenate(parts).astype(float) for parts in zip(*blocks))
+
+
 def decode_trajectory(raw: Any, max_points: int) -> Plan:
     """
     Decode a MultiDOFJointTrajectory into arrays (first transform, velocity, acceleration).
 
-    A pure-Python loop over the points (it yields the GIL to the control thread, unlike
-    rclpy's conversion, one C call for the whole message); CdrError if malformed or longer
+    Points of one transform, velocity and acceleration each (what planners send) lie at one
+    stride: read as strided arrays at once (10^5 points: milliseconds). Others: a pure-Python
+    loop over the points (0.4 s for 10^5; it yields the GIL to the control thread, unlike
+    rclpy's conversion, one C call for the whole message). CdrError if malformed or longer
     than ``max_points``.
     """
-    import numpy as np
     stamp, frame, joints, n, pos = trajectory_header(raw)
     if n > max_points:
         raise CdrError(f'{n} points, more than max_plan_knots {max_points}')
     b = _body(raw)
+    points = _regular_points(b, pos, n)
+    return Plan(stamp, frame, joints, *(points if points is not None
+                                        else _looped_points(b, pos, n)))
+
+
+def _looped_points(b: memoryview, pos: int, n: int) -> tuple:
+    """Return (times, transforms, velocities, accelerations) of any points, one by one."""
+    import numpy as np
     size = len(b)
     times = np.empty(n)
     tf = np.zeros((n, 7))
@@ -219,7 +270,7 @@ def decode_trajectory(raw: Any, max_points: int) -> Plan:
         sec, nsec = tm(b, pos)
         pos += 8
         times[i] = sec + nsec * 1e-9
-    return Plan(stamp, frame, joints, times, tf, vel, acc)
+    return times, tf, vel, acc
 
 
 def encode_trajectory(stamp_ns: int, frame_id: str, joint: str, times: Sequence[float],
@@ -298,6 +349,23 @@ def restamp(raw: bytes, offsets: Any, stamps_ns: Any) -> bytes:
     at = np.asarray(offsets, dtype=np.int64)[:, None] + np.arange(8)
     buf[at] = both.view(np.uint8).reshape(-1, 8)
     return buf.tobytes()
+
+
+def writable(raw: Any) -> bool:
+    """Tell whether ``raw`` can be restamped in place (a bytearray, a writable memoryview)."""
+    return isinstance(raw, bytearray) or (isinstance(raw, memoryview) and not raw.readonly)
+
+
+def restamp_in_place(buf: Any, offset: int, stamp_ns: int) -> Any:
+    """
+    Set the builtin_interfaces/Time at byte ``offset`` of ``buf`` to ``stamp_ns`` (ns); return it.
+
+    ``buf``: ``writable``. No copy (``restamp`` copies twice: 18 MB for a 10^5-knot plan took
+    28 ms, the lock held).
+    """
+    sec, nsec = divmod(int(stamp_ns), 1_000_000_000)
+    _TIME.pack_into(buf, offset, sec, nsec)
+    return buf
 
 
 def decode_path(raw: Any, max_poses: int) -> Tuple[int, str, Any]:

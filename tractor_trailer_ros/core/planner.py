@@ -4,10 +4,9 @@ Reference trajectories for the trailer axle midpoint K: the paper's cubic S-curv
 A reference gives the flat output z(t) = (x_r, y_r) with derivatives up to third order.
 """
 
-import bisect
 from dataclasses import dataclass
 import math
-from typing import List, Sequence, Tuple
+from typing import Sequence, Tuple
 
 import numpy as np
 
@@ -257,15 +256,10 @@ class SampledTrajectory(Reference):
         coef = np.stack([p0, v0, 0.5 * a0, c3, c4, c5], axis=1)  # (n-1, 6, 2)
         if not np.all(np.isfinite(coef)):
             raise ValueError('trajectory knots are too close in time for their values')
-        # the same as one flat list of floats, 12 per interval (x c0..c5, then y): sample's
-        # scalar arithmetic on (2,) arrays is slow; in chunks, so that a plan of 10^5 knots
-        # built in a thread leaves the GIL to others; floats, not tuples, so that a garbage
-        # collection has no 3 10^5 new containers to walk (it held the GIL 22 ms)
-        self._times = t.tolist()
-        flat = np.transpose(coef, (0, 2, 1)).reshape(-1)
-        self._flat: List[float] = []
-        for k in range(0, len(flat), 24576):
-            self._flat.extend(flat[k:k + 24576].tolist())
+        # (n-1, 2, 6): x c0..c5, then y, per interval; each sample takes its interval's 12
+        # as floats (scalar arithmetic on (2,) arrays is slow). No list of all of them: for
+        # 10^5 knots building one held the GIL 50 ms of this thread's 100
+        self._coef = np.ascontiguousarray(np.transpose(coef, (0, 2, 1)))
 
     def sample(self, t: float) -> FlatSample:
         """Flat output and derivatives at time t (s from the trajectory start)."""
@@ -274,12 +268,11 @@ class SampledTrajectory(Reference):
             return FlatSample(t, self.z[0].copy(), zero, zero.copy(), zero.copy())
         if t > self.times[-1]:
             return FlatSample(t, self.z[-1].copy(), zero, zero.copy(), zero.copy())
-        i = min(bisect.bisect_right(self._times, t) - 1, len(self._times) - 2)
-        s = t - self._times[i]
+        times = self.times
+        i = min(int(times.searchsorted(t, side='right')) - 1, len(times) - 2)
+        s = t - float(times[i])
         out = []
-        base = 12 * i
-        for c0, c1, c2, c3, c4, c5 in (self._flat[base:base + 6],
-                                       self._flat[base + 6:base + 12]):  # x, then y
+        for c0, c1, c2, c3, c4, c5 in self._coef[i].tolist():  # x, then y
             out.append((c0 + s * (c1 + s * (c2 + s * (c3 + s * (c4 + s * c5)))),
                         c1 + s * (2 * c2 + s * (3 * c3 + s * (4 * c4 + 5 * s * c5))),
                         2 * c2 + s * (6 * c3 + s * (12 * c4 + 20 * s * c5)),

@@ -107,6 +107,9 @@ class ControlLoop:
         #: The latest misses: (steady time the late step came, its gap since the last step),
         #: both in s, CLOCK_MONOTONIC (so they line up with other processes' stalls).
         self.missed_log: Deque[tuple] = deque(maxlen=1000)
+        #: The longest time between two control steps since the last diagnostics (s, steady
+        #: clock; whether tracking or not: a zero command is a command too).
+        self.longest_step_gap = 0.0
         stamped = stamped or p['cmd_stamped']
         self.cmd_pub = self.create_publisher(  # (cmd_stamped is read-only: the type stays)
             TwistStamped if stamped else Twist, 'cmd_vel', 10)
@@ -205,6 +208,8 @@ class ControlLoop:
             self._before_step(self.get_clock().now().nanoseconds)
             now_m = time.monotonic()
             gap = now_m - steps['last']
+            if math.isfinite(gap):
+                self.longest_step_gap = max(self.longest_step_gap, gap)
             if self.supervisor.started and math.isfinite(gap) and gap > 2.0 * self.config.dt:
                 self.missed_periods += int(gap / self.config.dt) - 1
                 self.missed_log.append((now_m, gap))
@@ -293,9 +298,11 @@ class ControlLoop:
         status, law, cfg = self.supervisor.status, self.supervisor.controller, self.config
         values = [(k, str(v)) for k, v in self.counts.items()]
         values += [('missed_periods', str(self.missed_periods)),
+                   ('longest_step_gap', f'{self.longest_step_gap:.4f}'),  # (then reset)
                    ('controller', law.name if law else cfg.controller),
                    ('v_max', str(cfg.v_max)), ('omega_max', str(cfg.omega_max))]
         values.extend((law.diagnostics() if law is not None else {}).items())
+        self.longest_step_gap = 0.0
         self.diag_pub.publish(encode_diagnostics(
             self.get_clock().now().nanoseconds,
             [(int(status.level), f'{self.get_fully_qualified_name()}: controller', status.message,

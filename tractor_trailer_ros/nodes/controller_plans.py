@@ -25,7 +25,8 @@ from trajectory_msgs.msg import MultiDOFJointTrajectory
 from .common import LATCHED_QOS
 from .latest_worker import LatestWorker
 from .plan_relay import PlanRelay
-from ..cdr import CdrError, decode_trajectory, encode_trajectory, restamp, trajectory_header
+from ..cdr import CdrError, decode_trajectory, encode_trajectory, restamp, restamp_in_place
+from ..cdr import trajectory_header, writable
 from ..core.estimation import StateEstimator
 from ..core.replan import PlanQueue
 from ..core.supervisor import Supervisor
@@ -143,7 +144,8 @@ class PlanKeeper:
             self.poll()
         else:
             # (a newer plan replaces one not yet decoded; the relay's buffer is not copied)
-            self.decoder.submit(raw if isinstance(raw, (bytes, bytearray)) else bytes(raw))
+            self.decoder.submit(raw if isinstance(raw, (bytes, bytearray, memoryview))
+                                else bytes(raw))
 
     def _decode(self, raw: bytes) -> tuple:
         """Return (reference, start ns, (cdr.Plan, bytes)), or (None, why, None)."""
@@ -182,8 +184,11 @@ class PlanKeeper:
         plan = source[0]
         n = len(plan.times)
         if rate == 1.0:  # the bytes received (restamped): no encoding on the control path
-            same = start_ns == plan.stamp_ns
-            self._active(source[1] if same else restamp(source[1], [4], [start_ns]))
+            raw = source[1]
+            if start_ns != plan.stamp_ns:  # (the relay's buffer is ours: stamped in place)
+                raw = (restamp_in_place(raw, 4, start_ns) if writable(raw)
+                       else restamp(raw, [4], [start_ns]))
+            self._active(raw)
         elif self.node.p['plan_in_background']:
             self.encoder.take()  # (nothing to take: what the thread did, it published)
             self.encoder.submit((start_ns, plan, rate))

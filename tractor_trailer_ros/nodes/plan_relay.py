@@ -20,6 +20,8 @@ import struct
 import threading
 from typing import Any, Callable, Optional
 
+import numpy as np
+
 from .latest_worker import LatestWorker
 
 #: How often the child checks that its parent lives (s).
@@ -113,29 +115,30 @@ class PlanRelay:
         self.thread = threading.Thread(target=self._read, name='plan-relay-reader', daemon=True)
         self.thread.start()
 
-    def _recv(self) -> bytearray:
+    def _recv(self) -> memoryview:
         """
-        Read one message of the child's ``send_bytes`` straight into a buffer.
+        Read one message of the child's ``send_bytes`` straight into a buffer of its own.
 
         (``recv_bytes`` collects it in a BytesIO and copies it out: two copies of 18 MB with
-        the lock held; here the kernel copies, in reads that release it.)
+        the lock held; here the kernel copies, in reads that release it. The buffer is not
+        zeroed first: ``bytearray(18.4 MB)`` held the lock 2-18 ms.) The node may change it
+        (``cdr.restamp_in_place``).
         """
         fd = self._conn.fileno()
-        header = self._exactly(fd, bytearray(4))
-        (size,) = struct.unpack('!i', header)
+        (size,) = struct.unpack('!i', self._exactly(fd, 4))
         if size == -1:  # (multiprocessing's header of a message over 2 GiB)
-            (size,) = struct.unpack('!Q', self._exactly(fd, bytearray(8)))
-        return self._exactly(fd, bytearray(size))
+            (size,) = struct.unpack('!Q', self._exactly(fd, 8))
+        return self._exactly(fd, size)
 
     @staticmethod
-    def _exactly(fd: int, buf: bytearray) -> bytearray:
-        view, got = memoryview(buf), 0
-        while got < len(buf):
+    def _exactly(fd: int, size: int) -> memoryview:
+        view, got = memoryview(np.empty(size, dtype=np.uint8)), 0
+        while got < size:
             n = os.readv(fd, [view[got:got + CHUNK]])
             if n == 0:
                 raise EOFError('the plan relay closed its pipe')
             got += n
-        return buf
+        return view
 
     def _read(self) -> None:
         while True:
