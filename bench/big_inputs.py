@@ -14,11 +14,14 @@ planner). Cases:
 - ``plan-refused``: the same with ``max_plan_knots`` 1000 (one ERROR line expected);
 - ``path``: a 100 000-pose ``nav_msgs/Path`` (1 km, every 0.01 m) to ``trajectory_publisher``
   while a plan runs (it is joined onto it); its ``reference/odom`` is measured;
-- ``path-chain``: the same with the controller too (the plan of the path reaches it): its
-  ``cmd_vel`` is measured.
+- ``path-chain``: the same with the controller too (the plan of the path, 4 10^4 knots,
+  reaches it, with each ``plan_receiver``): its ``cmd_vel`` is measured.
 
 Printed per case: the largest gap between two of the measured messages in the 5 s after the
-big input, as a ratio to the node's period (target <= 3), the same gap in the 3 s before (the
+big input, as a ratio to the node's period (target <= 3 for the commands, every case but
+``path``, whose ``reference/odom`` is the planner's own pace), the same in the stamps the
+controller gave them and between its control steps (``longest_step_gap`` of its diagnostics),
+the same gap in the 3 s before (the
 machine's and the transport's own jitter), the controller's own count of control steps more
 than two periods late (its diagnostics: what the tractor's drive sees, transport aside), and
 the time from SIGINT (sent to the node under test while a second big input is being taken) to
@@ -229,7 +232,7 @@ def run_case(case: str, realtime: bool = False, receiver: str = 'node') -> Dict[
     """Run one case of the module docstring (the controller's ``plan_receiver``)."""
     # (for trajectory_publisher the probe plays the controller: its plans start once it
     # subscribes, controller_node)
-    stamped = case.startswith('plan')  # (the controller's own stamps: its side of a gap)
+    stamped = case != 'path'  # (the controller's own stamps: its side of a gap)
     probe = Probe('flatness_controller' if case == 'path' else 'big_input_probe', stamped)
     sender = Sender()
     proc = None
@@ -239,7 +242,8 @@ def run_case(case: str, realtime: bool = False, receiver: str = 'node') -> Dict[
             proc = node_process('trajectory_publisher', 'path_topic:=plan')
             if case == 'path-chain':
                 others.append(node_process('flatness_controller', 'controller:=flat',
-                                           *RT[realtime]))
+                                           *RT[realtime], 'cmd_stamped:=true',
+                                           f'plan_receiver:={receiver}'))
                 probe.arrivals_of = 'cmd_vel'
             send = (lambda: sender.send(probe, 'path'))
         else:
@@ -297,14 +301,14 @@ def main() -> int:
                     help='the controller with use_realtime_priority (SCHED_FIFO 90)')
     ap.add_argument('--cases', default='plan,plan-refused,path,path-chain')
     ap.add_argument('--receivers', default='node,process',
-                    help="the controller's plan_receiver values for the plan cases")
+                    help="the controller's plan_receiver values (every case with it)")
     args = ap.parse_args()
     rows = []
     for case in args.cases.split(','):
-        for receiver in (args.receivers.split(',') if case.startswith('plan') else ['node']):
+        for receiver in (args.receivers.split(',') if case != 'path' else ['node']):
             rows.append(dict(run_case(case, args.realtime, receiver), receiver=receiver))
-    ok = all(r['largest_gap_periods'] <= 3.0 and r['sigint_exit_s'] <= 1.0
-             and not r['traceback'] for r in rows)
+    ok = all((r['largest_gap_periods'] <= 3.0 or r['case'] == 'path')
+             and r['sigint_exit_s'] <= 1.0 and not r['traceback'] for r in rows)
     if args.json:
         print(json.dumps(rows, indent=1))
     else:

@@ -1,6 +1,7 @@
 """cdr.py: the control loop's messages read from their bytes as rosbags' decoder reads them."""
 
 import random
+import struct
 
 import numpy as np
 import pytest
@@ -186,3 +187,88 @@ def test_restamp_in_place_changes_only_the_stamp_of_a_writable_buffer():
     assert restamp_in_place(buf, 4, 1_234_000_000_567) is buf
     assert bytes(buf) == restamp(raw, [4], [1_234_000_000_567])
     assert decode_trajectory(buf, 10).stamp_ns == 1_234_000_000_567
+
+
+@pytest.mark.parametrize('path_frame', ['', 'map', 'odom_'])
+@pytest.mark.parametrize('pose_frame', ['', 'm', 'map', 'odom', 'a_frame', 'a_frame_name'])
+def test_paths_decode_strided_as_pose_by_pose(path_frame, pose_frame):
+    from geometry_msgs.msg import PoseStamped
+    from nav_msgs.msg import Path
+    from rclpy.serialization import serialize_message
+    from tractor_trailer_ros.cdr import _body, _count, _looped_path, _regular_path, _string
+    from tractor_trailer_ros.cdr import decode_path
+    rng = np.random.default_rng(len(pose_frame))
+    for frames in ([pose_frame] * 7, [pose_frame] * 6 + [pose_frame + 'x'], [pose_frame] * 2):
+        msg = Path()
+        msg.header.frame_id = path_frame
+        for frame in frames:
+            ps = PoseStamped()
+            ps.header.frame_id = frame
+            ps.pose.position.x, ps.pose.position.y = (float(v) for v in rng.normal(size=2))
+            msg.poses.append(ps)
+        raw = bytes(serialize_message(msg))
+        _, pos = _string(_body(raw), 8)
+        n, pos = _count(_body(raw), pos, 'poses', 100)
+        strided = _regular_path(_body(raw), pos, n)
+        assert (strided is not None) == (len(set(frames)) == 1 and n > 2)
+        want = [[p.pose.position.x, p.pose.position.y] for p in msg.poses]
+        np.testing.assert_array_equal(_looped_path(_body(raw), pos, n), want)
+        if strided is not None:
+            np.testing.assert_array_equal(strided, want)
+        _, got_frame, xy = decode_path(raw, 100)
+        assert got_frame == path_frame
+        np.testing.assert_array_equal(xy, want)
+        with pytest.raises(CdrError, match='truncated'):
+            decode_path(raw[:-20], 100)
+
+
+@pytest.mark.parametrize('n', [0, 1, 2, 5])
+@pytest.mark.parametrize('frame,joint', [('', ''), ('odom', 'trailer'), ('map_', 'a'),
+                                         ('a_long_frame', 'trailer_axle')])
+def test_plans_and_paths_encode_as_rclpy_serializes_them_to_the_padding(n, frame, joint):
+    # (rclpy leaves its padding bytes unset: the same length, the same message back)
+    from geometry_msgs.msg import PoseStamped
+    from nav_msgs.msg import Path
+    from rclpy.serialization import deserialize_message, serialize_message
+    from tractor_trailer_ros.cdr import encode_path, encode_trajectory
+    msg = _trajectory_msg(frame, [joint], [(1, 1, 1)] * n, seed=n)
+    times = [2.5, 0.9999999999, 1e-9, 3.0, 7.123456789][:n]
+    for pt, t in zip(msg.points, times):
+        pt.time_from_start.sec = int(np.floor(t))
+        pt.time_from_start.nanosec = int(round((t - np.floor(t)) * 1e9))
+        if pt.time_from_start.nanosec >= 1_000_000_000:
+            pt.time_from_start.sec += 1
+            pt.time_from_start.nanosec -= 1_000_000_000
+
+    def row(tf):
+        return [tf.translation.x, tf.translation.y, tf.translation.z, tf.rotation.x,
+                tf.rotation.y, tf.rotation.z, tf.rotation.w]
+
+    def twist(tw):
+        return [tw.linear.x, tw.linear.y, tw.linear.z, tw.angular.x, tw.angular.y, tw.angular.z]
+
+    mine = encode_trajectory(17_000_000_250, frame, joint, times,
+                             np.array([row(p.transforms[0]) for p in msg.points]).reshape(n, 7),
+                             np.array([twist(p.velocities[0]) for p in msg.points]).reshape(n, 6),
+                             np.array([twist(p.accelerations[0])
+                                       for p in msg.points]).reshape(n, 6))
+    assert len(mine) == len(serialize_message(msg)) and deserialize_message(mine, type(msg)) == msg
+    path = Path()
+    path.header.frame_id = frame
+    path.header.stamp.sec, path.header.stamp.nanosec = 3, 4
+    stamps = [5_000_000_006 * (i + 1) for i in range(n)]
+    poses = np.random.default_rng(n).normal(size=(n, 7))
+    for stamp, pose in zip(stamps, poses):
+        ps = PoseStamped()
+        ps.header.frame_id = frame
+        ps.header.stamp.sec, ps.header.stamp.nanosec = divmod(stamp, 1_000_000_000)
+        (ps.pose.position.x, ps.pose.position.y, ps.pose.position.z, ps.pose.orientation.x,
+         ps.pose.orientation.y, ps.pose.orientation.z, ps.pose.orientation.w) = (
+            float(v) for v in pose)
+        path.poses.append(ps)
+    offsets = []
+    raw = encode_path(3_000_000_004, frame, stamps, poses, offsets)
+    assert len(raw) == len(serialize_message(path)) and deserialize_message(raw, Path) == path
+    assert len(offsets) == n + 1
+    for at, stamp in zip(offsets, [3_000_000_004] + stamps):
+        assert raw[at:at + 8] == struct.pack('<iI', *divmod(stamp, 1_000_000_000))

@@ -13,7 +13,6 @@ the same decoder. ``encode_diagnostics`` writes the controller's DiagnosticArray
 """
 
 from collections import namedtuple
-import math
 import struct
 from typing import Any, List, Optional, Sequence, Tuple
 
@@ -283,6 +282,7 @@ def encode_trajectory(stamp_ns: int, frame_id: str, joint: str, times: Sequence[
 
     About 100 times faster than building the message objects (1 ms a knot).
     """
+    import numpy as np
     out = bytearray(b'\0\x01\0\0')
     sec, nsec = divmod(int(stamp_ns), 1_000_000_000)
     out.extend(_TIME.pack(sec, nsec))
@@ -293,22 +293,58 @@ def encode_trajectory(stamp_ns: int, frame_id: str, joint: str, times: Sequence[
     out.extend(b'\0' * (-len(out) % 4))
     n = len(times)
     out.extend(_U32.pack(n))
-    one = _U32.pack(1)
-    pad = b'\0\0\0\0'
-    for i in range(n):
-        for rows, pack in ((transforms, _D7.pack), (velocities, _D6.pack),
-                           (accelerations, _D6.pack)):
-            out.extend(one)  # (aligned to 4 here: every field before is a multiple of 4)
-            if (len(out) - 4) % 8:
-                out.extend(pad)
-            out.extend(pack(*rows[i]))
-        t = float(times[i])
-        s = math.floor(t)
-        ns = int(round((t - s) * 1e9))
-        if ns >= 1_000_000_000:
-            s, ns = s + 1, ns - 1_000_000_000
-        out.extend(_TIME.pack(int(s), ns))
-    return bytes(out)
+    first = len(out) - 4  # (offsets in the body: XCDR1 aligns from its start)
+    rest = _point_layout(first)[3]
+    stride = _point_layout(rest)[3] - rest
+    buf = _encoded(out, rest + (n - 1) * stride if n else first)
+    secs, nsecs = _time_fields(times)
+    columns = (np.asarray(transforms, dtype=float), np.asarray(velocities, dtype=float),
+               np.asarray(accelerations, dtype=float))
+    for start, rows in ((first, slice(0, 1)), (rest, slice(1, n))):
+        count = len(secs[rows])
+        if not count:
+            continue
+        counts, data, time_at, _ = _point_layout(start)
+        for at in counts:
+            _strided(buf, at, count, stride, '<u4')[:] = 1
+        for at, col in zip(data, columns):
+            _strided(buf, at, count, stride, '<f8', col.shape[1])[:] = col[rows]
+        _strided(buf, time_at, count, stride, '<i4')[:] = secs[rows]
+        _strided(buf, time_at + 4, count, stride, '<u4')[:] = nsecs[rows]
+    return buf.tobytes()
+
+
+def _encoded(head: bytearray, body_end: int) -> Any:
+    """Return a zeroed uint8 array of a message of ``body_end`` body bytes, ``head`` first."""
+    import numpy as np
+    buf = np.zeros(4 + body_end, dtype=np.uint8)
+    buf[:len(head)] = np.frombuffer(bytes(head), dtype=np.uint8)
+    return buf
+
+
+def _strided(buf: Any, at: int, count: int, stride: int, dtype: str, width: int = 0) -> Any:
+    """View ``count`` fields of ``dtype`` (``width`` float64s) at body offset ``at`` on."""
+    import numpy as np
+    shape, strides = ((count, width), (stride, 8)) if width else ((count,), (stride,))
+    return np.ndarray(shape, dtype=dtype, buffer=buf, offset=4 + at, strides=strides)
+
+
+def _time_fields(times: Any) -> Tuple[Any, Any]:
+    """Split durations (s) into builtin_interfaces/Duration (sec, nanosec) as rclpy would."""
+    import numpy as np
+    t = np.asarray(times, dtype=float)
+    secs = np.floor(t)
+    nsecs = np.rint((t - secs) * 1e9)
+    carry = nsecs >= 1e9
+    secs, nsecs = secs + carry, nsecs - 1e9 * carry
+    return secs.astype(np.int64), nsecs.astype(np.int64)
+
+
+def _pose_at(start: int, name: int) -> Tuple[int, int, int]:
+    """Lay out a PoseStamped from ``start`` whose frame name takes ``name`` bytes with its NUL."""
+    stamp_at = (start + 3) & ~3
+    pose_at = (stamp_at + 12 + name + 7) & ~7
+    return stamp_at, pose_at, pose_at + 56
 
 
 def encode_path(stamp_ns: int, frame_id: str, stamps_ns: Sequence[int], poses: Any,
@@ -317,25 +353,40 @@ def encode_path(stamp_ns: int, frame_id: str, stamps_ns: Sequence[int], poses: A
     Serialize a nav_msgs/Path: poses (n, 7: x y z qx qy qz qw), each stamped (ns).
 
     ``offsets``: a list to which the byte offset of every stamp is appended (the header's
-    first), for ``restamp``.
+    first), for ``restamp``. Written as strided arrays (10^5 poses: milliseconds; appending
+    pose by pose held the GIL 20-30 ms whenever the buffer grew).
     """
+    import numpy as np
     out = bytearray(b'\0\x01\0\0')
     where = offsets if offsets is not None else []
     where.append(len(out))
     out.extend(_TIME.pack(*divmod(int(stamp_ns), 1_000_000_000)))
     _put_string(out, frame_id)
     out.extend(b'\0' * (-len(out) % 4))
-    out.extend(_U32.pack(len(stamps_ns)))
-    frame = bytearray()
-    _put_string(frame, frame_id)  # (aligned: every pose header starts on 4)
-    frame = bytes(frame)
-    for stamp, pose in zip(stamps_ns, poses):
-        where.append(len(out))
-        out.extend(_TIME.pack(*divmod(int(stamp), 1_000_000_000)))
-        out.extend(frame)
-        out.extend(b'\0' * (-(len(out) - 4) % 8))
-        out.extend(_D7.pack(*pose))
-    return bytes(out)
+    n = len(stamps_ns)
+    out.extend(_U32.pack(n))
+    name = frame_id.encode()
+    size = len(name) + 1
+    first = len(out) - 4
+    rest = _pose_at(first, size)[2]
+    stride = _pose_at(rest, size)[2] - rest
+    buf = _encoded(out, rest + (n - 1) * stride if n else first)
+    stamps = np.asarray(stamps_ns, dtype=np.int64).reshape(-1)
+    poses = np.asarray(poses, dtype=float).reshape(n, 7)
+    text = np.frombuffer(name + b'\0', dtype=np.uint8)
+    for start, rows in ((first, slice(0, 1)), (rest, slice(1, n))):
+        count = len(stamps[rows])
+        if not count:
+            continue
+        stamp_at, pose_at, _ = _pose_at(start, size)
+        where.extend((4 + stamp_at + stride * np.arange(count)).tolist())
+        _strided(buf, stamp_at, count, stride, '<i4')[:] = stamps[rows] // 1_000_000_000
+        _strided(buf, stamp_at + 4, count, stride, '<u4')[:] = stamps[rows] % 1_000_000_000
+        _strided(buf, stamp_at + 8, count, stride, '<u4')[:] = size
+        for k, byte in enumerate(text):
+            _strided(buf, stamp_at + 12 + k, count, stride, 'u1')[:] = byte
+        _strided(buf, pose_at, count, stride, '<f8', 7)[:] = poses[rows]
+    return buf.tobytes()
 
 
 def restamp(raw: bytes, offsets: Any, stamps_ns: Any) -> bytes:
@@ -372,17 +423,63 @@ def decode_path(raw: Any, max_poses: int) -> Tuple[int, str, Any]:
     """
     Decode a nav_msgs/Path: (stamp ns, frame, positions (n, 2) m); CdrError if malformed.
 
-    The poses' own headers and orientations are skipped. A pure-Python loop (it yields the GIL,
-    unlike rclpy's conversion of 10^5 PoseStamped in one C call); more than ``max_poses``
-    poses are refused before any is read.
+    The poses' own headers and orientations are skipped. Poses whose frame names are all as
+    long (what planners send) lie at one stride: read as a strided array at once (10^5 poses:
+    milliseconds); others in a pure-Python loop (it yields the GIL, unlike rclpy's conversion
+    of 10^5 PoseStamped in one C call). More than ``max_poses`` poses are refused before any
+    is read.
     """
-    import numpy as np
     b = _body(raw)
     if len(b) < 8:
         raise CdrError('truncated header')
     sec, nsec = _TIME.unpack_from(b, 0)
     frame, pos = _string(b, 8)
     n, pos = _count(b, pos, 'poses', max_poses)
+    xy = _regular_path(b, pos, n)
+    if xy is None:
+        xy = _looped_path(b, pos, n)
+    return sec * 1_000_000_000 + nsec, frame, xy
+
+
+def _pose_layout(b: memoryview, start: int) -> Optional[Tuple[int, int, int, int]]:
+    """Return a PoseStamped's (frame name length's offset, that length, x's offset, end)."""
+    at = ((start + 3) & ~3) + 8
+    if at + 4 > len(b):
+        return None
+    (m,) = _U32.unpack_from(b, at)
+    xy_at = (at + 4 + m + 7) & ~7
+    return at, m, xy_at, xy_at + 56
+
+
+def _regular_path(b: memoryview, pos: int, n: int) -> Optional[Any]:
+    """Return the (n, 2) positions of a path whose poses lie at one stride, else None."""
+    import numpy as np
+    if n < 3:
+        return None
+    first = _pose_layout(b, pos)
+    second = first and _pose_layout(b, first[3])
+    third = second and _pose_layout(b, second[3])
+    if not third:
+        return None
+    stride = second[3] - first[3]
+    if (third[3] - second[3] != stride or stride % 8 or len({first[1], second[1], third[1]}) > 1
+            or third[2] - second[3] != second[2] - first[3]
+            or first[3] + (n - 1) * stride > len(b)):
+        return None
+
+    def column(offset: int, count: int, dtype: str, width: int) -> Any:
+        shape, strides = ((count, width), (stride, 8)) if width else ((count,), (stride,))
+        return np.ndarray(shape, dtype=dtype, buffer=b, offset=offset, strides=strides)
+
+    if not np.all(column(second[0], n - 1, '<u4', 0) == first[1]):
+        return None
+    return np.concatenate([column(first[2], 1, '<f8', 2),
+                           column(second[2], n - 1, '<f8', 2)]).astype(float)
+
+
+def _looped_path(b: memoryview, pos: int, n: int) -> Any:
+    """Return the (n, 2) positions of any path's poses, one by one."""
+    import numpy as np
     xy = np.empty((n, 2))
     size = len(b)
     unpack_u32 = _U32.unpack_from
@@ -396,4 +493,4 @@ def decode_path(raw: Any, max_poses: int) -> Tuple[int, str, Any]:
             raise CdrError(f'pose {i} is truncated')
         xy[i] = _XY.unpack_from(b, pos)
         pos += 56
-    return sec * 1_000_000_000 + nsec, frame, xy
+    return xy
