@@ -133,6 +133,12 @@ def ignore_stop_signals(stops: Tuple[int, ...] = (signal.SIGINT, signal.SIGTERM)
         signal.signal(sig, signal.SIG_IGN)
 
 
+#: The interpreter's thread switch interval in a node's process with worker threads (s): a
+#: CPU-bound thread (decoding a plan, planning a path) keeps the GIL for the switch interval
+#: (5 ms by default) each time the control step gives it up (a wait, a publish), and a step
+#: gives it up a few times; at 0.5 ms a step waits for the worker 10 times less.
+SWITCH_INTERVAL = 0.0005
+
 #: Wall seconds a process's ROS teardown may take before it exits anyway (teardown_watchdog).
 TEARDOWN_TIMEOUT = 10.0
 

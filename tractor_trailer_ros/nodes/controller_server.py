@@ -51,7 +51,7 @@ from rclpy.lifecycle import LifecycleNode, LifecycleState, TransitionCallbackRet
 from rclpy.serialization import serialize_message
 from rclpy.task import Future
 
-from .common import realtime_priority, run_node
+from .common import realtime_priority, run_node, SWITCH_INTERVAL
 from .control_loop import ControlLoop
 from .conversions import ns_to_time
 from .nav2_side import close_bond, make_bond, NavSide
@@ -77,8 +77,6 @@ RESULT_TIMEOUT = 10
 IDLE = Status(Level.OK, 'waiting for a follow_path goal')
 #: A plan from rest slower than this rate of its own (fit_plan) is stretched to the drive.
 FIT_BELOW = 0.99
-#: The interpreter's thread switch interval in the server's process (s; main()).
-SWITCH_INTERVAL = 0.0005
 #: Feedback at most this often (s): Nav2's controller_frequency, 20 Hz.
 FEEDBACK_PERIOD = 0.05
 INSTALL_HINT = ('nav2_msgs is not installed: install ros-jazzy-nav2-msgs (rosdep key '
@@ -528,10 +526,7 @@ def main(args: Optional[list] = None) -> int:
     if FollowPath is None:
         print(f'[ERROR] {INSTALL_HINT}', file=sys.stderr)
         return 1
-    # paths are planned in a thread of this process: a CPU-bound thread keeps the GIL for the
-    # switch interval (5 ms) each time the control step gives it up (a wait, a publish), and a
-    # step gives it up a few times; at 0.5 ms a step waits for the planner 10 times less
-    sys.setswitchinterval(SWITCH_INTERVAL)
+    sys.setswitchinterval(SWITCH_INTERVAL)  # (paths are planned in a thread of this process)
     return run_node(TrailerControllerServer, args,
                     on_shutdown=lambda n: n.shutdown_zero(), node_name=SERVER)
 

@@ -17,11 +17,12 @@ on the steady clock, and a watchdog in a thread of its own (``step_watchdog``), 
 why.
 """
 
+import sys
 from typing import Any, Optional
 
 from rclpy.node import Node
 
-from .common import realtime_priority, run_node
+from .common import realtime_priority, run_node, SWITCH_INTERVAL
 from .control_loop import cmd_packer, configs, ControlLoop, HAVE_MARKERS, stall_cause  # noqa: F401
 from .controller_plans import directions  # noqa: F401 - re-exported
 from .params import declare_parameters
@@ -43,10 +44,10 @@ class FlatnessControllerNode(ControlLoop, Node):
 
 def main(args: Optional[list] = None) -> int:
     """Entry point of ``ros2 run tractor_trailer_ros flatness_controller``."""
+    sys.setswitchinterval(SWITCH_INTERVAL)  # (plans are decoded in a thread of this process)
     return run_node(FlatnessControllerNode, args, on_shutdown=lambda n: n.stop(wait=0.5),
                     node_name=CONTROLLER)
 
 
 if __name__ == '__main__':
-    import sys
     sys.exit(main())

@@ -19,6 +19,7 @@ stamped with its start once it is ready to send.
 """
 
 import math
+import sys
 from typing import Any, Optional
 
 from nav_msgs.msg import Odometry, Path
@@ -27,7 +28,7 @@ from rclpy.node import Node
 from std_srvs.srv import Trigger
 from trajectory_msgs.msg import MultiDOFJointTrajectory
 
-from .common import LATCHED_QOS, run_node
+from .common import LATCHED_QOS, run_node, SWITCH_INTERVAL
 from .conversions import EncodedPlan
 from .packed import odometry_packer
 from .params import declare_parameters
@@ -245,9 +246,9 @@ class TrajectoryPublisherNode(Node):
 
 def main(args: Optional[list] = None) -> int:
     """Entry point of ``ros2 run tractor_trailer_ros trajectory_publisher``."""
+    sys.setswitchinterval(SWITCH_INTERVAL)  # (paths are planned in a thread of this process)
     return run_node(TrajectoryPublisherNode, args, node_name=TRAJECTORY)
 
 
 if __name__ == '__main__':
-    import sys
     sys.exit(main())
