@@ -127,3 +127,39 @@ def test_the_first_joint_stays_within_hitch_limit_where_the_plan_asks_for_more()
             q = rk4_step(q, (cmd.v, cmd.omega), train, 1e-3)
             worst = max(worst, abs(float(hitch_angles(q)[0])))
     assert worst <= 0.5 + 1e-3
+
+
+@pytest.mark.parametrize('n', [2, 3])
+def test_every_joint_stays_within_hitch_limit_where_the_plan_would_fold_it(n):
+    """The figure-eight folds the joints to 50 deg; at a 40 deg limit the law holds them."""
+    train = Train((0.5,) * n)
+    _, free = _run(train, FigureEight(), 12.0, omega_max=10.0)
+    assert math.degrees(free) > 45.0  # (the plan needs more than the limit below)
+    _, held = _run(train, FigureEight(), 12.0, omega_max=10.0, accel_limit=1.0,
+                   hitch_limit=math.radians(40.0))
+    assert math.degrees(held) <= 40.1
+
+
+def test_joint_rates_per_speed_are_the_models_and_the_speed_guard_acts_only_outwards():
+    from tractor_trailer_ros.core.controllers.train_flat import joint_rates_per_speed
+    from tractor_trailer_ros.core.controllers.train_flat import limit_speed_for_joints
+    train = Train((0.5, 0.7, 0.6))
+    q = np.array([0.0, 0.0, 0.3, 0.1, -0.2, 0.25])
+    v, h = 0.8, 1e-6
+    moved = rk4_step(q, (v, 0.0), train, h)  # (omega 0: joint 1 moves too, not tested)
+    numeric = (hitch_angles(moved) - hitch_angles(q))[1:] / h
+    assert np.allclose(joint_rates_per_speed(hitch_angles(q), train) * v, numeric, atol=1e-5)
+    cfg = ControllerConfig(hitch_length=0.6, hitch_limit=0.5, accel_limit=1.0)
+    beta = hitch_angles(q)
+    g = joint_rates_per_speed(beta, train)
+    assert limit_speed_for_joints(0.8, beta, train, cfg) == (0.8, False)  # (far from 0.5)
+    assert g[0] != 0.0
+    near = np.array(beta)
+    near[1] = 0.499  # joint 2 just inside the limit: reversing folds it, driving on not
+    g_near = joint_rates_per_speed(near, train)[0]
+    assert -0.8 * g_near * near[1] > 0.0
+    v_held, held = limit_speed_for_joints(-0.8, near, train, cfg)
+    assert held and -0.8 < v_held <= 0.0
+    travel = abs(v_held * g_near) * (abs(v_held) / (2 * cfg.accel_limit) + cfg.dt / 2)
+    assert travel <= 0.001 + 1e-9  # (the braking travel fits the room to the limit)
+    assert limit_speed_for_joints(0.8, near, train, cfg) == (0.8, False)  # (straightens it)

@@ -10,14 +10,15 @@ inputs; the virtual input w = z_r^(N+2) - sum_j k_j (z^(j) - z_r^(j)) (poles ``t
 N + 2 of them) is met by solving B (mu, omega) = w - A. The tractor is commanded v = v_N /
 prod cos(beta_i) (the hold interval's mean, as ``flat``) and omega. N = 1 is the ``flat`` law's
 linearisation. The first joint, the one omega drives, is kept within ``hitch_limit``
-(``limit_omega``, as ``flat``); the others and the drive's rate limits are not guarded yet.
+(``limit_omega``, as ``flat``); every other joint moves with the tractor's speed only
+(beta_i' = v g_i(beta), i >= 2), so |v| is held where that joint would pass the limit within
+the drive's braking (``limit_speed_for_joints``). The drive's rate limits are not applied yet.
 
 Below ``v_eps`` the omega channel's gain, which goes as |v_N|^(N + 1), is floored at its value
 at v_eps (the ``flat`` law's regularisation); |v| <= v_max and the plan's sign clamp v with
 the same anti-windup as ``flat`` (the extension stops only in the direction the clamp held).
 """
 
-import dataclasses
 import math
 from typing import List, Optional, Sequence, Tuple
 
@@ -58,6 +59,49 @@ def train_series(q: Sequence[float], xi: Sequence[float], mu: float, omega: floa
         derivs = [v_n * c_n, v_n * s_n] + rates
         states = [jet.integral(float(q[j])) for j, jet in enumerate(derivs)]
     return states[0], states[1]
+
+
+def joint_rates_per_speed(beta: Sequence[float], train: Train) -> np.ndarray:
+    """
+    Return g_i with beta_i' = v g_i (i = 2 ... N; 1/m) for the tractor's speed v.
+
+    On-axle: v_i = v prod_{j <= i} cos(beta_j), theta_i' = v_{i-1} sin(beta_i) / d_i, and
+    beta_i = theta_{i-1} - theta_i.
+    """
+    d = train.hitch_lengths
+    speed = np.concatenate([[1.0], np.cumprod(np.cos(beta))])  # v_0 / v ... v_N / v
+    turn = speed[:-1] * np.sin(beta) / np.asarray(d)  # theta_i' / v, i = 1 ... N
+    return turn[:-1] - turn[1:]
+
+
+def limit_speed_for_joints(v: float, beta: Sequence[float], train: Train,
+                           cfg: ControllerConfig) -> Tuple[float, bool]:
+    """
+    Hold |v| where a joint i >= 2 would pass ``hitch_limit``; return (v, held).
+
+    Joint i moves outwards at |v g_i| (``joint_rates_per_speed``); braking at accel_limit a in
+    steps of a dt, it travels |g_i| (v^2 / (2 a) + |v| dt / 2) more, plus the lag's |v g_i| lag:
+    |v| is held so that this stays within the room to the limit (one period's travel without a).
+    """
+    g = joint_rates_per_speed(beta, train)
+    a, dt = cfg.accel_limit, cfg.dt
+    allowed = math.inf
+    for beta_i, g_i in zip(beta[1:], g):
+        if v * g_i * beta_i <= 0.0 or g_i == 0.0:
+            continue  # (this joint straightens, or stands)
+        rate = abs(g_i)
+        room = cfg.hitch_limit - abs(beta_i) - cfg.drive_lag * abs(v) * rate
+        if room <= 0.0:
+            allowed = 0.0
+            continue
+        reach = room / (rate * dt)
+        if a > 0.0:
+            half = 0.5 * a * dt
+            reach = min(reach, math.sqrt(half * half + 2.0 * a * room / rate) - half)
+        allowed = min(allowed, reach)
+    if abs(v) <= allowed:
+        return v, False
+    return math.copysign(allowed, v), True
 
 
 def _derivatives(jet: Jet) -> np.ndarray:
@@ -131,19 +175,22 @@ class TrainFlatTracker:
         last, self._omega = self._omega, omega
         if last is not None:
             omega += 0.5 * (omega - last)
-        # the first joint is the one omega drives (beta_1' = omega - theta_1'): held within
-        # hitch_limit as ``flat`` holds its one (the others: not yet, see the module docstring)
+        v, v_sat, joints_held = self._speed(q, mu)
+        # the first joint is the one omega drives (beta_1' = omega - theta_1', theta_1' from
+        # the speed sent): held within hitch_limit as ``flat`` holds its one
         beta = hitch_angles(q)
-        v_tractor = v_n / float(np.prod(np.cos(beta)))
-        theta_1_dot = v_tractor * math.sin(beta[0]) / train.hitch_lengths[0]
+        theta_1_dot = v * math.sin(beta[0]) / train.hitch_lengths[0]
         omega, w_sat, guarded = limit_omega(omega, float(beta[0]), theta_1_dot, cfg,
                                             self._omega_sent)
-        cmd = self._command(q, mu, omega, w_sat)
-        self._omega_sent = cmd.omega
-        return dataclasses.replace(cmd, hitch_limited=guarded)
+        self._omega_sent = omega
+        return Command(v, omega, v_sat, w_sat, hitch_limited=guarded or joints_held)
 
-    def _command(self, q: Sequence[float], mu: float, omega: float, w_sat: bool) -> Command:
-        """Hold v (the interval's mean), clamp it, advance xi exactly over dt."""
+    def _speed(self, q: Sequence[float], mu: float) -> Tuple[float, bool, bool]:
+        """
+        Return the tractor's v (the interval's mean, clamped, joints held) and what held it.
+
+        Advances xi exactly over dt (with the anti-windup).
+        """
         cfg, n = self.config, self.train.n
         dt, xi = cfg.dt, self.xi
         cos_all = float(np.prod(np.cos(hitch_angles(q))))
@@ -153,6 +200,8 @@ class TrainFlatTracker:
         v, v_sat = clamp(v_wanted, cfg.v_max)
         if (v < 0.0) if not self.reference.reverse else (v > 0.0):
             v, v_sat = 0.0, True
+        v, joints_held = limit_speed_for_joints(v, hitch_angles(q), self.train, cfg)
+        v_sat = v_sat or joints_held
         new = np.array([sum(xi[j] * dt ** (j - k) / math.factorial(j - k)
                             for j in range(k, n + 1))
                         + mu * dt ** (n + 1 - k) / math.factorial(n + 1 - k)
@@ -162,4 +211,4 @@ class TrainFlatTracker:
             new[0] = v * cos_all + (new[0] - mean)
             new[1:] = [0.0 if c * held > 0.0 else c for c in new[1:]]
         self.xi = new
-        return Command(v, omega, v_sat, w_sat)
+        return v, v_sat, joints_held
