@@ -163,3 +163,12 @@ def test_joint_rates_per_speed_are_the_models_and_the_speed_guard_acts_only_outw
     travel = abs(v_held * g_near) * (abs(v_held) / (2 * cfg.accel_limit) + cfg.dt / 2)
     assert travel <= 0.001 + 1e-9  # (the braking travel fits the room to the limit)
     assert limit_speed_for_joints(0.8, near, train, cfg) == (0.8, False)  # (straightens it)
+
+
+@pytest.mark.parametrize('n', [1, 2, 3])
+def test_backing_from_an_offset_at_rest_never_folds_a_joint_past_hitch_limit(n):
+    """Reversing pushes joint 1 out at |v| sin(beta_1) / d_1: past omega_max, v is held."""
+    reference = CubicSCurve((0.0, 0.0), (-4.0, -1.0), 12.0, reverse=True)
+    _, beta = _run(Train((0.5,) * n), reference, 12.0, offset=[0.05, -0.1] + [0.0] * (n + 1),
+                   accel_limit=1.0, angular_accel_limit=2.0)
+    assert math.degrees(beta) <= 85.0 + 0.1  # (it folded to 91-93 deg unguarded)

@@ -77,15 +77,28 @@ def joint_rates_per_speed(beta: Sequence[float], train: Train) -> np.ndarray:
 def limit_speed_for_joints(v: float, beta: Sequence[float], train: Train,
                            cfg: ControllerConfig) -> Tuple[float, bool]:
     """
-    Hold |v| where a joint i >= 2 would pass ``hitch_limit``; return (v, held).
+    Hold |v| where a joint would pass ``hitch_limit``; return (v, held).
 
-    Joint i moves outwards at |v g_i| (``joint_rates_per_speed``); braking at accel_limit a in
-    steps of a dt, it travels |g_i| (v^2 / (2 a) + |v| dt / 2) more, plus the lag's |v g_i| lag:
-    |v| is held so that this stays within the room to the limit (one period's travel without a).
+    Joint i >= 2 moves outwards at |v g_i| (``joint_rates_per_speed``); braking at accel_limit
+    a in steps of a dt, it travels |g_i| (v^2 / (2 a) + |v| dt / 2) more, plus the lag's
+    |v g_i| lag: |v| is held so that this stays within the room to the limit (one period's
+    travel without a). Joint 1, which omega turns, is pushed out by v at |v| sin(beta_1) / d_1
+    (reversing): |v| is held where omega_max could no longer hold it (the jackknife speed).
     """
-    g = joint_rates_per_speed(beta, train)
     a, dt = cfg.accel_limit, cfg.dt
     allowed = math.inf
+    # joint 1: beta_1' = omega + v g_1, omega countering at most omega_max (as it brakes at
+    # angular_accel_limit alpha): |v g_1| <= omega_max + what the room to the limit allows
+    g_1 = -math.sin(beta[0]) / train.hitch_lengths[0]
+    if v * g_1 * beta[0] > 0.0:
+        room = cfg.hitch_limit - abs(beta[0])
+        alpha = cfg.angular_accel_limit
+        rate = room / dt if room > 0.0 else 0.0
+        if alpha > 0.0 and room > 0.0:
+            half = 0.5 * alpha * dt
+            rate = min(rate, math.sqrt(half * half + 2.0 * alpha * room) - half)
+        allowed = (cfg.omega_max + rate) / abs(g_1)
+    g = joint_rates_per_speed(beta, train)
     for beta_i, g_i in zip(beta[1:], g):
         if v * g_i * beta_i <= 0.0 or g_i == 0.0:
             continue  # (this joint straightens, or stands)
