@@ -576,13 +576,17 @@ def test_plan_receiver_process_takes_plans_through_a_child_and_falls_back(ctx, e
     assert spin(lambda: bool(active), 20.0)  # (the plan as tracked: the child publishes it)
     assert len(active[-1].points) == 1001
     publishers = feed.node.get_publishers_info_by_topic('/reference/active')
-    assert 'flatness_controller_plan_relay' in {p.node_name for p in publishers}
+    assert {p.node_name for p in publishers} == {'flatness_controller_plan_relay'}  # (only)
     relay.process.kill()
     assert spin(lambda: node.plans.relay is None, 10.0)
     assert 'plan relay process ended' in errors[-1]
     node.supervisor.clear_plan()
-    feed.send_plan()  # (the node's own subscription now)
+    active.clear()
+    feed.send_plan()  # (the node's own subscription now, and its own reference/active)
     assert spin(lambda: node.supervisor.reference is not None, 20.0)
+    assert spin(lambda: bool(active), 20.0)
+    publishers = feed.node.get_publishers_info_by_topic('/reference/active')
+    assert 'flatness_controller' in {p.node_name for p in publishers}
 
 
 def test_plan_relay_child_ends_with_the_node(ctx, executor, spin):

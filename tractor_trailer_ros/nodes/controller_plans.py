@@ -61,25 +61,33 @@ class PlanKeeper:
         self.planner: Optional[threading.Thread] = None  # the law's preparation, when running
         self._law: Any = None  # the law it prepares
         self._done_ns = 0
-        #: The plan as tracked: its start after a late arrival, its times after fit_plan.
-        self.active_pub = node.create_publisher(MultiDOFJointTrajectory, 'reference/active',
-                                                LATCHED_QOS)
+        #: The plan as tracked: its start after a late arrival, its times after fit_plan
+        #: (published by the relay's child while there is one: ``_active``).
+        self.active_pub: Any = None
         self.decoder = LatestWorker(self._decode, 'plan-decoder')
         #: A stretched plan's knots encoded for reference/active (10^3 knots: 17 ms) off the
         #: control step.
         self.encoder = LatestWorker(self._publish_active, 'active-encoder')
         self.relay: Optional[PlanRelay] = None
-        if not subscribe:  # (controller_server plans its paths itself: ``take`` them)
-            return
-        if node.p.get('plan_receiver') == 'process' and node.p['plan_in_background']:
+        if subscribe and node.p.get('plan_receiver') == 'process' and (
+                node.p['plan_in_background']):
             self.relay = PlanRelay(node, 'reference/trajectory', 'reference/active',
                                    self._relayed, self._relay_died)
+            return
+        self._own_active()
+        if not subscribe:  # (controller_server plans its paths itself: ``take`` them)
             return
         if node.p.get('plan_receiver') == 'process':
             node.get_logger().warning('plan_receiver process needs plan_in_background (plans '
                                       'taken in lock-step are taken in the executor): the node '
                                       'takes reference/trajectory itself')
         self._subscribe()
+
+    def _own_active(self) -> None:
+        """Publish reference/active from the node itself (no relay, or the relay ended)."""
+        if self.active_pub is None:
+            self.active_pub = self.node.create_publisher(
+                MultiDOFJointTrajectory, 'reference/active', LATCHED_QOS)
 
     def _subscribe(self) -> None:
         self.node.create_subscription(MultiDOFJointTrajectory, 'reference/trajectory',
@@ -90,7 +98,7 @@ class PlanKeeper:
         relay = self.relay
         if relay is not None:
             relay.publish(raw)
-        else:
+        elif self.active_pub is not None:
             self.active_pub.publish(raw)
 
     def _relayed(self, raw: bytes) -> None:
@@ -103,6 +111,7 @@ class PlanKeeper:
             'plan_receiver: the plan relay process ended: reference/trajectory is taken by the '
             'node itself from now on')
         self.relay = None
+        self._own_active()
         self._subscribe()
 
     def stop(self) -> None:
