@@ -1,5 +1,6 @@
 """Ctrl-C at any moment: during the imports of each executable, as ``ros2 run`` starts it."""
 
+import fcntl
 import os
 import signal
 import subprocess
@@ -17,13 +18,18 @@ def _executable(name):
 @pytest.mark.parametrize('name,module', [
     ('flatness_controller', 'numpy'), ('trajectory_publisher', 'scipy'),
     ('plant_simulator', 'numpy'), ('recorder', 'rosbags'),
-    ('fleet', 'tractor_trailer_ros.nodes.common'), ('simulate', 'numpy')])
+    ('fleet', 'tractor_trailer_ros.config_file'), ('simulate', 'numpy')])
 def test_sigint_while_the_executable_imports_exits_0_without_a_traceback(name, module):
     # python -X importtime reports each import as it finishes: the signal lands inside them
     env = dict(os.environ, PYTHONPROFILEIMPORTTIME='1')
     args = ['--vehicles', '1'] if name == 'fleet' else []
     proc = subprocess.Popen([_executable(name), *args], env=env, stdout=subprocess.PIPE,
                             stderr=subprocess.PIPE, text=True)
+    try:  # a one-page pipe: the child cannot run more than 4 kB of import lines ahead of the
+        # reading here (on a loaded machine it finished its imports before the signal came)
+        fcntl.fcntl(proc.stderr.fileno(), fcntl.F_SETPIPE_SZ, 4096)
+    except OSError:  # pragma: no cover - more than a page written already
+        pass
     seen = []
     try:
         for line in proc.stderr:  # (the module is imported by every one of them)
