@@ -104,6 +104,38 @@ def test_a_failing_solver_keeps_the_last_solution_then_the_flat_tracker_drives_t
     assert tracking_errors(r.series())['position']['rms'] < 0.5
 
 
+def test_after_the_fallback_a_solution_for_where_the_vehicle_was_does_not_take_over():
+    """Solves fail 2-3 s; then for 0.5 s they come for a vehicle 0.3 rad off: flat drives on."""
+    sc = make_scenario('paper', 0.5)
+    law = make_controller(ControllerConfig(controller='mpc'), sc.reference)
+    real = law.problem.solve
+    handed_back = []
+
+    def off(t0, x0, zr, warm=None):
+        if 2.0 <= t0 < 3.0:
+            raise RuntimeError('injected solver failure')
+        if 3.0 <= t0 < 3.5:  # (as one solved from a state the flat tracker drove away from)
+            x0 = np.array(x0, dtype=float)
+            x0[3] += 0.3
+        return real(t0, x0, zr, warm)
+
+    law.problem.solve = off
+    command = law.command
+
+    def watched(q, sample):
+        was = law.using_fallback
+        cmd = command(q, sample)
+        if was and not law.using_fallback:
+            handed_back.append(sample.t)
+        return cmd
+
+    law.command = watched
+    r = simulate(law, sc.q0)
+    assert law.stats['handbacks_refused'] > 0
+    assert handed_back and min(handed_back) >= 3.5  # (not to the solutions 0.3 rad off)
+    assert np.all(np.isfinite(r.q)) and tracking_errors(r.series())['position']['rms'] < 0.5
+
+
 def _started_asynchronous():
     """Return (scenario, config, law): an asynchronous mpc law prepared and reset at 0."""
     sc = make_scenario('paper', 0.5)

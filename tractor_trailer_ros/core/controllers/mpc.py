@@ -31,6 +31,12 @@ from ..planner import FlatSample, Reference
 
 #: A solution older than this many mpc periods is not used; the flat tracker drives instead.
 MAX_AGE_PERIODS = 10
+#: Handing back from the flat tracker, a solution must predict the measured state within these
+#: (m, rad: position, heading and hitch angle): one solved from a state the flat tracker has
+#: driven away from since commands the vehicle it expected, open loop (under load it folded
+#: the hitch 55 ms after such a hand-back).
+HANDBACK_POSITION = 0.05
+HANDBACK_ANGLE = 0.05
 #: The solver thread's niceness (Linux: per thread), above the node's own.
 SOLVER_NICENESS = 5
 #: The problem keeps the hitch this far (rad) inside hitch_limit at its nodes, so that between
@@ -90,6 +96,18 @@ def _solve(problem: Any, job: Tuple) -> Any:
         return problem.solve(t0, x0, zr, warm)
     except Exception as exc:  # noqa: B902 - a solver crash is a failed solve
         return exc
+
+
+def predicts(sol: Any, t: float, q: np.ndarray) -> bool:
+    """Tell whether ``sol``'s predicted state at t (s) is the measured q (HANDBACK_*)."""
+    n = len(sol.X) - 1
+    idx = min(max((t - sol.t0) / sol.step, 0.0), float(n))
+    x, y, phi, theta = (float(np.interp(idx, np.arange(n + 1), sol.X[:, i])) for i in range(4))
+    q = np.asarray(q, dtype=float)
+    turn = abs(math.remainder(phi - float(q[2]), 2 * math.pi))
+    hitch = abs(math.remainder((phi - theta) - float(q[2] - q[3]), 2 * math.pi))
+    return (math.hypot(x - q[0], y - q[1]) <= HANDBACK_POSITION and turn <= HANDBACK_ANGLE
+            and hitch <= HANDBACK_ANGLE)
 
 
 class _Worker:
@@ -187,7 +205,8 @@ class MpcController(Controller):
         self.last_request = -math.inf
         self.using_fallback = False
         self.drive = Drive.from_config(config)
-        self.stats = {'solves': 0, 'failed': 0, 'late': 0, 'fallback_steps': 0}
+        self.stats = {'solves': 0, 'failed': 0, 'late': 0, 'fallback_steps': 0,
+                      'handbacks_refused': 0}
         self.slow = False  # (SLOW_*: the solves too slow for mpc_period, flat drives)
         self.solve_times: Deque[float] = deque(maxlen=2000)  # s, the latest solves
 
@@ -308,6 +327,9 @@ class MpcController(Controller):
         sol = self.solution
         fresh = (sol is not None and t - sol.t0 <= MAX_AGE_PERIODS * cfg.mpc_period + 1e-9
                  and t < sol.t_end and not self.slow)
+        if fresh and self.using_fallback and not predicts(sol, t, q):
+            fresh = False  # (made for where the vehicle was: the flat tracker drives on)
+            self.stats['handbacks_refused'] += 1
         beta = hitch_angle(float(q[2]), float(q[3]))
         if not fresh:
             if not self.using_fallback:
