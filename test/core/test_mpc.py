@@ -79,20 +79,24 @@ def test_a_consistent_start_stays_exact():
     assert tracking_errors(r.series())['position']['rms'] < 1e-4
 
 
-def test_a_failing_solver_keeps_the_last_solution_then_the_flat_tracker_drives_then_mpc_again():
-    """Solves fail for 1 s from t = 2 s: the law says so, falls back, and comes back."""
+def _failing_from_2_to_3_s(moved=None):
+    """Return (scenario, the mpc law) on paper whose solves fail 2-3 s (x0 ``moved`` else)."""
     sc = make_scenario('paper', 0.5)
     law = make_controller(ControllerConfig(controller='mpc'), sc.reference)
     real = law.problem.solve
-    seen = []
 
     def flaky(t0, x0, zr, warm=None):
-        seen.append(t0)
         if 2.0 <= t0 < 3.0:
             raise RuntimeError('injected solver failure')
-        return real(t0, x0, zr, warm)
+        return real(t0, x0 if moved is None else moved(t0, x0), zr, warm)
 
     law.problem.solve = flaky
+    return sc, law
+
+
+def test_a_failing_solver_keeps_the_last_solution_then_the_flat_tracker_drives_then_mpc_again():
+    """Solves fail for 1 s from t = 2 s: the law says so, falls back, and comes back."""
+    sc, law = _failing_from_2_to_3_s()
     r = simulate(law, sc.q0)  # (no supervisor: the law's notes stay queued)
     text = ' | '.join(line for _, line in law.take_notes())
     assert 'injected solver failure' in text and 'keeping the last good solution' in text
@@ -106,20 +110,13 @@ def test_a_failing_solver_keeps_the_last_solution_then_the_flat_tracker_drives_t
 
 def test_after_the_fallback_a_solution_for_where_the_vehicle_was_does_not_take_over():
     """Solves fail 2-3 s; then for 0.5 s they come for a vehicle 0.3 rad off: flat drives on."""
-    sc = make_scenario('paper', 0.5)
-    law = make_controller(ControllerConfig(controller='mpc'), sc.reference)
-    real = law.problem.solve
+    def off(t0, x0):  # (as one solved from a state the flat tracker drove away from)
+        x0 = np.array(x0, dtype=float)
+        x0[3] += 0.3 if 3.0 <= t0 < 3.5 else 0.0
+        return x0
+
+    sc, law = _failing_from_2_to_3_s(off)
     handed_back = []
-
-    def off(t0, x0, zr, warm=None):
-        if 2.0 <= t0 < 3.0:
-            raise RuntimeError('injected solver failure')
-        if 3.0 <= t0 < 3.5:  # (as one solved from a state the flat tracker drove away from)
-            x0 = np.array(x0, dtype=float)
-            x0[3] += 0.3
-        return real(t0, x0, zr, warm)
-
-    law.problem.solve = off
     command = law.command
 
     def watched(q, sample):
