@@ -209,13 +209,12 @@ def _regular_points(b: memoryview, pos: int, n: int) -> Optional[tuple]:
     for start, count in ((first, 1), (rest, n - 1))[:2 if n > 1 else 1]:
         counts, data, time_at, _ = _point_layout(start)
 
-        def column(offset: int, dtype: str, width: int) -> Any:
-            shape, strides = ((count, width), (stride, 8)) if width else ((count,), (stride,))
-            return np.ndarray(shape, dtype=dtype, buffer=b, offset=offset, strides=strides)
+        def column(at: int, dtype: str, width: int = 0) -> Any:
+            return _strided(b, at, count, stride, dtype, width, header=0)
 
-        if not all(np.all(column(at, '<u4', 0) == 1) for at in counts):
+        if not all(np.all(column(at, '<u4') == 1) for at in counts):
             return None
-        blocks.append([column(time_at, '<i4', 0) + column(time_at + 4, '<u4', 0) * 1e-9]
+        blocks.append([column(time_at, '<i4') + column(time_at + 4, '<u4') * 1e-9]
                       + [column(at, '<f8', w) for at, w in zip(data, (7, 6, 6))])
     return tuple(np.concatenate(parts).astype(float) for parts in zip(*blocks))
 
@@ -322,11 +321,16 @@ def _encoded(head: bytearray, body_end: int) -> Any:
     return buf
 
 
-def _strided(buf: Any, at: int, count: int, stride: int, dtype: str, width: int = 0) -> Any:
-    """View ``count`` fields of ``dtype`` (``width`` float64s) at body offset ``at`` on."""
+def _strided(buf: Any, at: int, count: int, stride: int, dtype: str, width: int = 0,
+             header: int = 4) -> Any:
+    """
+    View ``count`` fields of ``dtype`` (``width`` float64s) at body offset ``at`` on.
+
+    ``buf``: a whole message (its ``header`` bytes of encapsulation first), or a body (0).
+    """
     import numpy as np
     shape, strides = ((count, width), (stride, 8)) if width else ((count,), (stride,))
-    return np.ndarray(shape, dtype=dtype, buffer=buf, offset=4 + at, strides=strides)
+    return np.ndarray(shape, dtype=dtype, buffer=buf, offset=header + at, strides=strides)
 
 
 def _time_fields(times: Any) -> Tuple[Any, Any]:
@@ -447,8 +451,8 @@ def _pose_layout(b: memoryview, start: int) -> Optional[Tuple[int, int, int, int
     if at + 4 > len(b):
         return None
     (m,) = _U32.unpack_from(b, at)
-    xy_at = (at + 4 + m + 7) & ~7
-    return at, m, xy_at, xy_at + 56
+    _, xy_at, end = _pose_at(start, m)
+    return at, m, xy_at, end
 
 
 def _regular_path(b: memoryview, pos: int, n: int) -> Optional[Any]:
@@ -467,14 +471,11 @@ def _regular_path(b: memoryview, pos: int, n: int) -> Optional[Any]:
             or first[3] + (n - 1) * stride > len(b)):
         return None
 
-    def column(offset: int, count: int, dtype: str, width: int) -> Any:
-        shape, strides = ((count, width), (stride, 8)) if width else ((count,), (stride,))
-        return np.ndarray(shape, dtype=dtype, buffer=b, offset=offset, strides=strides)
-
-    if not np.all(column(second[0], n - 1, '<u4', 0) == first[1]):
+    if not np.all(_strided(b, second[0], n - 1, stride, '<u4', header=0) == first[1]):
         return None
-    return np.concatenate([column(first[2], 1, '<f8', 2),
-                           column(second[2], n - 1, '<f8', 2)]).astype(float)
+    return np.concatenate([_strided(b, first[2], 1, stride, '<f8', 2, header=0),
+                           _strided(b, second[2], n - 1, stride, '<f8', 2, header=0)]
+                          ).astype(float)
 
 
 def _looped_path(b: memoryview, pos: int, n: int) -> Any:

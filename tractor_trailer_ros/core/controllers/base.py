@@ -154,6 +154,19 @@ def clamp_speed(v: float, beta: float, cfg: ControllerConfig,
     return v_out, sat
 
 
+def braking_rate(room: float, accel: float, dt: float) -> float:
+    """
+    Return the largest rate r (units/s) that braking at ``accel`` (units/s^2) stops in ``room``.
+
+    Discrete: in steps of accel dt per period of dt s, r^2 / (2 accel) + r dt / 2 <= room;
+    beyond the room (room < 0) the rate back to it, negative.
+    """
+    if room > 0.0:
+        half = 0.5 * accel * dt
+        return math.sqrt(half * half + 2.0 * accel * room) - half
+    return -math.sqrt(2.0 * accel * -room)
+
+
 def limit_omega(omega: float, beta: float, theta_dot: float, cfg: ControllerConfig,
                 omega_now: float = 0.0) -> Tuple[float, bool, bool]:
     """
@@ -176,9 +189,7 @@ def limit_omega(omega: float, beta: float, theta_dot: float, cfg: ControllerConf
         room = cfg.hitch_limit - b - cfg.drive_lag * rate_now
         allowed = room / cfg.dt  # at most the limit after one period (no overshoot)
         if alpha > 0.0:  # (braking in steps of alpha dt per period: r dt / 2 further)
-            half = 0.5 * alpha * cfg.dt
-            allowed = min(allowed, math.sqrt(half * half + 2.0 * alpha * room) - half
-                          if room > 0.0 else -math.sqrt(2.0 * alpha * -room))
+            allowed = min(allowed, braking_rate(room, alpha, cfg.dt))
         if excess > allowed:
             omega, limited = theta_dot + side * allowed, True
     omega, sat = clamp(omega, cfg.omega_max)

@@ -24,7 +24,7 @@ from typing import List, Optional, Sequence, Tuple
 
 import numpy as np
 
-from .base import clamp, Command, ControllerConfig, limit_omega
+from .base import braking_rate, clamp, Command, ControllerConfig, limit_omega
 from ..flatness import REST_SPEED
 from ..planner import Reference
 from ..train import hitch_angles, Jet, Train
@@ -95,8 +95,7 @@ def limit_speed_for_joints(v: float, beta: Sequence[float], train: Train,
         alpha = cfg.angular_accel_limit
         rate = room / dt if room > 0.0 else 0.0
         if alpha > 0.0 and room > 0.0:
-            half = 0.5 * alpha * dt
-            rate = min(rate, math.sqrt(half * half + 2.0 * alpha * room) - half)
+            rate = min(rate, braking_rate(room, alpha, dt))
         allowed = (cfg.omega_max + rate) / abs(g_1)
     g = joint_rates_per_speed(beta, train)
     for beta_i, g_i in zip(beta[1:], g):
@@ -108,9 +107,8 @@ def limit_speed_for_joints(v: float, beta: Sequence[float], train: Train,
             allowed = 0.0
             continue
         reach = room / (rate * dt)
-        if a > 0.0:
-            half = 0.5 * a * dt
-            reach = min(reach, math.sqrt(half * half + 2.0 * a * room / rate) - half)
+        if a > 0.0:  # (the joint's room in speed: room / rate)
+            reach = min(reach, braking_rate(room / rate, a, dt))
         allowed = min(allowed, reach)
     if abs(v) <= allowed:
         return v, False
