@@ -11,8 +11,15 @@ With drive limits (|dv/dt| <= 1.0 m/s^2, |domega/dt| <= 2.0 rad/s^2 on the comma
 |phi - theta| <= 85 deg) the same problem gives J*_acc, printed first beside each law on a plant
 with those limits.
 
+Tugger trains (issue #26; ``--vehicle D1,D2[/A1,A2]``, default the issue's two: two on-axle
+carts of 0.5 m, one trailer of 0.5 m hitched 0.2 m behind the tractor's axle): the same
+problem on the train's model (``core.train``, the last axle tracked, every |beta_i| <= 85 deg),
+J* and J*_acc on the paper scenario from every body at rest along x, and the ``mpc`` law
+(and the exact ``flat`` law of an on-axle train) in the ideal loop beside them, each on a plant
+with the limits it was bounded with.
+
 Run: ``python bench/limit.py [--scenario paper] [--hitch-length 0.5 1.0] [--figure PNG]
-[--drive-limits-only]``.
+[--drive-limits-only] [--trains-only] [--vehicle 0.5,0.5 --vehicle 0.5/0.2]``.
 """
 
 import argparse
@@ -29,6 +36,7 @@ from tractor_trailer_ros.core.ocp import solve_tracking_ocp
 from tractor_trailer_ros.core.paper_fidelity import PAPER_TABLE3
 from tractor_trailer_ros.core.scenarios import make_scenario
 from tractor_trailer_ros.core.simulation import simulate
+from tractor_trailer_ros.core.train import simulate_train, start_state, Train
 
 
 def bound(scenario: str, d: float) -> Dict:
@@ -122,6 +130,70 @@ def drive_limited(d: float = 0.5) -> None:
     print()
 
 
+#: The vehicles of issue #26's table.
+VEHICLES = ('0.5,0.5', '0.5/0.2')
+
+
+def parse_vehicle(text: str) -> Train:
+    """Return the train of ``D1,D2[/A1,A2]`` (hitch lengths, then offsets; m)."""
+    lengths, _, offsets = text.partition('/')
+    return Train(tuple(float(v) for v in lengths.split(',')),
+                 tuple(float(v) for v in offsets.split(',')) if offsets else ())
+
+
+def train_law(name: str, train: Train, cfg: ControllerConfig, reference, q0, drive) -> Dict:
+    """Run one law on the train in the ideal loop; J (m^2 s), max |beta_i|, solve times."""
+    from tractor_trailer_ros.core.controllers.train_flat import TrainFlatTracker
+    from tractor_trailer_ros.core.controllers.train_mpc import TrainMpcTracker
+    law = (TrainMpcTracker if name == 'mpc' else TrainFlatTracker)(
+        cfg.with_controller(name), train, reference)
+    law.reset(0.0, q0)
+    r = simulate_train(law, train, q0, reference.duration, drive=drive)
+    out = {'J': r['J'], 'goal_error': float(r['error'][-1]),
+           'max_hitch_deg': [float(b) for b in np.degrees(np.abs(r['hitch']).max(axis=0))]}
+    if name == 'mpc':
+        out['solve_times'] = list(law.solve_times)
+        out['stats'] = dict(law.stats)
+        law.close()
+    return out
+
+
+def trains(vehicles: List[str]) -> List[Dict]:
+    """Print J* and J*_acc of each train and the laws' ratios to them; return the numbers."""
+    from tractor_trailer_ros.core.drive import Drive
+    sc = make_scenario('paper', 0.5)
+    out = []
+    print('## tugger trains, paper scenario, 100 Hz, |omega| <= 1 rad/s, |v| <= 3 m/s, '
+          '|beta_i| <= 85 deg (J*_acc: 1.0 m/s^2, 2.0 rad/s^2 too)')
+    print('| vehicle (d_i / a_i, m) | bound | J* (m^2 s) | solved in (s) | law | J (m^2 s) | '
+          'ratio | goal (mm) | max abs(beta_i) (deg) |')
+    print('|---|---|---:|---:|---|---:|---:|---:|---|')
+    for text in vehicles:
+        train = parse_vehicle(text)
+        q0 = start_state(sc.q0, train)
+        label = (', '.join(f'{d:g}' for d in train.hitch_lengths) + ' / '
+                 + ', '.join(f'{a:g}' for a in train.hitch_offsets))
+        for bound_name, limits in (('J*', {}), ('J*_acc', {'accel_limit': ACCEL,
+                                                           'angular_accel_limit': ANGULAR_ACCEL})):
+            cfg = ControllerConfig(hitch_length=train.hitch_lengths[-1], **limits)
+            t0 = time.perf_counter()
+            res = solve_tracking_ocp(sc.reference, q0, cfg, beta_max=cfg.hitch_limit,
+                                     train=train)
+            solve = time.perf_counter() - t0
+            drive = Drive(**limits) if limits else None
+            laws = ('mpc', 'flat') if train.on_axle else ('mpc',)
+            for name in laws:
+                r = train_law(name, train, cfg, sc.reference, q0, drive)
+                print(f'| {label} | {bound_name} | {res.J:.5g} | {solve:.1f} | {name} | '
+                      f"{r['J']:.5g} | {r['J'] / res.J:.3f} | {1e3 * r['goal_error']:.1f} | "
+                      + ', '.join(f'{b:.1f}' for b in r['max_hitch_deg']) + ' |')
+                out.append({'vehicle': text, 'bound': bound_name, 'J_opt': res.J,
+                            'success': res.success, 'law': name,
+                            **{k: v for k, v in r.items() if k != 'solve_times'}})
+    print()
+    return out
+
+
 def main() -> None:
     """Print the bound and the controllers against it; optionally draw the error traces."""
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -131,7 +203,16 @@ def main() -> None:
     ap.add_argument('--json', default=None, help='also write the numbers to this file')
     ap.add_argument('--drive-limits-only', action='store_true',
                     help='only the drive-limited bound J*_acc beside the laws')
+    ap.add_argument('--vehicle', action='append', default=None, metavar='D1,D2[/A1,A2]',
+                    help=f'a tugger train to bound (repeat; default {" and ".join(VEHICLES)})')
+    ap.add_argument('--trains-only', action='store_true', help='only the tugger trains')
     args = ap.parse_args()
+    if args.trains_only or args.vehicle:
+        rows = trains(args.vehicle or list(VEHICLES))
+        if args.json:
+            with open(args.json, 'w') as f:
+                json.dump(rows, f, indent=1)
+        return
     drive_limited()
     if args.drive_limits_only:
         return

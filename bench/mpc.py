@@ -11,9 +11,13 @@ the bound solved in the same run (J*_acc with the limits, |phi - theta| <= 85 de
 <= 90 deg, as ``bench/limit.py``), and the per-step cost of the 100 Hz loop between solves.
 ``--ros N`` adds N runs over ROS (three processes on the wall clock, ``scripts/three_processes.py
 --controller mpc --start-delay 1``): delay of the first non-zero command after the plan's
-start, control periods missed, the node's solve times, the goal error.
+start, control periods missed, the node's solve times, the goal error. ``--trains`` (or
+``--trains-only``): the same solve times and J for the tugger trains of issue #26 (two on-axle
+carts of 0.5 m; one trailer of 0.5 m hitched 0.2 m behind the axle), the default solver at
+20 Hz on the paper scenario, with the drive limits and without (``core.controllers.train_mpc``;
+their bounds: ``bench/limit.py --trains-only``).
 
-    python bench/mpc.py [--solvers fatrop,ipopt] [--ros 3] [--json FILE]
+    python bench/mpc.py [--solvers fatrop,ipopt] [--ros 3] [--trains] [--json FILE]
 """
 
 import argparse
@@ -117,17 +121,59 @@ def main() -> None:
     ap.add_argument('--ros', type=int, default=0, help='runs over ROS per preset (0: none)')
     ap.add_argument('--json', default=None)
     ap.add_argument('--ros-only', action='store_true', help='only the runs over ROS')
+    ap.add_argument('--trains', action='store_true', help='the tugger trains too')
+    ap.add_argument('--trains-only', action='store_true', help='only the tugger trains')
     args = ap.parse_args()
     rows: List[Dict] = []
     b: Dict = {}
-    if not args.ros_only:
+    if not (args.ros_only or args.trains_only):
         b, rows = core_table(args.solvers.split(','))
     ros = []
-    if args.ros:
+    if args.ros and not args.trains_only:
         ros = ros_table(args.ros)
+    train_rows = train_table() if args.trains or args.trains_only else []
     if args.json:
         with open(args.json, 'w') as f:
-            json.dump({'bounds': b, 'rows': rows, 'ros': ros}, f, indent=1)
+            json.dump({'bounds': b, 'rows': rows, 'ros': ros, 'trains': train_rows}, f,
+                      indent=1)
+
+
+def train_table() -> List[Dict]:
+    """Print and return the train law's solve times (ms) and J on the paper scenario."""
+    from tractor_trailer_ros.core.controllers.train_mpc import TrainMpcTracker
+    from tractor_trailer_ros.core.drive import Drive
+    from tractor_trailer_ros.core.train import simulate_train, start_state, Train
+    print()
+    print('| tugger train (d_i / a_i, m) | drive limits | solves | failed | solve p50 (ms) | '
+          'solve p99 (ms) | solve max (ms) | p99 / 25 ms | p99 / one trailer p99 | J (m^2 s) |')
+    print('|---|---|---:|---:|---:|---:|---:|---:|---:|---:|')
+    sc = make_scenario('paper', 0.5)
+    out = []
+    peer: Dict[bool, float] = {}  # (one on-axle trailer, the same law and run: the peer)
+    for train in (Train((0.5,)), Train((0.5, 0.5)), Train((0.5,), (0.2,))):
+        for limits in (True, False):
+            kw = LIMITS if limits else {}
+            cfg = ControllerConfig(controller='mpc', hitch_length=0.5, **kw)
+            law = TrainMpcTracker(cfg, train, sc.reference)
+            q0 = start_state(sc.q0, train)
+            law.reset(0.0, q0)
+            law.solve_times.clear()  # (the cold start before the run is not a 20 Hz solve)
+            r = simulate_train(law, train, q0, sc.reference.duration,
+                               drive=Drive(**kw) if limits else None)
+            law.close()
+            st = np.array(law.solve_times) * 1e3
+            label = (', '.join(f'{d:g}' for d in train.hitch_lengths) + ' / '
+                     + ', '.join(f'{a:g}' for a in train.hitch_offsets))
+            row = {'vehicle': label, 'limits': limits, 'J': r['J'], **law.stats,
+                   'solve_p50': float(np.percentile(st, 50)),
+                   'solve_p99': float(np.percentile(st, 99)), 'solve_max': float(st.max())}
+            out.append(row)
+            peer.setdefault(limits, row['solve_p99'])
+            print(f"| {label} | {'yes' if limits else 'no'} | {row['solves']} | "
+                  f"{row['failed']} | {row['solve_p50']:.1f} | {row['solve_p99']:.1f} | "
+                  f"{row['solve_max']:.1f} | {row['solve_p99'] / 25.0:.2f} | "
+                  f"{row['solve_p99'] / peer[limits]:.2f} | {r['J']:.4g} |", flush=True)
+    return out
 
 
 def core_table(solvers: List[str]) -> tuple:

@@ -121,6 +121,12 @@ def test_a_train_of_two_carts_tracks_the_papers_s_curve_and_reports_each_joint(c
     assert r['goal_reached'] and 0.5 < min(r['max_hitch_angles']) < 1.2  # (it turns)
 
 
+def test_an_off_axle_hitch_is_driven_by_the_mpc_law(capsys):
+    r = _json(capsys, '--hitch-lengths', '0.5', '--hitch-offsets', '0.2', '--t-end', '1')
+    assert r['controller'] == 'mpc' and r['hitch_offsets'] == [0.2]
+    assert r['samples'] == 101 and 0.0 < r['J'] < 1.0 and not r['jackknifed']
+
+
 def test_goal_and_duration_set_the_s_curve(capsys):
     r = _json(capsys, '--scenario', 'paper-consistent', '--controller', 'flat', '--goal', '8,4',
               '--duration', '12')
@@ -128,9 +134,10 @@ def test_goal_and_duration_set_the_s_curve(capsys):
 
 
 @pytest.mark.parametrize('argv,needle', [
-    (['--hitch-lengths', '0.5,0.5', '--hitch-offsets', '0.2,0'], 'use the mpc law'),
+    (['--hitch-lengths', '0.5,0.5', '--hitch-offsets', '0.2,0', '--controller', 'flat'],
+     '--controller mpc'),
     (['--hitch-lengths', '0.5,0.5', '--plant', 'realistic'], 'ideal loop'),
-    (['--hitch-lengths', '0.5,0.5', '--controller', 'paper'], '--controller flat'),
+    (['--hitch-lengths', '0.5,0.5', '--controller', 'paper'], '--controller mpc'),
     (['--hitch-lengths', '0.5,0,0.5'], 'hitch length'),
     (['--scenario', 'figure-eight', '--goal', '1,2'], 'paper-consistent'),
 ])

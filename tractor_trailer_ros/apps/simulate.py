@@ -59,7 +59,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="... in this many seconds (default the paper's 10 s)")
     p.add_argument('--hitch-lengths', type=_floats, default=None, metavar='D1,D2,...',
                    help='a tugger train: d_i of each trailer (m), tractor first; the last '
-                        'axle is tracked (the exact flat law, ideal loop, so far on-axle only)')
+                        'axle is tracked (ideal loop; flat for on-axle hitches, or mpc)')
     p.add_argument('--hitch-offsets', type=_floats, default=None, metavar='A1,A2,...',
                    help="each trailer's hitch this far behind the previous axle (m; default 0)")
     p.add_argument('--json', action='store_true', help='print one JSON object (SI units)')
@@ -172,12 +172,16 @@ def run_train(args: argparse.Namespace, files: Sequence[str], over: Dict[str, An
     """
     Run a tugger train (``--hitch-lengths``) through the scenario; return its JSON report.
 
-    The ideal loop of the paper with the exact flat law of an on-axle train, the last axle
-    tracked. The report: ``position_rms`` / ``position_max`` (m, the last axle from the plan),
-    ``goal_error`` (m), ``max_hitch_angles`` (rad, one per joint), ``jackknifed``,
+    The ideal loop of the paper, the last axle tracked, with the exact flat law of an on-axle
+    train (``--controller flat``, the default for on-axle) or the mpc law (any train; the only
+    one for off-axle hitches); the drive's rate limits of the params act on the plant too.
+    The report: ``position_rms`` / ``position_max`` (m, the last axle from the plan), ``J``
+    (m^2 s), ``goal_error`` (m), ``max_hitch_angles`` (rad, one per joint), ``jackknifed``,
     ``goal_reached``.
     """
     from ..core.controllers.train_flat import TrainFlatTracker
+    from ..core.controllers.train_mpc import TrainMpcTracker
+    from ..core.drive import Drive
     from ..core.train import simulate_train, start_state, Train
     lengths = args.hitch_lengths or [over.get('hitch_length', default('hitch_length'))]
     train = Train(tuple(lengths), tuple(args.hitch_offsets or ()))
@@ -185,25 +189,30 @@ def run_train(args: argparse.Namespace, files: Sequence[str], over: Dict[str, An
         raise ValueError('a train runs the ideal loop of a scenario so far: no --plant, no '
                          '--route')
     ctl = load_layers(files, CONTROLLER)
-    if args.controller not in (None, 'flat'):
-        raise ValueError(f'the {args.controller} law drives one trailer; a train: --controller '
-                         'flat (the mpc law on trains: not yet)')
+    name = args.controller or ('flat' if train.on_axle else 'mpc')
+    if name not in ('flat', 'mpc') or (name == 'flat' and not train.on_axle):
+        raise ValueError(f'the {name} law drives ' + (
+            'one trailer; a train: --controller mpc, or flat for on-axle hitches'
+            if name != 'flat' else 'on-axle trains only (an off-axle hitch is not flat): '
+            '--controller mpc'))
     over = dict(over, hitch_length=train.hitch_lengths[-1])
-    cfg = ControllerConfig.from_params(ctl, controller='flat', **over)
+    cfg = ControllerConfig.from_params(ctl, controller=name, **over)
     sc = scenario_for(args.scenario, cfg.hitch_length, args.goal, args.duration)
-    law = TrainFlatTracker(cfg, train, sc.reference)
     q0 = start_state(sc.q0, train)
+    law = (TrainFlatTracker if name == 'flat' else TrainMpcTracker)(cfg, train, sc.reference)
     law.reset(0.0, q0)
     t_end = args.t_end if args.t_end is not None else sc.reference.duration
-    r = simulate_train(law, train, q0, t_end, args.plant_dt)
+    drive = Drive.from_config(cfg)
+    r = simulate_train(law, train, q0, t_end, args.plant_dt,
+                       None if drive.passthrough else drive)
     goal = sc.reference.sample(sc.reference.duration).z
     error = float(math.hypot(*(r['q'][-1, :2] - goal)))
     hitch = np.abs(r['hitch']).max(axis=0)
     limit = ctl.get('jackknife_limit', default('jackknife_limit'))
-    return {'scenario': sc.name, 'controller': 'flat', 'hitch_lengths': list(train.hitch_lengths),
+    return {'scenario': sc.name, 'controller': name, 'hitch_lengths': list(train.hitch_lengths),
             'hitch_offsets': list(train.hitch_offsets), 'control_rate': cfg.control_rate,
             'samples': int(len(r['t'])), 'position_rms': float(np.sqrt(np.mean(r['error'] ** 2))),
-            'position_max': float(r['error'].max()), 'goal_error': error,
+            'position_max': float(r['error'].max()), 'J': r['J'], 'goal_error': error,
             'max_hitch_angles': [float(b) for b in hitch],
             'jackknifed': bool((hitch >= limit).any()),
             'goal_reached': bool(error <= ctl.get('goal_tolerance', default('goal_tolerance')))}
@@ -273,7 +282,7 @@ def main(argv: Optional[List[str]] = None) -> int:
     if args.json:
         print(to_json(report))
     elif 'hitch_lengths' in report:
-        print(f"Scenario `{report['scenario']}`, flat law, trailers "
+        print(f"Scenario `{report['scenario']}`, {report['controller']} law, trailers "
               f"{', '.join(f'{d:g}' for d in report['hitch_lengths'])} m: last axle RMS "
               f"{1e3 * report['position_rms']:.3g} mm, max {1e3 * report['position_max']:.3g} "
               f"mm, goal {1e3 * report['goal_error']:.3g} mm off; max |beta_i| "

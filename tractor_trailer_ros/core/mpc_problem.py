@@ -2,16 +2,18 @@
 The receding-horizon tracking problem of ``controller: mpc``, built once, solved many times.
 
 Stage state s = [x, y, phi, theta, v_c, omega_c] (+ [v_a, omega_a] with a drive lag): model (1)
-with the command (v_c, omega_c) as a state, whose rates (a, alpha) are the decisions. So the
-command ramps linearly over each interval, exactly what a drive with acceleration limits does,
-|a| <= accel_limit and |alpha| <= angular_accel_limit are plain bounds, and the problem keeps
+(or a tugger train's, ``core.train``: [x, y, phi, theta_1 ... theta_N] first, the last axle
+tracked) with the command (v_c, omega_c) as a state, whose rates (a, alpha) are the decisions.
+So the command ramps linearly over each interval, exactly what a drive with acceleration limits
+does, |a| <= accel_limit and |alpha| <= angular_accel_limit are plain bounds, and the problem keeps
 the banded structure of an optimal-control problem (x_{k+1} = F(x_k, u_k)), which Fatrop and
 the SQP/QP solvers exploit. With ``drive_lag`` tau the wheels follow the command as
 v_a' = (v_c - v_a) / tau, and model (1) runs on (v_a, omega_a).
 
 Cost: integral |p_K - p_r|^2 dt over the horizon (trapezoid on the RK4 sub-steps), a small
 penalty on the rates, and a terminal term on the position error. Constraints: |v_c| <= v_max,
-|omega_c| <= omega_max, |phi - theta| <= hitch_limit at every node after the first. The
+|omega_c| <= omega_max, |phi - theta| (every joint of a train) <= hitch_limit at every node
+after the first. The
 parameters of one solve are the initial stage state and the reference positions at the
 sub-steps. Pure CasADi; imported lazily (only ``controller: mpc`` and the benchmarks need it).
 """
@@ -25,6 +27,7 @@ from typing import Any, Dict, Optional, Sequence, Tuple
 import numpy as np
 
 from .parameters import CONTROLLER, default, param
+from .train import symbolic, Train
 
 #: The solvers measured side by side in ``bench/mpc.py`` (the schema's choices of mpc_solver).
 SOLVERS = param('mpc_solver', CONTROLLER).choices
@@ -41,6 +44,7 @@ class MpcSettings:
     interval); ``rate_weight`` (s^4, on the rates in m/s^2 and rad/s^2): the penalty on the
     command rates beside the position error (m^2 s); ``terminal_weight`` (s): the weight of
     the final position error. The limits as ``ControllerConfig``'s (0 = no rate limit).
+    ``train``: a tugger train (its last axle tracked); None = one trailer of ``hitch_length``.
     """
 
     hitch_length: float
@@ -57,6 +61,17 @@ class MpcSettings:
     rate_weight: float = 1e-6
     terminal_weight: float = 0.0
     solver: str = default('mpc_solver', CONTROLLER)
+    train: Optional[Train] = None
+
+    @property
+    def vehicle(self) -> Train:
+        """Return the vehicle: ``train``, or one on-axle trailer of ``hitch_length``."""
+        return self.train or Train((self.hitch_length,))
+
+    @property
+    def nq(self) -> int:
+        """Vehicle state size: 4, or N + 3 with N trailers."""
+        return self.vehicle.n + 3
 
     @property
     def intervals(self) -> int:
@@ -70,13 +85,17 @@ class MpcSettings:
 
     @property
     def nx(self) -> int:
-        """Stage state size: 6, or 8 with a drive lag."""
-        return 8 if self.drive_lag > 0.0 else 6
+        """Stage state size: the vehicle's and the command (6 for model (1)), + 2 with a lag."""
+        return self.nq + (4 if self.drive_lag > 0.0 else 2)
 
 
 @dataclass(frozen=True)
 class MpcSolution:
-    """One solve: from t0 (s), nodes every ``step``; X (N+1, nx) stages, A (N, 2) rates."""
+    """
+    One solve: from t0 (s), nodes every ``step``; X (N+1, nx) stages, A (N, 2) rates.
+
+    ``nq``: the vehicle's part of a stage (the command follows it).
+    """
 
     t0: float
     step: float
@@ -87,6 +106,7 @@ class MpcSolution:
     solve_time: float
     iterations: int
     cost: float
+    nq: int = 4
 
     @property
     def t_end(self) -> float:
@@ -98,12 +118,12 @@ class MpcSolution:
         j = int(math.floor((t - self.t0) / dt + 0.5)) + 1  # periods since t0, this one too
         per = max(1, int(round(self.step / dt)))
         k, i = divmod(j, per)
-        n = len(self.A)
+        n, c = len(self.A), slice(self.nq, self.nq + 2)
         if k >= n:
-            return self.X[n, 4:6].copy()
+            return self.X[n, c].copy()
         if j <= 0:
-            return self.X[0, 4:6].copy()
-        return self.X[k, 4:6] + self.A[k] * (dt * i) if i else self.X[k, 4:6].copy()
+            return self.X[0, c].copy()
+        return self.X[k, c] + self.A[k] * (dt * i) if i else self.X[k, c].copy()
 
     def shifted(self, t0: float) -> Tuple[np.ndarray, np.ndarray]:
         """Return this solution's stages and rates moved to start at t0 (s): a warm start."""
@@ -125,33 +145,33 @@ class MpcProblem:
         if settings.solver not in SOLVERS:
             raise ValueError(f'mpc solver {settings.solver!r}: one of {", ".join(SOLVERS)}')
         self.settings = s = settings
-        n, m, nx = s.intervals, s.holds, s.nx
-        self.n, self.m, self.nx = n, m, nx
+        n, m, nx, nq = s.intervals, s.holds, s.nx, s.nq
+        self.n, self.m, self.nx, self.nq = n, m, nx, nq
         h = s.dt
-        d = s.hitch_length
+        train = s.vehicle
         lag = s.drive_lag
+        cmd, act = slice(nq, nq + 2), slice(nq + 2, nq + 4)  # (the command, the wheels)
 
         x = ca.SX.sym('x', nx)
         a = ca.SX.sym('a', 2)
         zr = ca.SX.sym('zr', 2, m + 1)
 
         def f(st: Any, uc: Any) -> Any:
-            # st: [x, y, phi, theta] (+ [v_a, omega_a]); uc: the command held
-            v, w = (st[4], st[5]) if lag > 0.0 else (uc[0], uc[1])
-            c = v * ca.cos(st[2] - st[3])
-            rows = [c * ca.cos(st[3]), c * ca.sin(st[3]), w, v * ca.sin(st[2] - st[3]) / d]
+            # st: the vehicle [x, y, phi, theta ...] (+ [v_a, omega_a]); uc: the command held
+            u = (st[nq], st[nq + 1]) if lag > 0.0 else (uc[0], uc[1])
+            rows = symbolic(st, u, train)
             if lag > 0.0:
-                rows += [(uc[0] - st[4]) / lag, (uc[1] - st[5]) / lag]
-            return ca.vertcat(*rows)
+                rows = ca.vertcat(rows, (uc[0] - st[nq]) / lag, (uc[1] - st[nq + 1]) / lag)
+            return rows
 
         # the command is held for each control period dt and steps by a dt between them,
         # exactly the sequence the law sends (and that a rate limit lets through)
-        q = ca.vertcat(x[0:4], x[6:8]) if lag > 0.0 else x[0:4]
+        q = ca.vertcat(x[0:nq], x[act]) if lag > 0.0 else x[0:nq]
         e = q[0:2] - zr[:, 0]
         prev = ca.dot(e, e)
         cost = 0
         for j in range(m):
-            uc = x[4:6] + a * (h * (j + 1))
+            uc = x[cmd] + a * (h * (j + 1))
             k1 = f(q, uc)
             k2 = f(q + 0.5 * h * k1, uc)
             k3 = f(q + 0.5 * h * k2, uc)
@@ -161,8 +181,8 @@ class MpcProblem:
             cur = ca.dot(e, e)
             cost = cost + 0.5 * h * (prev + cur)
             prev = cur
-        st = ca.vertcat(q[0:4], x[4:6] + a * s.step, q[4:6]) if lag > 0.0 else ca.vertcat(
-            q, x[4:6] + a * s.step)
+        st = ca.vertcat(q[0:nq], x[cmd] + a * s.step, q[nq:nq + 2]) if lag > 0.0 else \
+            ca.vertcat(q, x[cmd] + a * s.step)
         cost = cost + s.rate_weight * s.step * ca.dot(a, a)
         step_fn = ca.Function('F', [x, a, zr], [st, cost])
 
@@ -170,16 +190,16 @@ class MpcProblem:
         # linearly (the far horizon only shapes the plan; it is solved again before it counts)
         H = s.step
         zr2 = ca.SX.sym('zr2', 2, 2)
-        q = ca.vertcat(x[0:4], x[6:8]) if lag > 0.0 else x[0:4]
-        k1 = f(q, x[4:6])
-        k2 = f(q + 0.5 * H * k1, x[4:6] + 0.5 * H * a)
-        k3 = f(q + 0.5 * H * k2, x[4:6] + 0.5 * H * a)
-        k4 = f(q + H * k3, x[4:6] + H * a)
+        q = ca.vertcat(x[0:nq], x[act]) if lag > 0.0 else x[0:nq]
+        k1 = f(q, x[cmd])
+        k2 = f(q + 0.5 * H * k1, x[cmd] + 0.5 * H * a)
+        k3 = f(q + 0.5 * H * k2, x[cmd] + 0.5 * H * a)
+        k4 = f(q + H * k3, x[cmd] + H * a)
         q = q + (H / 6.0) * (k1 + 2 * k2 + 2 * k3 + k4)
         e0, e1 = x[0:2] - zr2[:, 0], q[0:2] - zr2[:, 1]
         cost2 = 0.5 * H * (ca.dot(e0, e0) + ca.dot(e1, e1)) + s.rate_weight * H * ca.dot(a, a)
-        st2 = ca.vertcat(q[0:4], x[4:6] + a * H, q[4:6]) if lag > 0.0 else ca.vertcat(
-            q, x[4:6] + a * H)
+        st2 = ca.vertcat(q[0:nq], x[cmd] + a * H, q[nq:nq + 2]) if lag > 0.0 else ca.vertcat(
+            q, x[cmd] + a * H)
         coarse_fn = ca.Function('F2', [x, a, zr2], [st2, cost2])
         # where each interval's reference columns start: m + 1 for exact, 2 for coarse ones
         ne = min(n, max(1, int(s.exact_intervals)))
@@ -206,7 +226,8 @@ class MpcProblem:
                     nxt, c = coarse_fn(xs[k], As[k], p_zr[:, col[k]:col[k] + 2])
                 total = total + c
                 g.append(xs[k + 1] - nxt)
-            g.append(xs[0] - p_x0 if k == 0 else xs[k][2] - xs[k][3])
+            # (then every joint's angle, theta_{i-1} - theta_i)
+            g.append(xs[0] - p_x0 if k == 0 else xs[k][2:nq - 1] - xs[k][3:nq])
         e_end = xs[n][0:2] - p_zr[:, col[n]]
         total = total + s.terminal_weight * ca.dot(e_end, e_end)
         self._set_bounds(s)
@@ -254,7 +275,8 @@ class MpcProblem:
         """Variable and constraint bounds of settings ``s`` (the layout of ``__init__``)."""
         n, nx, big = self.n, self.nx, 1e3
         a_lim = [s.accel_limit or big, s.angular_accel_limit or big]
-        x_hi = [np.inf] * 4 + [s.v_max, s.omega_max] + [np.inf] * (nx - 6)
+        nq = s.nq
+        x_hi = [np.inf] * nq + [s.v_max, s.omega_max] + [np.inf] * (nx - nq - 2)
         lbw, ubw, lbg, ubg = [], [], [], []
         for k in range(n + 1):
             lbw += [-v for v in x_hi]
@@ -268,8 +290,8 @@ class MpcProblem:
                 lbg += [0.0] * nx
                 ubg += [0.0] * nx
             else:
-                lbg.append(-s.hitch_limit)
-                ubg.append(s.hitch_limit)
+                lbg += [-s.hitch_limit] * (nq - 3)
+                ubg += [s.hitch_limit] * (nq - 3)
         self._lbw, self._ubw = np.array(lbw, float), np.array(ubw, float)
         self._lbg, self._ubg = np.array(lbg, float), np.array(ubg, float)
 
@@ -328,4 +350,4 @@ class MpcProblem:
         X = np.array([wopt[k * st:k * st + nx] for k in range(n + 1)])
         A = np.array([wopt[k * st + nx:k * st + nx + 2] for k in range(n)])
         return MpcSolution(t0, self.settings.step, X, A, ok, str(stats.get('return_status', '')),
-                           elapsed, int(stats.get('iter_count', -1)), float(out['f']))
+                           elapsed, int(stats.get('iter_count', -1)), float(out['f']), self.nq)

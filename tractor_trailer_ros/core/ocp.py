@@ -20,6 +20,7 @@ import numpy as np
 
 from .model import rk4_step
 from .planner import Reference
+from .train import symbolic, Train
 
 
 class OcpSettings(Protocol):
@@ -33,7 +34,7 @@ class OcpSettings(Protocol):
 
 @dataclass(frozen=True)
 class OcpResult:
-    """Solution of the tracking OCP: node times t (N+1,), states X (N+1, 4), inputs U (N, 2)."""
+    """Solution of the tracking OCP: node times t (N+1,), states X (N+1, nq), inputs U (N, 2)."""
 
     t: np.ndarray
     X: np.ndarray
@@ -50,8 +51,8 @@ def solve_tracking_ocp(reference: Reference, q0: np.ndarray, cfg: OcpSettings,
                        plant_dt: float = 1e-3, guess_u: Optional[np.ndarray] = None,
                        guess_x: Optional[np.ndarray] = None, max_iter: int = 500,
                        max_cpu_time: float = 120.0, tol: float = 1e-10,
-                       beta_max: float = math.pi / 2, u0: Optional[np.ndarray] = None
-                       ) -> OcpResult:
+                       beta_max: float = math.pi / 2, u0: Optional[np.ndarray] = None,
+                       train: Optional[Train] = None) -> OcpResult:
     """
     Solve the tracking OCP from q0 at t0 (s) to t_end (default: the reference's end).
 
@@ -59,6 +60,9 @@ def solve_tracking_ocp(reference: Reference, q0: np.ndarray, cfg: OcpSettings,
     ``guess_u`` (N, 2) and/or ``guess_x`` (N+1, 4) initialise IPOPT. When ``cfg`` has a
     nonzero ``accel_limit`` / ``angular_accel_limit``, consecutive commands differ by at most
     limit * dt (the first from ``u0``, default rest): the drive-limited bound J*_acc.
+    ``train``: a tugger train (``core.train``; q0 then [x, y, phi, theta_1 ... theta_N], the
+    last axle tracked, every joint within ``beta_max``); default one on-axle trailer of
+    ``cfg.hitch_length``, model (1).
     """
     import casadi as ca
 
@@ -70,16 +74,15 @@ def solve_tracking_ocp(reference: Reference, q0: np.ndarray, cfg: OcpSettings,
     t_nodes = t0 + dt * np.arange(n + 1)
     sub_t = t0 + h * np.arange(n * m + 1)
     zr = np.array([reference.sample(float(t)).z for t in sub_t])  # (n*m+1, 2)
-    d = cfg.hitch_length
+    train = train or Train((cfg.hitch_length,))
+    nq = train.n + 3
 
-    x = ca.SX.sym('x', 4)
+    x = ca.SX.sym('x', nq)
     u = ca.SX.sym('u', 2)
     zref = ca.SX.sym('zref', 2, m + 1)
 
     def f(s: ca.SX) -> ca.SX:
-        c = u[0] * ca.cos(s[2] - s[3])
-        return ca.vertcat(c * ca.cos(s[3]), c * ca.sin(s[3]), u[1],
-                          u[0] * ca.sin(s[2] - s[3]) / d)
+        return symbolic(s, u, train)
 
     s = x
     cost = 0
@@ -99,7 +102,7 @@ def solve_tracking_ocp(reference: Reference, q0: np.ndarray, cfg: OcpSettings,
     stepn = step.map(n, 'serial')
 
     opti = ca.Opti()
-    X = opti.variable(4, n + 1)
+    X = opti.variable(nq, n + 1)
     U = opti.variable(2, n)
     zr_blocks = np.hstack([zr[k * m:(k + 1) * m + 1].T for k in range(n)])  # (2, n*(m+1))
     xn, cn = stepn(X[:, :n], U, zr_blocks)
@@ -107,7 +110,8 @@ def solve_tracking_ocp(reference: Reference, q0: np.ndarray, cfg: OcpSettings,
     opti.subject_to(X[:, 0] == np.asarray(q0, dtype=float))
     opti.subject_to(opti.bounded(-cfg.v_max, U[0, :], cfg.v_max))
     opti.subject_to(opti.bounded(-cfg.omega_max, U[1, :], cfg.omega_max))
-    opti.subject_to(opti.bounded(-beta_max, X[2, :] - X[3, :], beta_max))
+    for i in range(train.n):  # (every joint: beta_i = theta_{i-1} - theta_i)
+        opti.subject_to(opti.bounded(-beta_max, X[2 + i, :] - X[3 + i, :], beta_max))
     # the drive's rate limits on the command sequence (0 = none), from the command in force
     u_prev = np.zeros(2) if u0 is None else np.asarray(u0, dtype=float)
     for i, name in enumerate(('accel_limit', 'angular_accel_limit')):
@@ -137,7 +141,7 @@ def solve_tracking_ocp(reference: Reference, q0: np.ndarray, cfg: OcpSettings,
         get = opti.debug.value
         stats = opti.debug.stats()
     elapsed = time.perf_counter() - t_start
-    return OcpResult(t_nodes, np.array(get(X)).T.reshape(n + 1, 4),
+    return OcpResult(t_nodes, np.array(get(X)).T.reshape(n + 1, nq),
                      np.array(get(U)).T.reshape(n, 2), float(get(total)),
                      success, str(stats.get('return_status', '')), elapsed,
                      int(stats.get('iter_count', -1)))

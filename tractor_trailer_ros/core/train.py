@@ -23,7 +23,7 @@ Off-axle trains are not flat (Michalek): the MPC is the tool there.
 
 from dataclasses import dataclass
 import math
-from typing import Any, Dict, List, Sequence, Tuple
+from typing import Any, Dict, List, Optional, Sequence, Tuple
 
 import numpy as np
 
@@ -67,23 +67,45 @@ class Train:
         return not any(self.hitch_offsets)
 
 
-def chain(q: Sequence[float], u: Sequence[float], train: Train) -> Tuple[List[float], ...]:
-    """Return the headings, speeds and yaw rates of tractor and trailers (0 ... N) at q, u."""
-    headings = [float(q[2])] + [float(t) for t in q[3:]]
-    v, w = [float(u[0])], [float(u[1])]
+def chain(q: Sequence[Any], u: Sequence[Any], train: Train, cos: Any = math.cos,
+          sin: Any = math.sin) -> Tuple[List[Any], ...]:
+    """
+    Return the headings, speeds and yaw rates of tractor and trailers (0 ... N) at q, u.
+
+    On floats by default; ``cos``, ``sin`` of CasADi give its expressions (``symbolic``). The
+    offset terms are left out of on-axle joints, so that one on-axle trailer is model (1)'s
+    expression to the operation.
+    """
+    headings = [q[2]] + [q[i] for i in range(3, 3 + train.n)]
+    v, w = [u[0]], [u[1]]
     for i, (d, a) in enumerate(zip(train.hitch_lengths, train.hitch_offsets), start=1):
         b = headings[i - 1] - headings[i]
-        cb, sb = math.cos(b), math.sin(b)
-        w.append((v[-1] * sb - a * w[-1] * cb) / d)
-        v.append(v[-1] * cb + a * w[-2] * sb)
+        cb, sb = cos(b), sin(b)
+        if a:
+            w.append((v[-1] * sb - a * w[-1] * cb) / d)
+            v.append(v[-1] * cb + a * w[-2] * sb)
+        else:
+            w.append(v[-1] * sb / d)
+            v.append(v[-1] * cb)
     return headings, v, w
+
+
+def rates(q: Sequence[Any], u: Sequence[Any], train: Train, cos: Any = math.cos,
+          sin: Any = math.sin) -> List[Any]:
+    """Return dq/dt as a list (floats, or CasADi expressions with its ``cos``, ``sin``)."""
+    headings, v, w = chain(q, u, train, cos, sin)
+    return [v[-1] * cos(headings[-1]), v[-1] * sin(headings[-1]), w[0], *w[1:]]
 
 
 def dynamics(q: Sequence[float], u: Sequence[float], train: Train) -> np.ndarray:
     """Right-hand side dq/dt of the train (module docstring) for q (N + 3,) and u (2,)."""
-    headings, v, w = chain(q, u, train)
-    return np.array([v[-1] * math.cos(headings[-1]), v[-1] * math.sin(headings[-1]), w[0],
-                     *w[1:]])
+    return np.array(rates([float(c) for c in q], [float(c) for c in u], train))
+
+
+def symbolic(q: Any, u: Any, train: Train) -> Any:
+    """Return dq/dt as a CasADi column for symbolic q (N + 3) and u (2)."""
+    import casadi as ca
+    return ca.vertcat(*rates(q, u, train, ca.cos, ca.sin))
 
 
 def rk4_step(q: np.ndarray, u: Sequence[float], train: Train, dt: float) -> np.ndarray:
@@ -264,32 +286,45 @@ def start_state(q0: Sequence[float], train: Train) -> np.ndarray:
 
 
 def simulate_train(law: Any, train: Train, q0: Sequence[float], t_end: float,
-                   plant_dt: float = 1e-3) -> Dict[str, Any]:
+                   plant_dt: float = 1e-3, drive: Optional[Any] = None) -> Dict[str, Any]:
     """
     Run ``law`` (``step(t, q)``, e.g. ``TrainFlatTracker``) on the ideal train from q0.
 
     The paper's loop: the law sees the true state, its command is held for its period, RK4 at
-    ``plant_dt`` s. Returns arrays per control period: ``t`` (s), ``q`` (n, N + 3), ``v``,
-    ``omega``, ``ref_z`` (n, 2), ``error`` (m, the last axle from the reference) and
-    ``hitch`` (n, N, rad).
+    ``plant_dt`` s; ``drive`` (``core.drive.Drive``): the wheels' rate limits and lag, stepped
+    at ``plant_dt`` (default: each command realised at once). Returns arrays per control
+    period: ``t`` (s), ``q`` (n, N + 3), ``v``, ``omega`` (the commands), ``ref_z`` (n, 2),
+    ``error`` (m, the last axle from the reference), ``hitch`` (n, N, rad); and ``J`` (m^2 s),
+    the integral of error^2 by the trapezoid on the plant steps (as ``tracking_errors`` and the
+    bound of ``core.ocp``).
     """
     dt = law.config.dt
     sub = max(1, int(round(dt / plant_dt)))
+    h = dt / sub
     q = np.asarray(q0, dtype=float)
     rows: Dict[str, List[Any]] = {k: [] for k in ('t', 'q', 'v', 'omega', 'ref_z')}
     steps = int(round(t_end / dt))
+    sq = []  # error^2 at the plant steps
     for k in range(steps + 1):
         t = k * dt
         v = w = 0.0
         if k < steps:
             cmd = law.step(t, q)
             v, w = cmd.v, cmd.omega
-        for key, value in zip(rows, (t, q.copy(), v, w, law.reference.sample(t).z)):
+        z = law.reference.sample(t).z
+        for key, value in zip(rows, (t, q.copy(), v, w, z)):
             rows[key].append(value)
+        sq.append(float((q[0] - z[0]) ** 2 + (q[1] - z[1]) ** 2))
         if k < steps:
-            for _ in range(sub):
-                q = rk4_step(q, (v, w), train, dt / sub)
+            for j in range(sub):
+                u = (v, w) if drive is None else drive.advance(v, w, h)
+                q = rk4_step(q, u, train, h)
+                if j < sub - 1:
+                    zj = law.reference.sample(t + (j + 1) * h).z
+                    sq.append(float((q[0] - zj[0]) ** 2 + (q[1] - zj[1]) ** 2))
     out = {key: np.array(value) for key, value in rows.items()}
     out['error'] = np.hypot(*(out['q'][:, :2] - out['ref_z']).T)
     out['hitch'] = np.array([hitch_angles(qq) for qq in out['q']])
+    e2 = np.array(sq)
+    out['J'] = float(h * (e2.sum() - 0.5 * (e2[0] + e2[-1])))
     return out

@@ -110,6 +110,35 @@ def predicts(sol: Any, t: float, q: np.ndarray) -> bool:
             and hitch <= HANDBACK_ANGLE)
 
 
+def take_result(law: Any, res: Any) -> bool:
+    """
+    Count a solve's result into ``law`` (an mpc law); tell whether it is its new solution.
+
+    A failure (or exception) is counted and, unless the fallback already drives, said once.
+    """
+    if isinstance(res, Exception) or not res.success:
+        law.stats['failed'] += 1
+        if not law.using_fallback:
+            law.notes.append((True, 'mpc solve failed ('
+                              + (str(res) if isinstance(res, Exception) else res.status)
+                              + '): keeping the last good solution'))
+        return False
+    law.stats['solves'] += 1
+    law.solve_times.append(res.solve_time)
+    law.solution = res
+    return True
+
+
+def solve_diagnostics(law: Any) -> Dict[str, str]:
+    """Return an mpc law's counts (``mpc_<stat>``) and solve time p50 / p99 (ms)."""
+    out = {f'mpc_{k}': str(v) for k, v in law.stats.items()}
+    if law.solve_times:
+        ts = np.array(law.solve_times) * 1e3
+        out['mpc_solve_ms_p50'] = f'{np.percentile(ts, 50):.2f}'
+        out['mpc_solve_ms_p99'] = f'{np.percentile(ts, 99):.2f}'
+    return out
+
+
 class _Worker:
     """One solver thread: takes the newest job, leaves its result; stops with its law."""
 
@@ -249,16 +278,8 @@ class MpcController(Controller):
         return (t, np.array(x0), self.reference, self.solution)
 
     def _accept(self, res: Any) -> None:
-        if isinstance(res, Exception) or not res.success:
-            self.stats['failed'] += 1
-            if not self.using_fallback:
-                self.notes.append((True, 'mpc solve failed ('
-                                   + (str(res) if isinstance(res, Exception) else res.status)
-                                   + '): keeping the last good solution'))
+        if not take_result(self, res):
             return
-        self.stats['solves'] += 1
-        self.solve_times.append(res.solve_time)
-        self.solution = res
         if self.asynchronous and len(self.solve_times) >= SLOW_SOLVES:
             recent = sorted(list(self.solve_times)[-SLOW_SOLVES:])
             median, period = recent[SLOW_SOLVES // 2], self.config.mpc_period
@@ -369,11 +390,7 @@ class MpcController(Controller):
 
     def diagnostics(self) -> Dict[str, str]:
         """Key values for the node's diagnostics: solve counts and times, the fallback."""
-        out = {f'mpc_{k}': str(v) for k, v in self.stats.items()}
-        if self.solve_times:
-            ts = np.array(self.solve_times) * 1e3
-            out['mpc_solve_ms_p50'] = f'{np.percentile(ts, 50):.2f}'
-            out['mpc_solve_ms_p99'] = f'{np.percentile(ts, 99):.2f}'
+        out = solve_diagnostics(self)
         out['mpc_fallback'] = 'flat' if self.using_fallback else 'none'
         out['mpc_too_slow'] = str(self.slow).lower()
         return out

@@ -140,8 +140,12 @@ class TrainFlatTracker:
         self._omega: Optional[float] = None  # the law's last omega (rad/s), before the hold
         self._omega_sent = 0.0  # the omega in force (rad/s), for the hitch guard
 
-    def reset(self, t: float, q: Sequence[float]) -> None:
-        """Start (v_N, ...) from the reference's speed and its derivatives at t (s)."""
+    def reset(self, t: float, q: Sequence[float], omega_now: float = 0.0) -> None:
+        """
+        Start (v_N, ...) from the reference's speed and its derivatives at t (s).
+
+        ``omega_now``: the omega in force (rad/s), where the hitch guard's braking starts.
+        """
         n = self.train.n
         r = self.reference.derivatives(t, n + 2)
         sign = -1.0 if self.reference.reverse else 1.0
@@ -153,6 +157,7 @@ class TrainFlatTracker:
             speed = Jet.of_derivatives(r[1:] @ np.array([math.cos(h), math.sin(h)]))
         self.xi = _derivatives(speed)[:n + 1]
         self._omega = None
+        self._omega_sent = float(omega_now)
 
     def step(self, t: float, q: Sequence[float]) -> Command:
         """Command (v, omega) for the measured train q at t (s); advance xi by dt."""

@@ -1,0 +1,116 @@
+"""The receding-horizon law of a tugger train (issue #26): its problem, its bound ratio, faults."""
+
+import math
+
+import numpy as np
+import pytest
+
+from tractor_trailer_ros.core import model
+from tractor_trailer_ros.core.controllers import ControllerConfig
+from tractor_trailer_ros.core.controllers.mpc import MAX_AGE_PERIODS, settings_of
+from tractor_trailer_ros.core.controllers.train_mpc import train_settings, TrainMpcTracker
+from tractor_trailer_ros.core.drive import Drive
+from tractor_trailer_ros.core.mpc_problem import MpcProblem
+from tractor_trailer_ros.core.ocp import solve_tracking_ocp
+from tractor_trailer_ros.core.scenarios import make_scenario
+from tractor_trailer_ros.core.train import rk4_step, simulate_train, start_state, Train
+
+LIMITS = {'accel_limit': 1.0, 'angular_accel_limit': 2.0}
+#: The vehicles of issue #26's table: two on-axle carts, one off-axle hitch.
+VEHICLES = {'two-carts': Train((0.5, 0.5)), 'off-axle': Train((0.5,), (0.2,))}
+
+
+@pytest.mark.parametrize('name', sorted(VEHICLES))
+def test_the_solution_is_the_command_sequence_it_sends_for_any_train(name):
+    """Replayed with the train's RK4 per period, the held commands reach the solved nodes."""
+    train = VEHICLES[name]
+    sc = make_scenario('paper', 0.5)
+    cfg = ControllerConfig(controller='mpc', **LIMITS)
+    s = train_settings(cfg, train)
+    problem = MpcProblem(s)
+    zr = np.array([sc.reference.sample(float(t)).z for t in problem.reference_times(0.0)])
+    q = start_state(sc.q0, train)
+    sol = problem.solve(0.0, np.concatenate([q, [0.0, 0.0]]), zr)
+    assert sol.success, sol.status
+    assert sol.X.shape == (s.intervals + 1, train.n + 5) and sol.nq == train.n + 3
+    u_prev = np.zeros(2)
+    for j in range(s.exact_intervals * s.holds):
+        u = sol.command(j * cfg.dt, cfg.dt)
+        assert abs(u[0] - u_prev[0]) <= cfg.accel_limit * cfg.dt + 1e-9
+        assert abs(u[1] - u_prev[1]) <= cfg.angular_accel_limit * cfg.dt + 1e-9
+        q = rk4_step(q, u, train, cfg.dt)
+        u_prev = u
+        if (j + 1) % s.holds == 0:
+            k = (j + 1) // s.holds
+            np.testing.assert_allclose(q, sol.X[k, :train.n + 3], atol=1e-9)
+    headings = sol.X[1:, 2:train.n + 3]
+    assert np.all(np.abs(headings[:, :-1] - headings[:, 1:]) <= s.hitch_limit + 1e-6)
+
+
+def test_one_on_axle_trailer_as_a_train_is_the_problem_of_model_1():
+    """The same solve, to 1e-9, from the train description and from hitch_length alone."""
+    sc = make_scenario('paper', 0.5)
+    cfg = ControllerConfig(controller='mpc', hitch_length=0.5, **LIMITS)
+    plain, train = MpcProblem(settings_of(cfg)), MpcProblem(train_settings(cfg, Train((0.5,))))
+    zr = np.array([sc.reference.sample(float(t)).z for t in plain.reference_times(0.0)])
+    a, b = (p.solve(0.0, np.zeros(6), zr) for p in (plain, train))
+    np.testing.assert_allclose(a.X, b.X, atol=1e-9)
+    q, u = np.array([1.0, 2.0, 0.3, -0.2]), np.array([0.7, -0.4])
+    np.testing.assert_allclose(rk4_step(q, u, Train((0.5,)), 0.01),
+                               model.rk4_step(q, u, 0.5, 0.01), atol=1e-15)
+
+
+@pytest.mark.parametrize('name', sorted(VEHICLES))
+def test_on_the_paper_scenario_it_comes_within_1_10_of_the_drive_limited_bound(name):
+    """J <= 1.10 J*_acc, the bound solved here for the same train (every |beta_i| <= 85 deg)."""
+    train = VEHICLES[name]
+    sc = make_scenario('paper', 0.5)
+    cfg = ControllerConfig(controller='mpc', hitch_length=0.5, **LIMITS)
+    q0 = start_state(sc.q0, train)
+    j_acc = solve_tracking_ocp(sc.reference, q0, cfg, beta_max=cfg.hitch_limit, train=train).J
+    law = TrainMpcTracker(cfg, train, sc.reference)
+    law.reset(0.0, q0)
+    r = simulate_train(law, train, q0, sc.reference.duration, drive=Drive(**LIMITS))
+    law.close()
+    assert r['J'] <= 1.10 * j_acc, (r['J'], j_acc)
+    assert law.stats['failed'] == 0 and law.stats['fallback_steps'] == 0
+    assert np.abs(r['hitch']).max() <= cfg.hitch_limit
+    assert r['error'][-1] < 0.01  # (the goal)
+
+
+@pytest.mark.parametrize('name', sorted(VEHICLES))
+def test_when_the_solves_fail_an_on_axle_train_falls_back_and_an_off_axle_one_brakes(name):
+    """After MAX_AGE_PERIODS failed mpc periods: flat drives an on-axle train, off-axle stops."""
+    train = VEHICLES[name]
+    sc = make_scenario('paper', 0.5)
+    cfg = ControllerConfig(controller='mpc', hitch_length=0.5, **LIMITS)
+    law = TrainMpcTracker(cfg, train, sc.reference)
+    q0 = start_state(sc.q0, train)
+    law.reset(0.0, q0)
+    solve = law.problem.solve
+
+    def failing(t0, *args, **kw):
+        sol = solve(t0, *args, **kw)
+        return sol if t0 < 3.0 else type(sol)(**{**sol.__dict__, 'success': False})
+
+    law.problem.solve = failing
+    try:
+        r = simulate_train(law, train, q0, sc.reference.duration, drive=Drive(**LIMITS))
+    finally:
+        law.problem.solve = solve
+        law.close()
+    notes = [line for _, line in law.take_notes()]
+    assert law.stats['failed'] > 0 and law.stats['fallback_steps'] > 0
+    lost = 3.0 + MAX_AGE_PERIODS * cfg.mpc_period
+    after = r['t'] > lost + 0.05
+    assert np.abs(r['hitch']).max() <= cfg.hitch_limit
+    if train.on_axle:
+        assert any('the flat tracker drives' in n for n in notes), notes
+        assert r['error'][-1] < 0.01 and np.abs(r['v'][after]).max() > 0.5  # (to the goal)
+    else:
+        assert any('braking' in n for n in notes), notes
+        speeds = np.abs(r['v'][after])
+        assert speeds[-1] == 0.0 and np.all(np.diff(speeds) <= 1e-12)  # (to rest, no restart)
+        stop = r['t'][after][np.argmax(speeds == 0.0)]
+        assert stop - lost <= 3.0 / LIMITS['accel_limit'] + 0.1  # (at the drive's limit)
+    assert all(math.isfinite(v) for v in r['v'])
