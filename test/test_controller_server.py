@@ -335,9 +335,17 @@ def test_deactivate_mid_goal_aborts_with_one_zero_and_breaks_the_bond(nav):
     assert nav.transition(Transition.TRANSITION_DEACTIVATE)
     res = nav.wait(result)
     assert time.monotonic() - t <= 0.5 and res.status == 6
+
+    def after():  # (the commands stamped after the request, as they arrive in order)
+        return [c[1:] for c in nav.cmds if c[0] > sent]
+
+    # the zero of the deactivation (on a loaded machine it may arrive behind older commands),
+    # then 0.5 s more: nothing after it. A period the loop began before the request reached
+    # the server may still have sent its command after ``sent``: never after the zero.
+    assert nav.spin_until(lambda: (0.0, 0.0) in after(), 10), nav.cmds[-3:]
     nav.spin_until(lambda: False, 0.5)
-    after = [c for c in nav.cmds if c[0] > sent]
-    assert [c[1:] for c in after] == [(0.0, 0.0)]  # one zero, then silence
+    cmds = after()
+    assert cmds[-1] == (0.0, 0.0) and (0.0, 0.0) not in cmds[:-1], cmds
     assert not nav.send(nav.path(2.0)).accepted
     assert nav.spin_until(lambda: broken, 10)
     nav.bond = None
