@@ -123,6 +123,9 @@ def main() -> None:
     ap.add_argument('--ros-only', action='store_true', help='only the runs over ROS')
     ap.add_argument('--trains', action='store_true', help='the tugger trains too')
     ap.add_argument('--trains-only', action='store_true', help='only the tugger trains')
+    ap.add_argument('--jit', action='store_true',
+                    help='the trains with mpc_jit (compiled; the first build of each vehicle '
+                    'takes about a minute, then cached)')
     args = ap.parse_args()
     rows: List[Dict] = []
     b: Dict = {}
@@ -131,19 +134,20 @@ def main() -> None:
     ros = []
     if args.ros and not args.trains_only:
         ros = ros_table(args.ros)
-    train_rows = train_table() if args.trains or args.trains_only else []
+    train_rows = train_table(args.jit) if args.trains or args.trains_only else []
     if args.json:
         with open(args.json, 'w') as f:
             json.dump({'bounds': b, 'rows': rows, 'ros': ros, 'trains': train_rows}, f,
                       indent=1)
 
 
-def train_table() -> List[Dict]:
+def train_table(jit: bool = False) -> List[Dict]:
     """Print and return the train law's solve times (ms) and J on the paper scenario."""
     from tractor_trailer_ros.core.controllers.train_mpc import TrainMpcTracker
     from tractor_trailer_ros.core.drive import Drive
     from tractor_trailer_ros.core.train import simulate_train, start_state, Train
     print()
+    print(f'mpc_jit: {str(jit).lower()}')
     print('| tugger train (d_i / a_i, m) | drive limits | solves | failed | solve p50 (ms) | '
           'solve p99 (ms) | solve max (ms) | p99 / 25 ms | p99 / one trailer p99 | J (m^2 s) |')
     print('|---|---|---:|---:|---:|---:|---:|---:|---:|---:|')
@@ -153,7 +157,7 @@ def train_table() -> List[Dict]:
     for train in (Train((0.5,)), Train((0.5, 0.5)), Train((0.5,), (0.2,))):
         for limits in (True, False):
             kw = LIMITS if limits else {}
-            cfg = ControllerConfig(controller='mpc', hitch_length=0.5, **kw)
+            cfg = ControllerConfig(controller='mpc', hitch_length=0.5, mpc_jit=jit, **kw)
             law = TrainMpcTracker(cfg, train, sc.reference)
             q0 = start_state(sc.q0, train)
             law.reset(0.0, q0)
@@ -164,7 +168,7 @@ def train_table() -> List[Dict]:
             st = np.array(law.solve_times) * 1e3
             label = (', '.join(f'{d:g}' for d in train.hitch_lengths) + ' / '
                      + ', '.join(f'{a:g}' for a in train.hitch_offsets))
-            row = {'vehicle': label, 'limits': limits, 'J': r['J'], **law.stats,
+            row = {'vehicle': label, 'limits': limits, 'jit': jit, 'J': r['J'], **law.stats,
                    'solve_p50': float(np.percentile(st, 50)),
                    'solve_p99': float(np.percentile(st, 99)), 'solve_max': float(st.max())}
             out.append(row)

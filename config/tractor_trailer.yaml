@@ -48,6 +48,7 @@
     mpc_period: 0.05              # * 'mpc': re-solved this often (s)
     mpc_step: 0.05                # 'mpc': interval of its decisions (s, whole control periods)
     mpc_solver: fatrop            # 'mpc': fatrop | ipopt | sqp-qrqp | rti-qrqp (bench/mpc.py)
+    mpc_jit: false                # 'mpc': compile it with gcc (once, ~1 min; cached): ~3x faster
     base_frame_id: base_link      # the tractor's frame: TwistStamped commands, TF poses
     pose_source: odometry         # odometry | tf (a robot that publishes only /tf)
     trigger: timer                # timer (control_rate) | odometry (a command per fresh odometry set)

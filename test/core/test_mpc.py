@@ -1,6 +1,8 @@
 """The receding-horizon law: its model, its bound ratio, exactness, fallback and asynchrony."""
 
+import dataclasses
 import math
+import shutil
 import threading
 
 import numpy as np
@@ -10,7 +12,7 @@ from tractor_trailer_ros.core.controllers import ControllerConfig, make_controll
 from tractor_trailer_ros.core.controllers.mpc import MAX_AGE_PERIODS, settings_of
 from tractor_trailer_ros.core.metrics import tracking_errors
 from tractor_trailer_ros.core.model import rk4_step
-from tractor_trailer_ros.core.mpc_problem import MpcProblem
+from tractor_trailer_ros.core.mpc_problem import cache_dir, MpcProblem
 from tractor_trailer_ros.core.ocp import solve_tracking_ocp
 from tractor_trailer_ros.core.plant import PlantConfig
 from tractor_trailer_ros.core.scenarios import make_scenario
@@ -297,3 +299,25 @@ def test_solves_too_slow_for_mpc_period_leave_flat_driving_until_they_recover():
     for _ in range(5):
         sync._accept(dataclasses.replace(sync.solution, solve_time=1.0))
     assert not sync.slow  # (lock-step or the core: wall time is not the plan's)
+
+
+@pytest.mark.skipif(shutil.which('gcc') is None, reason='mpc_jit compiles with gcc')
+def test_a_compiled_problem_is_cached_and_solves_as_the_interpreted_one(tmp_path, monkeypatch):
+    """mpc_jit: the first build compiles and caches; the second loads it; the same solution."""
+    monkeypatch.setenv('XDG_CACHE_HOME', str(tmp_path))
+    monkeypatch.chdir(tmp_path)  # (nothing of the build is left in the working directory)
+    sc = make_scenario('paper', 0.5)
+    cfg = ControllerConfig(controller='mpc', mpc_horizon=0.2, **LIMITS)
+    plain = MpcProblem(settings_of(cfg))
+    compiled = MpcProblem(settings_of(dataclasses.replace(cfg, mpc_jit=True)))
+    files = list(cache_dir().glob('*.casadi'))
+    assert len(files) == 1 and cache_dir().is_relative_to(tmp_path)
+    assert [p.name for p in tmp_path.iterdir()] == [cache_dir().relative_to(tmp_path).parts[0]]
+    stamp = files[0].stat().st_mtime_ns
+    again = MpcProblem(settings_of(dataclasses.replace(cfg, mpc_jit=True)))
+    assert files[0].stat().st_mtime_ns == stamp  # (loaded, not built again)
+    zr = np.array([sc.reference.sample(float(t)).z for t in plain.reference_times(0.0)])
+    a, b, c = (p.solve(0.0, np.zeros(6), zr) for p in (plain, compiled, again))
+    assert a.success and b.success and c.success
+    np.testing.assert_allclose(b.X, a.X, atol=1e-9)
+    np.testing.assert_allclose(c.X, a.X, atol=1e-9)

@@ -20,9 +20,14 @@ sub-steps. Pure CasADi; imported lazily (only ``controller: mpc`` and the benchm
 
 import dataclasses
 from dataclasses import dataclass
+import hashlib
 import math
+import os
+from pathlib import Path
+import shutil
+import tempfile
 import time
-from typing import Any, Dict, Optional, Sequence, Tuple
+from typing import Any, Callable, Dict, Optional, Sequence, Tuple
 
 import numpy as np
 
@@ -45,6 +50,7 @@ class MpcSettings:
     command rates beside the position error (m^2 s); ``terminal_weight`` (s): the weight of
     the final position error. The limits as ``ControllerConfig``'s (0 = no rate limit).
     ``train``: a tugger train (its last axle tracked); None = one trailer of ``hitch_length``.
+    ``jit``: the solver's functions compiled to C (``compiled_solver``).
     """
 
     hitch_length: float
@@ -62,6 +68,7 @@ class MpcSettings:
     terminal_weight: float = 0.0
     solver: str = default('mpc_solver', CONTROLLER)
     train: Optional[Train] = None
+    jit: bool = False
 
     @property
     def vehicle(self) -> Train:
@@ -134,6 +141,52 @@ class MpcSolution:
                        for i in range(self.X.shape[1])]).T
         ia = np.clip(np.floor(idx[:-1]).astype(int), 0, n - 1)
         return xs, self.A[ia]
+
+
+def cache_dir() -> Path:
+    """Return where compiled problems are kept: $XDG_CACHE_HOME/tractor_trailer_ros/mpc."""
+    base = os.environ.get('XDG_CACHE_HOME') or os.path.join(os.path.expanduser('~'), '.cache')
+    return Path(base) / 'tractor_trailer_ros' / 'mpc'
+
+
+def compiled_solver(settings: MpcSettings, build: Callable[[Dict[str, Any]], Any]) -> Any:
+    """
+    Return the solver of ``settings`` compiled to C: loaded from the cache, or built and cached.
+
+    ``build(options)`` makes the solver with CasADi's JIT options added (gcc -O1, the binary
+    embedded in the solver's serialisation). The cache file is named by the settings and the
+    CasADi version; written to a temporary file and renamed, so that a crash or a second
+    process never leaves half a file under the name. RuntimeError if gcc is missing.
+    """
+    import casadi as ca
+
+    # (the limits are the NLP's bounds, not its code: one build serves every value of them)
+    code = dataclasses.replace(settings, **dict.fromkeys(MpcProblem.LIMITS, 0.0))
+    key = hashlib.sha256(repr((code, ca.__version__)).encode()).hexdigest()[:20]
+    path = cache_dir() / f'{settings.solver}-{key}.casadi'
+    if path.is_file():
+        try:
+            return ca.Function.load(str(path))
+        except RuntimeError:  # (unreadable: built again below)
+            pass
+    if shutil.which('gcc') is None:
+        raise RuntimeError('mpc_jit needs gcc on the PATH (apt install gcc)')
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with tempfile.TemporaryDirectory(dir=path.parent) as tmp:
+        # CasADi writes its C sources and objects into the working directory: the build runs
+        # in the temporary one (a node builds at start, before it spins; nothing else here
+        # resolves relative paths meanwhile)
+        cwd = os.getcwd()
+        os.chdir(tmp)
+        try:
+            solver = build({'jit': True, 'compiler': 'shell', 'jit_serialize': 'embed',
+                            'jit_cleanup': False,
+                            'jit_options': {'flags': ['-O1'], 'verbose': False}})
+            solver.save(path.name)
+        finally:
+            os.chdir(cwd)
+        os.replace(Path(tmp) / path.name, path)
+    return solver
 
 
 class MpcProblem:
@@ -236,7 +289,11 @@ class MpcProblem:
         extra = dict(options or {})
         if s.solver == 'fatrop':
             extra.setdefault('equality', [bool(v) for v in self._lbg == self._ubg])
-        self.solver = self._make(ca, nlp, s.solver, extra)
+        if s.jit:
+            self.solver = compiled_solver(s, lambda opts: self._make(ca, nlp, s.solver,
+                                                                     dict(extra, **opts)))
+        else:
+            self.solver = self._make(ca, nlp, s.solver, extra)
         self._stride = nx + 2
         self._lam_g: Optional[np.ndarray] = None
         self._lam_x: Optional[np.ndarray] = None

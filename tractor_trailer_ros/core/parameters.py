@@ -159,6 +159,9 @@ SCHEMA: Tuple[Param, ...] = (
     Param('mpc_solver', 'fatrop', '', "controller 'mpc': the NLP solver (bench/mpc.py measures "
           "them): 'fatrop', 'ipopt', 'sqp-qrqp' or 'rti-qrqp' (one SQP iteration)", _C,
           choices=('fatrop', 'ipopt', 'sqp-qrqp', 'rti-qrqp')),
+    Param('mpc_jit', False, '', "controller 'mpc': compile the problem to C with gcc (about 3 "
+          'times faster solves); built once per vehicle, drive and horizon (about a minute, at '
+          'start) and cached in $XDG_CACHE_HOME/tractor_trailer_ros (default ~/.cache)', _C),
     # -- the controller node -----------------------------------------------------------------
     Param('filter_time_constant', 0.0, 's', 'time constant of the odometry filter (a '
           'model-based observer; 0 = use each measurement as it is)', _C, (0.0, 10.0),

@@ -92,6 +92,9 @@ class ControlLoop:
             fit_plan=p['fit_plan'], late_start_tolerance=p['late_start_tolerance'],
             factory=functools.partial(make_controller, background=p['plan_in_background']),
             labels=labels)
+        if self.config.controller == 'mpc' and self.config.mpc_jit:
+            log.info('mpc_jit: loading the compiled problem, or compiling it (the first build '
+                     'of a vehicle and horizon takes about a minute; then cached)')
         try:
             line = warm_up(self.config)  # (mpc: its problem now, not when the first plan comes)
             if line:

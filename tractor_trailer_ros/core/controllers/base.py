@@ -39,8 +39,8 @@ class ControllerConfig:
     sequence respects the limits, and its internal states follow what the drive can do.
     ``low_speed_fade``: below v_eps the steering feedback fades out with the speed instead of
     keeping its regularised gain (a tractor at rest does not turn on the spot).
-    ``mpc_*``: the receding-horizon law's horizon, re-solve period, decision interval (s) and
-    solver (``controllers.mpc``).
+    ``mpc_*``: the receding-horizon law's horizon, re-solve period, decision interval (s),
+    solver and whether it is compiled (``controllers.mpc``).
     ``initial_speed``: the law's initial v (m/s; None: the reference's).
     """
 
@@ -61,6 +61,7 @@ class ControllerConfig:
     mpc_period: float = _d('mpc_period')
     mpc_step: float = _d('mpc_step')
     mpc_solver: str = _d('mpc_solver')
+    mpc_jit: bool = _d('mpc_jit')
     initial_speed: Optional[float] = None
 
     def __post_init__(self) -> None:

@@ -58,7 +58,7 @@ def settings_of(config: ControllerConfig) -> Any:
                        config.hitch_limit - NODE_MARGIN,
                        config.accel_limit, config.angular_accel_limit, config.drive_lag,
                        horizon=config.mpc_horizon, step=step, dt=config.dt,
-                       solver=config.mpc_solver)
+                       solver=config.mpc_solver, jit=config.mpc_jit)
 
 
 class _Pool:
