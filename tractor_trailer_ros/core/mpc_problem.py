@@ -181,7 +181,8 @@ def compiled_solver(settings: MpcSettings, build: Callable[[Dict[str, Any]], Any
         try:
             solver = build({'jit': True, 'compiler': 'shell', 'jit_serialize': 'embed',
                             'jit_cleanup': False,
-                            'jit_options': {'flags': ['-O1'], 'verbose': False}})
+                            'jit_options': {'flags': ['-O1'], 'verbose': False,
+                                            'cleanup': False}})
             solver.save(path.name)
         finally:
             os.chdir(cwd)
