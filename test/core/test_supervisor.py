@@ -347,3 +347,27 @@ def test_a_plan_whose_inputs_come_after_its_start_starts_when_they_come():
     d = sup.decide(2.4, 2.4, np.zeros(4))
     assert sup.take_shift() == pytest.approx(2.4) and d.active
     assert any('inputs came 2.40 s after' in line for _, line in sup.take_events())
+
+
+def test_a_step_that_comes_late_first_steps_the_law_through_the_periods_it_missed():
+    """Stepped every third period (a loaded machine), the law brakes as if stepped every one."""
+    def run(every):
+        cfg = ControllerConfig(controller='flat', hitch_length=D, accel_limit=1.0,
+                               angular_accel_limit=2.0)
+        sup = Supervisor(cfg, SafetyLimits(TIMEOUT, math.radians(88.0)), INPUTS)
+        sup.set_plan(REF)
+        out = {}
+        for k in range(0, int(REF.duration / PERIOD), every):
+            t = k * PERIOD
+            _feed(sup, t)
+            d = sup.decide(t, t, _state(t))
+            out[k] = d.command.v
+        return out
+
+    each, late = run(1), run(3)
+    common = sorted(set(each) & set(late))
+    # (the missed periods see the newer measurement, the vehicle a little ahead of where the
+    # law expected it then: its feedback holds v back, by under 2.5 % of the top speed, 2.4
+    # m/s; not caught up, the law lags two thirds of the time: 1.09 m/s off)
+    worst = max(abs(late[k] - each[k]) for k in common)
+    assert worst < 0.025 * max(abs(v) for v in each.values()), worst
