@@ -27,6 +27,7 @@ from typing import Any, Callable, Dict, Optional, Tuple
 import numpy as np
 
 from .controllers import Command, Controller, ControllerConfig
+from .controllers.base import step_caught_up
 from .drive import DEFAULT_ACCEL, rate_limit
 from .parameters import CONTROLLER, default
 from .planner import CubicSCurve, Reference
@@ -189,7 +190,8 @@ class GoalApproach:
                 self.phase = FAILED
                 return None, self.phase
             seg_t = 0.0
-        cmd = self.segment.step(seg_t, q, self.segment.reference.sample(seg_t))
+        last = None if self.t_last is None else self.t_last - self.segment_start
+        cmd = step_caught_up(self.segment, last, seg_t, q)  # (a late step: periods missed)
         self.u_now = (cmd.v, cmd.omega)
         self.t_last = t
         return cmd, self.phase

@@ -47,6 +47,7 @@ from typing import Any, Callable, Dict, List, Optional, Sequence, Tuple, Union
 import numpy as np
 
 from .controllers import Command, Controller, ControllerConfig, make_controller
+from .controllers.base import step_caught_up
 from .drive import DEFAULT_ACCEL
 from .goal import FAILED, GoalApproach, GoalConfig, REACHED
 from .model import hitch_angle
@@ -59,10 +60,6 @@ from .timescale import fit_rate, TimeScaled
 #: Straightening a hitch (rule 7): the law resumes below this |beta| (rad), turning at this gain
 #: (1/s, omega = -gain beta, within omega_max).
 RESUME_HITCH = math.radians(30.0)
-#: A step that comes this many control periods late or less first steps the law through the
-#: periods it missed (its states, and the drive's rate limits, advance with the time that
-#: passed); a longer gap is not caught up (its inputs are as old: input_timeout decides).
-CATCH_UP = 10
 STRAIGHTEN_GAIN = 2.0
 
 
@@ -517,24 +514,9 @@ class Supervisor:
         return Decision(cmd.v, cmd.omega, self.status, cmd)
 
     def _law_step(self, tl: float, q: np.ndarray) -> Command:
-        """
-        Step the law at its time tl (s); first through the periods it missed, if any.
-
-        A late step (a loaded machine: the node's timer fired k periods late) would advance
-        the law's states by one period while k passed, and let the drive's rate limits change
-        the command by one period's worth: braking for the end of a plan at a fraction of
-        ``accel_limit`` overran the goal (0.1-0.6 m under two busy loops). The missed periods
-        (at most ``CATCH_UP``) are stepped with the same measurement, their commands dropped.
-        """
-        law, dt = self.controller, self.config.dt
+        """Step the law at its time tl (s), through the periods it missed (``step_caught_up``)."""
         last, self.law_time = self.law_time, tl
-        if last is not None and 1.5 * dt < tl - last <= (CATCH_UP + 1.5) * dt:
-            for k in range(int(round((tl - last) / dt)) - 1, 0, -1):
-                tk = tl - k * dt
-                missed = law.step(tk, q, law.reference.sample(tk))
-                if missed.invalid or missed.finished:
-                    break
-        return law.step(tl, q, law.reference.sample(tl))
+        return step_caught_up(self.controller, last, tl, q)
 
     def _straighten(self, beta: float) -> Optional[Decision]:
         """

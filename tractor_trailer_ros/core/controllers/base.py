@@ -222,6 +222,33 @@ def reference_heading_rates(sample: FlatSample) -> Tuple[float, float]:
     return theta_dot, theta_ddot
 
 
+#: A step that comes this many control periods late or less first steps the law through the
+#: periods it missed (its states, and the drive's rate limits, advance with the time that
+#: passed); a longer gap is not caught up (its inputs are as old: input_timeout decides).
+CATCH_UP = 10
+
+
+def step_caught_up(law: 'Controller', last: Optional[float], t: float,
+                   q: np.ndarray) -> Command:
+    """
+    Step ``law`` at its time t (s), first through the periods it missed since ``last`` (s).
+
+    A late step (a loaded machine: the node's timer fired k periods late) would advance the
+    law's states by one period while k passed, and let the drive's rate limits change the
+    command by one period's worth: braking for the end of a plan at a fraction of
+    ``accel_limit`` overran the goal (0.1-0.6 m under two busy loops). The missed periods (at
+    most ``CATCH_UP``) are stepped with the same measurement q, their commands dropped.
+    """
+    dt = law.config.dt
+    if last is not None and 1.5 * dt < t - last <= (CATCH_UP + 1.5) * dt:
+        for k in range(int(round((t - last) / dt)) - 1, 0, -1):
+            tk = t - k * dt
+            missed = law.step(tk, q, law.reference.sample(tk))
+            if missed.invalid or missed.finished:
+                break
+    return law.step(t, q, law.reference.sample(t))
+
+
 class Controller:
     """Common interface and lifecycle of the tracking laws (module docstring)."""
 
