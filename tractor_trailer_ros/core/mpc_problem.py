@@ -13,9 +13,8 @@ v_a' = (v_c - v_a) / tau, and model (1) runs on (v_a, omega_a).
 Cost: integral |p_K - p_r|^2 dt over the horizon (trapezoid on the RK4 sub-steps), a small
 penalty on the rates, and a terminal term on the position error. Constraints: |v_c| <= v_max,
 |omega_c| <= omega_max, |phi - theta| (every joint of a train) <= hitch_limit at every node
-after the first. The
-parameters of one solve are the initial stage state and the reference positions at the
-sub-steps. Pure CasADi; imported lazily (only ``controller: mpc`` and the benchmarks need it).
+after the first. The parameters of one solve are the initial stage state and the reference
+positions at the sub-steps. Pure CasADi; imported lazily (only ``controller: mpc`` and the benchmarks need it).
 """
 
 import dataclasses

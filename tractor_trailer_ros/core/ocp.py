@@ -57,7 +57,7 @@ def solve_tracking_ocp(reference: Reference, q0: np.ndarray, cfg: OcpSettings,
     Solve the tracking OCP from q0 at t0 (s) to t_end (default: the reference's end).
 
     Control intervals of cfg.dt, each integrated with ``round(cfg.dt / plant_dt)`` RK4 steps.
-    ``guess_u`` (N, 2) and/or ``guess_x`` (N+1, 4) initialise IPOPT. When ``cfg`` has a
+    ``guess_u`` (N, 2) and/or ``guess_x`` (N+1, nq) initialise IPOPT. When ``cfg`` has a
     nonzero ``accel_limit`` / ``angular_accel_limit``, consecutive commands differ by at most
     limit * dt (the first from ``u0``, default rest): the drive-limited bound J*_acc.
     ``train``: a tugger train (``core.train``; q0 then [x, y, phi, theta_1 ... theta_N], the
