@@ -14,7 +14,8 @@ Cost: integral |p_K - p_r|^2 dt over the horizon (trapezoid on the RK4 sub-steps
 penalty on the rates, and a terminal term on the position error. Constraints: |v_c| <= v_max,
 |omega_c| <= omega_max, |phi - theta| (every joint of a train) <= hitch_limit at every node
 after the first. The parameters of one solve are the initial stage state and the reference
-positions at the sub-steps. Pure CasADi; imported lazily (only ``controller: mpc`` and the benchmarks need it).
+positions at the sub-steps. Pure CasADi; imported lazily (only ``controller: mpc`` and the
+benchmarks need it).
 """
 
 import dataclasses
