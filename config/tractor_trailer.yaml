@@ -9,6 +9,8 @@
 /**:
   ros__parameters:
     hitch_length: 0.5             # * d = |PK| (m), on-axle hitch; controller, plant, trajectory
+    hitch_lengths: []             # a tugger train: d_1 ... d_N (m), e.g. [0.5, 0.5] (tugger.yaml)
+    hitch_offsets: []             # each hitch a_i (m) behind the previous axle ([] = on-axle)
     frame_id: odom                # fixed frame of odometry and plan (REP-105)
     cmd_stamped: false            # cmd_vel as TwistStamped (diff_drive_controller in Jazzy)
     hitch_joint: hitch_joint      # joint_states name of the hitch angle phi - theta (rad)

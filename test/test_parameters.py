@@ -28,7 +28,8 @@ def test_every_entry_is_complete():
     names = set()
     for p in SCHEMA:
         assert p.description and p.nodes and set(p.nodes) <= set(NODES), p.name
-        if p.kind in (int, float) or (p.kind is list and not isinstance(p.default[0], str)):
+        strings = p.kind is list and bool(p.default) and isinstance(p.default[0], str)
+        if p.kind in (int, float) or (p.kind is list and not strings):
             assert p.bounds is not None, f'{p.name} is a number without a range'
         assert p.check(p.default) is not None or p.default == '', p.name
         for n in p.nodes:

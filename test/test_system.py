@@ -86,3 +86,29 @@ def test_the_lock_step_demo_gives_the_same_run_on_both_executors(tmp_path, capfd
     assert a['goal_error'] == pytest.approx(b['goal_error'], abs=1e-6)
     assert a['errors']['position']['rms'] == pytest.approx(b['errors']['position']['rms'],
                                                            abs=1e-6)
+
+
+def test_a_tugger_train_over_topics_tracks_its_last_axle(ctx, tmp_path):
+    """Two on-axle carts (hitch_lengths [0.5, 0.5]): the plant, the controller, the plan."""
+    from tractor_trailer_ros.bag.reader import read_bag
+    ex = SingleThreadedExecutor(context=ctx)
+    system = build_system(ctx, 'paper-consistent', {'controller': 'flat',
+                                                    'hitch_lengths': [0.5, 0.5]},
+                          output_dir=str(tmp_path))
+    try:
+        for n in system.nodes:
+            ex.add_node(n)
+        assert spin_until_finished(ex, [system], wall_timeout=120.0)
+        status = system.controller.supervisor.status.message
+        q = system.plant.q
+        bag = system.recorder.path
+    finally:
+        system.destroy()
+        ex.shutdown()
+    assert status.startswith('goal reached'), status
+    assert len(q) == 5 and np.hypot(q[0] - 5.0, q[1] - 15.0) < 1e-3
+    # the plan's quintic knots give the flat law z'''' exactly (finite differences of a
+    # sampled plan's z''' left 21 mm RMS)
+    assert analyze(str(bag), hitch_length=0.5).errors['position']['rms'] < 1e-4
+    joints = read_bag(str(bag), ['/joint_states']).messages['/joint_states']
+    assert joints and list(joints[-1][1].name) == ['hitch_joint_1', 'hitch_joint_2']

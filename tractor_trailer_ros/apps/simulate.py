@@ -126,6 +126,10 @@ def run_scenario(scenario: str, files: Sequence[str], supervised: bool,
                  'max_hitch_angle': o.max_hitch_angle, 'jackknifed': o.jackknifed,
                  'goal_reached': o.goal_reached, 'non_finite_commands': o.non_finite_commands,
                  'status': o.status, 'duration': float(result.t[-1])}
+        if cfg.train is not None:
+            extra.update(hitch_lengths=list(cfg.train.hitch_lengths),
+                         hitch_offsets=list(cfg.train.hitch_offsets),
+                         max_hitch_angles=list(o.max_hitch_angles))
         window = result.t <= sc.reference.duration + 1e-9
     else:
         result = simulate(law, sc.q0, t_end, plant_dt)
@@ -159,7 +163,13 @@ def run(args: argparse.Namespace) -> Dict[str, Any]:
                               ('omega_max', args.omega_max), ('v_max', args.v_max),
                               ('initial_speed', args.initial_speed)) if v is not None}
     if args.hitch_lengths is not None or args.hitch_offsets is not None:
-        return run_train(args, files, over)
+        if args.plant is None and not args.route:
+            return run_train(args, files, over)
+        # (the supervised loop of a robot: the train in the controller's parameters)
+        over = dict(over, hitch_lengths=tuple(args.hitch_lengths or ()),
+                    hitch_offsets=tuple(args.hitch_offsets or ()))
+        if args.controller is None and any(over['hitch_offsets']):
+            args.controller = 'mpc'
     if args.route:
         return run_route(args.route, files, args.controller, args.seed, over, args.t_end,
                          args.plant_dt, plant=args.plant is not None)

@@ -18,14 +18,21 @@ import numpy as np
 
 from .drive import Drive
 from .model import check_positive, hitch_angle, rk4_scalar
+from .train import rk4_step, Train
 
 TRAILER, TRACTOR, HITCH = 'trailer/odom', 'tractor/odom', 'joint_states'
 POSE_SOURCES = ('trailer_odom', 'tractor_and_hitch')
 HEADING_SOURCES = ('tractor_odom', 'joint_states')
 
 
-def required_inputs(pose_source: str, heading_source: str) -> Tuple[str, ...]:
-    """Names of the inputs a configuration needs (topic names relative to the node)."""
+def required_inputs(pose_source: str, heading_source: str, train: bool = False
+                    ) -> Tuple[str, ...]:
+    """
+    Names of the inputs a configuration needs (topic names relative to the node).
+
+    ``train``: a tugger train, whose joints between the last trailer and the tractor only
+    ``joint_states`` measures: it is always needed.
+    """
     if pose_source not in POSE_SOURCES:
         raise ValueError(f'trailer_pose_source must be one of {POSE_SOURCES}, '
                          f'got {pose_source!r}')
@@ -34,6 +41,9 @@ def required_inputs(pose_source: str, heading_source: str) -> Tuple[str, ...]:
                          f'got {heading_source!r}')
     if pose_source == 'tractor_and_hitch':
         return (TRACTOR, HITCH)
+    if train:
+        return ((TRAILER, TRACTOR, HITCH) if heading_source == 'tractor_odom'
+                else (TRAILER, HITCH))
     return (TRAILER, TRACTOR if heading_source == 'tractor_odom' else HITCH)
 
 
@@ -42,9 +52,11 @@ class StateEstimator:
     Latest inputs -> q at a given time (module docstring). Times in s on the plan's clock.
 
     ``update(name, values, stamp)``: ``trailer/odom`` and ``tractor/odom`` values are
-    (x, y, yaw), ``joint_states`` is (beta,). ``applied(v, omega, t)`` records each command sent.
-    The prediction integrates model (1) driven by the commands through ``drive`` (the drive's
-    rate limits and lag as the controller knows them; default ideal). With
+    (x, y, yaw), ``joint_states`` is (beta,), or (beta_1, ..., beta_N) for a ``train``
+    (``core.train``; q is then [x, y, phi, theta_1, ..., theta_N], the last trailer's K).
+    ``applied(v, omega, t)`` records each command sent. The prediction integrates the model
+    driven by the commands through ``drive`` (the drive's rate limits and lag as the controller
+    knows them; default ideal). With
     ``filter_time_constant`` tau > 0, each new pose measurement corrects a model-based estimate
     by the fraction 1 - exp(-dt / tau) (a fixed-gain observer: noise is averaged over about tau,
     while the model carries the motion); at 0 every measurement is taken as it is.
@@ -53,9 +65,11 @@ class StateEstimator:
     def __init__(self, hitch_length: float, pose_source: str = 'trailer_odom',
                  heading_source: str = 'tractor_odom', predict_latency: bool = True,
                  max_prediction: float = 0.2, step: float = 2e-3,
-                 drive: Optional[Drive] = None, filter_time_constant: float = 0.0) -> None:
+                 drive: Optional[Drive] = None, filter_time_constant: float = 0.0,
+                 train: Optional[Train] = None) -> None:
         self.d = check_positive('hitch_length', hitch_length)
-        self.required = required_inputs(pose_source, heading_source)
+        self.train = train
+        self.required = required_inputs(pose_source, heading_source, train is not None)
         self.primary = TRAILER if TRAILER in self.required else TRACTOR
         self.predict_latency = predict_latency
         self.max_prediction = max_prediction
@@ -113,6 +127,8 @@ class StateEstimator:
         if not self.complete:
             return None
         lt = self.latest
+        if self.train is not None:
+            return self._measured_train()
         if TRAILER in lt:
             (x, y, theta), stamp = lt[TRAILER]
             phi = lt[TRACTOR][0][2] if TRACTOR in lt else theta + lt[HITCH][0][0]
@@ -121,6 +137,32 @@ class StateEstimator:
             theta = phi - lt[HITCH][0][0]
             x, y = px - self.d * math.cos(theta), py - self.d * math.sin(theta)
         return np.array([x, y, theta + hitch_angle(phi, theta), theta]), stamp
+
+    def _measured_train(self) -> Tuple[np.ndarray, float]:
+        """Return (q, stamp) of a train: its last axle, the tractor's and every heading."""
+        lt, train = self.latest, self.train
+        betas = list(lt[HITCH][0][:train.n])
+        if len(betas) < train.n:
+            raise ValueError(f'joint_states has {len(betas)} of the {train.n} hitch angles')
+        if TRAILER in lt:
+            (x, y, last), stamp = lt[TRAILER]
+            headings = [last]
+            for b in reversed(betas[1:]):  # (theta_{i-1} = theta_i + beta_i)
+                headings.insert(0, headings[0] + b)
+            phi = lt[TRACTOR][0][2] if TRACTOR in lt else headings[0] + betas[0]
+            phi = headings[0] + hitch_angle(phi, headings[0])
+            return np.array([x, y, phi, *headings]), stamp
+        (px, py, phi), stamp = lt[TRACTOR]
+        headings = [phi]
+        for b in betas:
+            headings.append(headings[-1] - b)
+        point = np.array([px, py])
+        for i in range(1, train.n + 1):  # (each hitch behind the previous axle, then the axle)
+            prev, th = headings[i - 1], headings[i]
+            a, d = train.hitch_offsets[i - 1], train.hitch_lengths[i - 1]
+            point = (point - a * np.array([math.cos(prev), math.sin(prev)])
+                     - d * np.array([math.cos(th), math.sin(th)]))
+        return np.array([point[0], point[1], *headings]), stamp
 
     def _u_at(self, t: float) -> np.ndarray:
         """Return the command in force at t (s): the last one sent at or before t."""
@@ -147,6 +189,14 @@ class StateEstimator:
             cv, cw = self.last_u if not self.commands else self._u_at(t0 + (n - 1) * h)
             drive.advance(float(cv), float(cw), h)
             return q
+        if self.train is not None:
+            qt = np.asarray(q, dtype=float)
+            for k in range(n):
+                cv, cw = self.last_u if not self.commands else self._u_at(t0 + k * h)
+                u = drive.advance(float(cv), float(cw), h)
+                if not drive_only:
+                    qt = rk4_step(qt, u, self.train, h)
+            return q if drive_only else qt
         x, y, phi, theta = (float(v) for v in q)
         d = self.d
         for k in range(n):

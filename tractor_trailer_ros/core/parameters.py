@@ -120,6 +120,13 @@ SCHEMA: Tuple[Param, ...] = (
     # -- the vehicle and the tracking law (ControllerConfig) ---------------------------------
     Param('hitch_length', 0.5, 'm', 'd = |PK|, tractor axle centre P to trailer axle midpoint K',
           _CPT, (1e-3, 100.0), runtime=True),
+    Param('hitch_lengths', [], 'm', 'a tugger train: d_1 ... d_N (1 to 5 trailers), each trailer '
+          "axle to its hitch point, the tractor's first; the last trailer is the tracked one. "
+          '[] = one trailer of hitch_length (one entry, on-axle: the same)',
+          (CONTROLLER, PLANT), (1e-3, 100.0)),
+    Param('hitch_offsets', [], 'm', 'with hitch_lengths: a_1 ... a_N, each hitch point this far '
+          'behind the previous axle (0 = on the axle; each shorter than the previous trailer); '
+          '[] = all on-axle', (CONTROLLER, PLANT), (0.0, 100.0)),
     Param('controller', 'flat', '', "tracking law: 'paper' (eqs 3-8, corrected), 'flat' (exact "
           "flat tracker), 'optimal' (OCP plan from the measured state, then TV-LQR) or 'mpc' "
           '(receding-horizon optimal control, re-solved every mpc_period)', _C,

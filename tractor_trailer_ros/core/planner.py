@@ -281,6 +281,22 @@ class SampledTrajectory(Reference):
         return FlatSample(t, np.array([px, py]), np.array([vx, vy]), np.array([ax, ay]),
                           np.array([jx, jy]))
 
+    def derivatives(self, t: float, order: int) -> np.ndarray:
+        """Return z and its derivatives to ``order`` at t (s): the quintic's own (0 past 5)."""
+        s = self.sample(t)
+        out = [s.z, s.dz, s.ddz, s.dddz][:order + 1]
+        if order >= 4:
+            inside = self.times[0] <= t <= self.times[-1]
+            i = min(int(self.times.searchsorted(t, side='right')) - 1, len(self.times) - 2)
+            c = self._coef[max(i, 0)]  # (2, 6): x, y
+            u = t - float(self.times[max(i, 0)])
+            fourth = 24.0 * c[:, 4] + 120.0 * u * c[:, 5]
+            out.append(fourth if inside else np.zeros(2))
+            if order >= 5:
+                out.append(120.0 * c[:, 5] if inside else np.zeros(2))
+            out += [np.zeros(2)] * (order - 5)
+        return np.array(out, dtype=float)
+
 
 def sample_reference(reference: Reference, rate: float) -> SampledTrajectory:
     """Knots of ``reference`` every 1/rate s over [0, duration] (and at a route's cusps)."""

@@ -21,13 +21,14 @@ makes a run reproducible. Every effect is off at its default (0, or 1 for ``spee
 from collections import deque
 from dataclasses import dataclass, fields, replace
 import math
-from typing import Any, Deque, Dict, List, Tuple
+from typing import Any, Deque, Dict, List, Optional, Tuple
 
 import numpy as np
 
 from .drive import Drive, rate_limit  # noqa: F401 - (where they were: users import them)
 from .model import check_positive, hitch_angle, rk4_scalar, tractor_position
 from .parameters import param, PLANT
+from .train import axles, chain, hitch_angles, rk4_step, Train
 
 
 @dataclass(frozen=True)
@@ -76,7 +77,12 @@ PLANT_PARAMETERS = tuple(f.name for f in fields(PlantConfig))
 
 @dataclass(frozen=True)
 class Measurement:
-    """What the robot reports at ``stamp`` (s): trailer pose, tractor pose, hitch angle."""
+    """
+    What the robot reports at ``stamp`` (s): trailer pose, tractor pose, hitch angle.
+
+    A train's: the last trailer's pose, speed and yaw rate; ``hitch`` the first joint's,
+    ``hitches`` every joint's (beta_1 ... beta_N) and ``joint_rates`` their rates (rad/s).
+    """
 
     stamp: float
     trailer: Tuple[float, float, float]
@@ -85,6 +91,8 @@ class Measurement:
     trailer_speed: float
     trailer_rate: float
     tractor_twist: Tuple[float, float]
+    hitches: Tuple[float, ...] = ()
+    joint_rates: Tuple[float, ...] = ()
 
 
 class Plant:
@@ -93,12 +101,23 @@ class Plant:
 
     ``q`` is the true state [x, y, phi, theta]; ``advance(command, dt)`` integrates by dt (s)
     with RK4; ``measure(t)`` takes a measurement at t and returns those due by t (delayed).
+    With ``train`` (``core.train``) the vehicle is that train, q = [x, y, phi, theta_1, ...,
+    theta_N] (the last trailer's K); ``true_hitch_length`` then scales every hitch length by
+    its ratio to ``hitch_length`` (the last trailer's), the noise is drawn for every joint.
     """
 
     def __init__(self, q0: np.ndarray, hitch_length: float,
-                 config: PlantConfig = PlantConfig()) -> None:
+                 config: PlantConfig = PlantConfig(), train: Optional[Train] = None) -> None:
         self.config = config
         self.d = check_positive('hitch_length', config.hitch_length(hitch_length))
+        self.train = train
+        if train is not None:
+            scale = self.d / hitch_length
+            self.train = Train(tuple(scale * d for d in train.hitch_lengths),
+                               train.hitch_offsets)
+            if len(q0) != train.n + 3:
+                raise ValueError(f'a train of {train.n} trailers has {train.n + 3} coordinates, '
+                                 f'got {len(q0)}')
         self.q = np.asarray(q0, dtype=float).copy()
         self.drive = Drive.from_config(config)
         self.rng = np.random.default_rng(config.noise_seed)
@@ -108,9 +127,16 @@ class Plant:
     def advance(self, command: np.ndarray, dt: float, steps: int = 1) -> None:
         """Integrate ``steps`` steps of dt (s) with ``command`` = [v, omega] at the drive."""
         cv, cw = float(command[0]), float(command[1])
-        x, y, phi, theta = (float(v) for v in self.q)
         drive, d = self.drive, self.d
         scale = self.config.speed_scale
+        if self.train is not None:
+            q = self.q
+            for _ in range(steps):
+                v, w = drive.advance(cv, cw, dt)
+                q = rk4_step(q, (scale * v, scale * w), self.train, dt)
+            self.q = q
+            return
+        x, y, phi, theta = (float(v) for v in self.q)
         for _ in range(steps):
             v, w = drive.advance(cv, cw, dt)
             x, y, phi, theta = rk4_scalar(x, y, phi, theta, scale * v, scale * w, d, dt)
@@ -121,11 +147,25 @@ class Plant:
 
     def true_measurement(self, t: float) -> Measurement:
         """Return the exact measurement of the state now (no noise), stamped t (s)."""
+        if self.train is not None:
+            return self._train_measurement(t)
         x, y, phi, theta = self.q
         px, py = tractor_position(self.q, self.d)
         v, w = self.drive.actual
         return Measurement(t, (x, y, theta), (px, py, phi), hitch_angle(phi, theta),
                            v * math.cos(phi - theta), v * math.sin(phi - theta) / self.d, (v, w))
+
+    def _train_measurement(self, t: float) -> Measurement:
+        q, train = self.q, self.train
+        p0 = axles(q, train)[0]
+        v, w = self.drive.actual
+        scale = self.config.speed_scale
+        headings, speeds, rates_ = chain([float(c) for c in q], (scale * v, scale * w), train)
+        betas = tuple(float(b) for b in hitch_angles(q))
+        return Measurement(t, (float(q[0]), float(q[1]), float(q[-1])),
+                           (float(p0[0]), float(p0[1]), float(q[2])), betas[0], speeds[-1],
+                           rates_[-1], (v, w), betas,
+                           tuple(rates_[i - 1] - rates_[i] for i in range(1, train.n + 1)))
 
     def measure(self, t: float) -> List[Measurement]:
         """Take a measurement stamped t (s); return every one whose delivery time has come."""
@@ -139,12 +179,13 @@ class Plant:
         m = self.true_measurement(t)
         nxy = self._noisy(c.odom_noise_xy, 4)
         nyaw = self._noisy(c.odom_noise_yaw, 2)
-        nh = self._noisy(c.hitch_noise, 1)
+        nh = self._noisy(c.hitch_noise, max(1, len(m.hitches)))
         noisy = replace(m, trailer=(m.trailer[0] + nxy[0], m.trailer[1] + nxy[1],
                                     m.trailer[2] + nyaw[0] + c.heading_bias),
                         tractor=(m.tractor[0] + nxy[2], m.tractor[1] + nxy[3],
                                  m.tractor[2] + nyaw[1]),
-                        hitch=m.hitch + nh[0])
+                        hitch=m.hitch + nh[0],
+                        hitches=tuple(b + n for b, n in zip(m.hitches, nh)))
         self.pending.append(noisy)
         return self._due(t)
 

@@ -14,7 +14,7 @@ from typing import Callable, Dict, Optional, Tuple
 import numpy as np
 
 from .controllers import Controller
-from .estimation import StateEstimator, TRACTOR, TRAILER
+from .estimation import HITCH, StateEstimator, TRACTOR, TRAILER
 from .goal import GoalConfig
 from .metrics import TrackingSeries
 from .model import check_positive, dynamics, hitch_angle, rk4_step
@@ -23,6 +23,7 @@ from .planner import Reference
 from .plant import Drive, Plant, PlantConfig
 from .replan import PlanQueue
 from .supervisor import SafetyLimits, Supervisor
+from .train import hitch_angles, rk4_step as train_rk4_step, start_state
 
 #: A re-planner for ``simulate``: (t, the plan running) -> (new plan, its start) or None.
 Planner = Callable[[float, Reference], Optional[Tuple[Reference, float]]]
@@ -36,7 +37,9 @@ class Outcome:
     ``goal_error`` (m): K to the plan's last point when the run ends; ``max_hitch_angle``
     (rad): the largest true |phi - theta|; ``jackknifed``: it reached ``jackknife_limit``;
     ``goal_reached``: the supervisor reported it; ``non_finite_commands``: as counted;
-    ``plan_switches``: with a ``planner``, how the new plans were taken (``PlanQueue.counts``).
+    ``plan_switches``: with a ``planner``, how the new plans were taken (``PlanQueue.counts``);
+    ``max_hitch_angles`` (rad): the largest true |beta_i| of each joint (a train's; one for
+    model (1)), ``max_hitch_angle`` the largest of them.
     """
 
     status: str
@@ -47,6 +50,7 @@ class Outcome:
     jackknifed: bool
     non_finite_commands: int
     plan_switches: Optional[Dict[str, int]] = None
+    max_hitch_angles: Tuple[float, ...] = ()
 
 
 @dataclass(frozen=True)
@@ -54,9 +58,10 @@ class SimResult:
     """
     Time series of a closed-loop run, sampled every plant step.
 
-    t (n,) s; q (n, 4) = [x, y, phi, theta]; v, omega (n,) the command held at each sample;
-    ref_z (n, 2) m; ref_v_trailer, ref_v (n,) m/s the reference trailer and tractor speeds;
-    saturated (n,) bool, True where the command was limited.
+    t (n,) s; q (n, 4) = [x, y, phi, theta] (a train's (n, N + 3), ``core.train``); v, omega
+    (n,) the command held at each sample; ref_z (n, 2) m; ref_v_trailer, ref_v (n,) m/s the
+    reference trailer and tractor speeds; saturated (n,) bool, True where the command was
+    limited.
     """
 
     t: np.ndarray
@@ -71,9 +76,9 @@ class SimResult:
 
     def series(self) -> TrackingSeries:
         """Return the run as a TrackingSeries for the metrics."""
-        beta = self.q[:, 2] - self.q[:, 3]
+        cos_all = np.prod(np.cos(np.diff(-self.q[:, 2:], axis=1)), axis=1)
         return TrackingSeries(self.t, self.q[:, 0], self.q[:, 1], self.ref_z[:, 0],
-                              self.ref_z[:, 1], self.v * np.cos(beta), self.ref_v_trailer,
+                              self.ref_z[:, 1], self.v * cos_all, self.ref_v_trailer,
                               self.v, self.ref_v)
 
 
@@ -96,6 +101,9 @@ def simulate(controller: Controller, q0: np.ndarray, t_end: Optional[float] = No
     """
     Run ``controller`` against model (1) from ``q0`` over [0, t_end] s.
 
+    A train (``config.hitch_lengths``): against the train, from q0 of N + 3 coordinates, or
+    from a model (1) start [x, y, phi, theta] with every trailer along theta.
+
     The controller runs every 1/control_rate s (which must be a whole number of plant steps)
     and its command is held in between; the plant is RK4-integrated at ``plant_dt`` s.
     ``t_end`` defaults to the reference's duration. With ``plant`` or ``goal`` the run is
@@ -113,6 +121,8 @@ def simulate(controller: Controller, q0: np.ndarray, t_end: Optional[float] = No
     """
     cfg = controller.config
     plant_dt = check_positive('plant_dt', plant_dt)
+    if cfg.train is not None and len(q0) == 4:  # (a model (1) start: the carts in line)
+        q0 = start_state(q0, cfg.train)
     sub = _substeps(cfg.dt, cfg.control_rate, plant_dt)
     if (plant is not None or goal is not None or planner is not None
             or getattr(controller.reference, 'segments', None)):
@@ -126,7 +136,8 @@ def simulate(controller: Controller, q0: np.ndarray, t_end: Optional[float] = No
     n = int(math.floor(t_end / plant_dt + 1e-9)) + 1
     d = cfg.hitch_length
     t = np.arange(n) * plant_dt
-    q = np.empty((n, 4))
+    train = cfg.train
+    q = np.empty((n, 4 if train is None else train.n + 3))
     v = np.empty(n)
     omega = np.empty(n)
     ref_z = np.empty((n, 2))
@@ -148,7 +159,8 @@ def simulate(controller: Controller, q0: np.ndarray, t_end: Optional[float] = No
         q[k], v[k], omega[k], ref_z[k] = state, u[0], u[1], sample.z
         ref_vk[k], ref_v[k], sat[k] = rs.v_trailer, rs.v, limited
         if k + 1 < n:
-            state = rk4_step(state, u, d, plant_dt)
+            state = (rk4_step(state, u, d, plant_dt) if train is None
+                     else train_rk4_step(state, u, train, plant_dt))
     return SimResult(t, q, v, omega, ref_z, ref_vk, ref_v, sat)
 
 
@@ -167,10 +179,11 @@ def _supervised(controller: Controller, q0: np.ndarray, t_end: Optional[float],
     """Run the loop of a robot: plant, sensors, estimator, supervisor (see ``simulate``)."""
     cfg = controller.config
     reference = controller.reference
-    plant = Plant(q0, cfg.hitch_length, plant_cfg)
+    train = cfg.train
+    plant = Plant(q0, cfg.hitch_length, plant_cfg, train)
     est = StateEstimator(cfg.hitch_length, max_prediction=limits.input_timeout,
                          drive=Drive.from_config(cfg),
-                         filter_time_constant=filter_time_constant)
+                         filter_time_constant=filter_time_constant, train=train)
     sup = Supervisor(cfg, limits, est.required, goal=goal, fit_plan=fit_plan,
                      late_start_tolerance=late_start_tolerance)
     sup.set_plan(reference, controller)
@@ -182,7 +195,7 @@ def _supervised(controller: Controller, q0: np.ndarray, t_end: Optional[float],
         t_end = reference.duration + (goal.timeout + settle if goal.tolerance > 0 else 0.0)
     n = int(math.floor(check_positive('t_end', t_end) / plant_dt + 1e-9)) + 1
     t = np.arange(n) * plant_dt
-    q = np.empty((n, 4))
+    q = np.empty((n, len(plant.q)))
     cmd = np.zeros((n, 2))
     ref_z = np.empty((n, 2))
     ref_vk = np.empty(n)
@@ -204,6 +217,7 @@ def _supervised(controller: Controller, q0: np.ndarray, t_end: Optional[float],
             for m in plant.measure(tk):
                 est.update(TRAILER, m.trailer, m.stamp)
                 est.update(TRACTOR, m.tractor, m.stamp)
+                est.update(HITCH, m.hitches or (m.hitch,), m.stamp)
                 for name in est.required:
                     sup.received_input(name, tk)
             qm = est.state(tk)
@@ -232,14 +246,17 @@ def _supervised(controller: Controller, q0: np.ndarray, t_end: Optional[float],
         if k + 1 < n:
             plant.advance(u, plant_dt)
     m = k + 1
-    beta = np.abs([hitch_angle(p[2], p[3]) for p in q[:m]])
+    joints = (np.abs([hitch_angle(p[2], p[3]) for p in q[:m]])[:, None] if train is None
+              else np.abs([hitch_angles(p) for p in q[:m]]))
+    beta = joints.max(axis=1)
     st = sup.status
     goal_xy = reference.sample(reference.duration).z
     outcome = Outcome(st.message, int(st.level), float(np.hypot(*(q[m - 1, :2] - goal_xy))),
                       st.message.startswith('goal reached'), float(beta.max()),
                       bool(beta.max() >= limits.jackknife_limit or sup.counts['jackknifes']),
                       sup.counts['non_finite_commands'],
-                      dict(queue.counts) if planner is not None else None)
+                      dict(queue.counts) if planner is not None else None,
+                      tuple(float(b) for b in joints.max(axis=0)))
     return SimResult(t[:m], q[:m], cmd[:m, 0], cmd[:m, 1], ref_z[:m], ref_vk[:m], ref_v[:m],
                      sat[:m], outcome)
 

@@ -55,6 +55,7 @@ from .parameters import CONTROLLER, default
 from .planner import Reference
 from .replan import continues, Shifted
 from .timescale import fit_rate, TimeScaled
+from .train import hitch_angles
 
 
 #: Straightening a hitch (rule 7): the law resumes below this |beta| (rad), turning at this gain
@@ -473,13 +474,18 @@ class Supervisor:
             return self._zero(Status(Level.OK, 'waiting for the state'))
         if not all(map(math.isfinite, q)):
             return self._zero(NON_FINITE_STATE)
-        beta = hitch_angle(float(q[2]), float(q[3]))
+        if len(q) > 4:  # (a train: every joint)
+            betas = hitch_angles(q)
+            worst = int(np.argmax(np.abs(betas)))
+            beta, joint = float(betas[worst]), f'hitch {worst + 1} |beta_{worst + 1}|'
+        else:
+            beta, joint = hitch_angle(float(q[2]), float(q[3])), '|phi - theta|'
         if abs(beta) > self.limits.jackknife_limit:
             self.counts['jackknifes'] += 1
-            return self._zero(Status(Level.ERROR, f'jackknife: |phi - theta| = {abs(beta):.3f} '
+            return self._zero(Status(Level.ERROR, f'jackknife: {joint} = {abs(beta):.3f} '
                                      f'rad > jackknife_limit {self.limits.jackknife_limit:.3f} '
                                      'rad'))
-        straighten = self._straighten(beta)
+        straighten = self._straighten(beta) if len(q) == 4 else None
         if straighten is not None:
             return straighten
         if finished:

@@ -39,6 +39,12 @@ class TimeScaled(Reference):
         s = self.plan.sample(r * t)
         return FlatSample(t, s.z, s.dz * r, s.ddz * r * r, s.dddz * r ** 3)
 
+    def derivatives(self, t: float, order: int) -> np.ndarray:
+        """Return z_s and its derivatives to ``order`` at t (s): r^k z^(k)(r t), the plan's own."""
+        r = self.rate
+        out = self.plan.derivatives(r * t, order)
+        return out * (r ** np.arange(order + 1))[:, None]
+
 
 def profile(reference: Reference, d: float, t0: float, t1: float, n: int = 80
             ) -> Tuple[np.ndarray, ...]:

@@ -67,6 +67,41 @@ class Train:
         return not any(self.hitch_offsets)
 
 
+def vehicle_train(hitch_lengths: Sequence[float], hitch_offsets: Sequence[float] = ()
+                  ) -> Optional[Train]:
+    """
+    Return the train of the ``hitch_lengths`` / ``hitch_offsets`` parameters, or None.
+
+    None for model (1): no lengths (one trailer of ``hitch_length``), or one on-axle trailer.
+    ValueError naming what is wrong.
+    """
+    if not hitch_lengths:
+        if any(hitch_offsets):
+            raise ValueError('hitch_offsets need hitch_lengths (one per trailer)')
+        return None
+    train = Train(tuple(hitch_lengths), tuple(hitch_offsets))
+    return None if train.n == 1 and train.on_axle else train
+
+
+def joint_names(hitch_joint: str, n: int) -> List[str]:
+    """Return the hitch joints' names in joint_states: ``hitch_joint``, or ``<it>_1 ... _N``."""
+    return [hitch_joint] if n == 1 else [f'{hitch_joint}_{i}' for i in range(1, n + 1)]
+
+
+def trailer_frames(trailer_frame_id: str, n: int) -> List[str]:
+    """Return the trailers' frames, first to last: ``<it>_1 ... _(N-1)``, then the tracked one."""
+    return [f'{trailer_frame_id}_{i}' for i in range(1, n)] + [trailer_frame_id]
+
+
+def describe(train: Train) -> str:
+    """Return the train in a few words, for a log line: '2 trailers, d = 0.5, 0.5 m'."""
+    text = (f"{train.n} trailer{'s' if train.n > 1 else ''}, d = "
+            + ', '.join(f'{d:g}' for d in train.hitch_lengths) + ' m')
+    if not train.on_axle:
+        text += ', a = ' + ', '.join(f'{a:g}' for a in train.hitch_offsets) + ' m'
+    return text
+
+
 def chain(q: Sequence[Any], u: Sequence[Any], train: Train, cos: Any = math.cos,
           sin: Any = math.sin) -> Tuple[List[Any], ...]:
     """

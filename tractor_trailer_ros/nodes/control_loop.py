@@ -42,6 +42,7 @@ from ..core.estimation import StateEstimator
 from ..core.goal import GoalConfig
 from ..core.parameters import CONTROLLER
 from ..core.supervisor import Decision, Level, SafetyLimits, Status, Supervisor
+from ..core.train import describe
 
 
 def configs(values: Dict[str, Any]) -> tuple:
@@ -85,7 +86,7 @@ class ControlLoop:
         self.estimator = StateEstimator(
             self.config.hitch_length, p['trailer_pose_source'], p['heading_source'],
             p['predict_latency'], limits.input_timeout, drive=Drive.from_config(self.config),
-            filter_time_constant=p['filter_time_constant'])
+            filter_time_constant=p['filter_time_constant'], train=self.config.train)
         labels = input_labels(self, p, self.estimator.required)
         self.supervisor = Supervisor(
             self.config, limits, self.estimator.required, goal=GoalConfig.from_params(p),
@@ -140,8 +141,11 @@ class ControlLoop:
         self.diag_timer = self.create_timer(1.0 / p['diagnostics_rate'], self._diagnose,
                                             clock=steady)
         warm_log_sources()
+        train = self.config.train
+        vehicle = (f'a train of {describe(train)}' if train is not None
+                   else f'd = {self.config.hitch_length} m')
         log.info(f'{self.config.controller} controller at {self.config.control_rate} Hz, '
-                 f'd = {self.config.hitch_length} m, |omega| <= {self.config.omega_max} rad/s, '
+                 f'{vehicle}, |omega| <= {self.config.omega_max} rad/s, '
                  f'|v| <= {self.config.v_max} m/s; inputs: {", ".join(labels.values())}')
 
     def _before_step(self, now_ns: int) -> None:

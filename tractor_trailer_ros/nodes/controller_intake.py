@@ -24,6 +24,7 @@ except ImportError:  # pragma: no cover - depends on the install
 from ..cdr import CdrError, decode_odometry
 from ..core.estimation import HITCH, StateEstimator, TRACTOR, TRAILER
 from ..core.supervisor import Supervisor
+from ..core.train import joint_names
 from ..decoding import InputError, joint_position, odometry_pose, planar_transform, stamp_ns
 
 
@@ -137,10 +138,17 @@ class Intake:
                 self.reject(self.labels.get(name, name), str(exc))
 
     def on_joints(self, msg: JointState) -> None:
-        """Take the hitch angle from ``joint_states``."""
+        """Take the hitch angle (a train's: every hitch angle) from ``joint_states``."""
+        train = self.estimator.train
+        names = joint_names(self.node.p['hitch_joint'], 1 if train is None else train.n)
         try:
-            self.take(HITCH, (joint_position(msg, self.node.p['hitch_joint']),), stamp_ns(msg))
-        except KeyError:
-            return  # another joint's message
+            present = [n for n in names if n in msg.name]
+            if not present:
+                return  # another joint's message
+            if len(present) < len(names):
+                missing = ', '.join(n for n in names if n not in present)
+                raise InputError(f'has {", ".join(present)} but not {missing}: every hitch '
+                                 'joint of the train comes in one message')
+            self.take(HITCH, tuple(joint_position(msg, n) for n in names), stamp_ns(msg))
         except InputError as exc:
             self.reject(self.labels.get(HITCH, HITCH), str(exc))

@@ -5,7 +5,9 @@ Namespaces (``ns``): ``tractor`` and ``trailer`` (outlines, LINE_STRIP), ``hitch
 from K to the tractor's axle centre P, LINE_LIST), ``plan`` (the planned path of K, LINE_STRIP)
 and ``trail`` (where K has been, LINE_STRIP), all in the plan's fixed frame. The outlines are
 drawn from the hitch length d (m): a tractor 1.2 d long behind and ahead of P, a trailer from
-0.3 d behind K to 0.2 d short of P, both 0.5 m wide (pictures, not collision shapes).
+0.3 d behind K to 0.2 d short of P, both 0.5 m wide (pictures, not collision shapes). A tugger
+train (``core.train``): one ``trailer`` outline per cart (ids 0 for the last, the tracked one,
+1 ... N - 1 from the tractor back), each from its own d_i, and every drawbar in ``hitch``.
 """
 
 from collections import deque
@@ -21,6 +23,7 @@ from visualization_msgs.msg import Marker, MarkerArray
 
 from .conversions import ns_to_time
 from .packed import PackedMessage
+from ..core.train import axles, Train
 
 WIDTH = 0.5  # m
 
@@ -34,13 +37,32 @@ def _box(cx: float, cy: float, heading: float, back: float, front: float,
     return [(cx + c * u - s * w, cy + s * u + c * w) for u, w in corners]
 
 
-def outlines(q: Sequence[float], d: float) -> dict:
-    """Return polylines ((x, y) lists, m) of the tractor, trailer and hitch at q."""
-    x, y, phi, theta = (float(v) for v in q)
-    px, py = x + d * math.cos(theta), y + d * math.sin(theta)
-    return {'tractor': _box(px, py, phi, 0.4 * d + 0.2, 0.8 * d + 0.2),
-            'trailer': _box(x, y, theta, 0.3 * d + 0.2, 0.8 * d),
-            'hitch': [(x, y), (px, py)]}
+def outlines(q: Sequence[float], d: float, train: Optional[Train] = None) -> dict:
+    """
+    Return polylines ((x, y) lists, m) of the tractor, trailer and hitch at q.
+
+    A ``train``'s: ``trailer`` the last cart's, ``carts`` the others' (tractor first),
+    ``hitch`` every drawbar (pairs of points).
+    """
+    if train is None:
+        x, y, phi, theta = (float(v) for v in q)
+        px, py = x + d * math.cos(theta), y + d * math.sin(theta)
+        return {'tractor': _box(px, py, phi, 0.4 * d + 0.2, 0.8 * d + 0.2),
+                'trailer': _box(x, y, theta, 0.3 * d + 0.2, 0.8 * d),
+                'hitch': [(x, y), (px, py)], 'carts': []}
+    points = axles(q, train)
+    headings = [float(h) for h in q[2:]]
+    d0 = train.hitch_lengths[0]
+    boxes, bars = [], []
+    for i in range(1, train.n + 1):
+        di, th = train.hitch_lengths[i - 1], headings[i]
+        (xi, yi), (xp, yp) = points[i], points[i - 1]
+        boxes.append(_box(xi, yi, th, 0.3 * di + 0.2, 0.8 * di))
+        hx, hy = xi + di * math.cos(th), yi + di * math.sin(th)  # (its hitch point)
+        bars += [(xi, yi), (hx, hy), (hx, hy), (xp, yp)]
+    return {'tractor': _box(points[0][0], points[0][1], headings[0], 0.4 * d0 + 0.2,
+                            0.8 * d0 + 0.2),
+            'trailer': boxes[-1], 'hitch': bars, 'carts': boxes[:-1]}
 
 
 def _marker(ns: str, kind: int, frame: str, stamp: Time, points: Iterable[Tuple[float, float]],
@@ -56,15 +78,21 @@ def _marker(ns: str, kind: int, frame: str, stamp: Time, points: Iterable[Tuple[
 
 def vehicle_markers(q: Sequence[float], d: float, frame: str, stamp: Time,
                     plan: Sequence[Tuple[float, float]] = (),
-                    trail: Sequence[Tuple[float, float]] = ()) -> MarkerArray:
+                    trail: Sequence[Tuple[float, float]] = (),
+                    train: Optional[Train] = None) -> MarkerArray:
     """Return the MarkerArray of the vehicle at q, its planned path and the trail of K."""
-    shapes = outlines(q, d)
+    shapes = outlines(q, d, train)
     out = [_marker('tractor', Marker.LINE_STRIP, frame, stamp, shapes['tractor'],
                    (0.1, 0.4, 0.9, 1.0), 0.04),
            _marker('trailer', Marker.LINE_STRIP, frame, stamp, shapes['trailer'],
                    (0.9, 0.5, 0.1, 1.0), 0.04),
            _marker('hitch', Marker.LINE_LIST, frame, stamp, shapes['hitch'],
                    (0.2, 0.2, 0.2, 1.0), 0.03)]
+    for i, cart in enumerate(shapes['carts'], start=1):
+        m = _marker('trailer', Marker.LINE_STRIP, frame, stamp, cart, (0.9, 0.6, 0.3, 1.0),
+                    0.04)
+        m.id = i
+        out.append(m)
     if len(plan) >= 2:
         out.append(_marker('plan', Marker.LINE_STRIP, frame, stamp, plan,
                            (0.2, 0.8, 0.2, 0.8), 0.02))
@@ -85,19 +113,22 @@ class VehiclePacker:
 
     SHAPES = ('tractor', 'trailer', 'hitch')
 
-    def __init__(self, d: float, frame: str) -> None:
-        self.d, self.frame = float(d), frame
-        prototype = vehicle_markers((0.0, 0.0, 0.0, 0.0), self.d, frame, Time())
+    def __init__(self, d: float, frame: str, train: Optional[Train] = None) -> None:
+        self.d, self.frame, self.train = float(d), frame, train
+        q0 = (0.0,) * (4 if train is None else train.n + 3)
+        prototype = vehicle_markers(q0, self.d, frame, Time(), train=train)
         fields = [f'markers[{i}].points[{j}].{axis}' for i, m in enumerate(prototype.markers)
                   for j in range(len(m.points)) for axis in 'xy']
         self._packed = PackedMessage(
-            prototype, [f'markers[{i}].header.stamp' for i in range(len(self.SHAPES))], fields)
+            prototype, [f'markers[{i}].header.stamp' for i in range(len(prototype.markers))],
+            fields)
 
     def pack(self, stamp_ns: int, q: Sequence[float]) -> bytes:
         """Return the serialized MarkerArray of the vehicle at q, stamped ``stamp_ns`` (ns)."""
-        shapes = outlines(q, self.d)
-        return self._packed.pack(stamp_ns, *(float(c) for name in self.SHAPES
-                                             for point in shapes[name] for c in point))
+        shapes = outlines(q, self.d, self.train)
+        polylines = [shapes[name] for name in self.SHAPES] + shapes['carts']
+        return self._packed.pack(stamp_ns, *(float(c) for line in polylines
+                                             for point in line for c in point))
 
 
 #: Seconds (steady) between two markers of the plan and the trail (``MarkerPublisher``).
@@ -161,8 +192,8 @@ class MarkerPublisher:
                 self._sample_plan()
             trail = list(self.trail)[::max(1, len(self.trail) // 500)]
             self.pub.publish(vehicle_markers(q, d, frame, ns_to_time(now_ns), self.plan_points,
-                                             trail))
+                                             trail, node.config.train))
             return
         if self._packer is None or (self._packer.d, self._packer.frame) != (d, frame):
-            self._packer = VehiclePacker(d, frame)
+            self._packer = VehiclePacker(d, frame, node.config.train)
         self.pub.publish(self._packer.pack(now_ns, q))

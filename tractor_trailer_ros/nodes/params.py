@@ -47,8 +47,13 @@ def declare_parameters(node: Node, node_name: str) -> Dict[str, Any]:
     """
     values = {}
     for name, p in node_params(node_name).items():
-        value = node.declare_parameter(name, p.default, descriptor(p, node_name)).value
-        values[name] = p.check(value)
+        default: Any = p.default
+        if p.kind is list and not p.default:
+            # (an empty list has no type in rclpy: declared by type, unset until overridden;
+            # ``[]`` in a params file leaves it unset, too)
+            default = Parameter.Type.DOUBLE_ARRAY
+        value = node.declare_parameter(name, default, descriptor(p, node_name)).value
+        values[name] = p.check([] if value is None and default is not p.default else value)
     return values
 
 

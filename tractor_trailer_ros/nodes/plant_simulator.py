@@ -3,7 +3,10 @@
 
 Subscribes ``cmd_vel`` (Twist, or TwistStamped with ``cmd_stamped``); publishes ``trailer/odom``
 (pose of K and heading theta in ``frame_id``, twist in the trailer's frame), ``tractor/odom``
-(P and phi) and the hitch angle phi - theta on ``joint_states``. With ``publish_clock`` it owns
+(P and phi) and the hitch angle phi - theta on ``joint_states``. A tugger train
+(``hitch_lengths``): ``trailer/odom`` is the last trailer's, ``joint_states`` has one joint per
+trailer (``<hitch_joint>_1 ... _N``), /tf one frame per trailer (``<trailer_frame_id>_1 ...``,
+the last ``trailer_frame_id``). With ``publish_clock`` it owns
 simulated time: it publishes ``/clock`` and runs ``real_time_factor`` times faster than the wall
 clock, or, at ``real_time_factor: 0``, in lock-step with the controller (it advances one
 ``publish_rate`` period per cmd_vel received; with ``cmd_stamped``, per command stamped at the
@@ -35,6 +38,8 @@ from ..cdr import CdrError, decode_twist
 from ..core.model import check_positive
 from ..core.parameters import PLANT
 from ..core.plant import Measurement, Plant, PlantConfig
+from ..core.train import (axles, describe, joint_names, start_state, trailer_frames,
+                          vehicle_train)
 
 #: The simulated drive saturates |v| (m/s) and |omega| (rad/s) here, as a real one would.
 INPUT_LIMIT = 100.0
@@ -49,8 +54,14 @@ class PlantSimulatorNode(Node):
         q0 = np.asarray(self.p['initial_state'], dtype=float)
         if q0.shape != (4,) or not np.all(np.isfinite(q0)):
             raise ValueError('initial_state must be 4 finite numbers [x, y, phi, theta]')
-        self.d = check_positive('hitch_length', self.p['hitch_length'])
-        self.plant = Plant(q0, self.d, PlantConfig.from_params(self.p))
+        self.train = vehicle_train(self.p['hitch_lengths'], self.p['hitch_offsets'])
+        n = 1 if self.train is None else self.train.n
+        lengths = self.p['hitch_lengths']
+        self.d = check_positive('hitch_length', lengths[-1] if lengths else
+                                self.p['hitch_length'])
+        if self.train is not None:
+            q0 = start_state(q0, self.train)  # (every trailer along theta)
+        self.plant = Plant(q0, self.d, PlantConfig.from_params(self.p), self.train)
         self.u = np.zeros(2)
         self.lockstep = False
         #: Called after every step, once its messages are out (the demo's end-of-run check).
@@ -73,19 +84,21 @@ class PlantSimulatorNode(Node):
         self._tractor_bytes = odometry_packer(frame, tractor)
         self.joint_pub = self.create_publisher(JointState, 'joint_states', 10)
         self._joint_bytes = PackedMessage(
-            JointState(name=[self.p['hitch_joint']], position=[0.0], velocity=[0.0]),
-            ['header.stamp'], ['position[0]', 'velocity[0]'])
+            JointState(name=joint_names(self.p['hitch_joint'], n), position=[0.0] * n,
+                       velocity=[0.0] * n),
+            ['header.stamp'], [f'{f}[{i}]' for i in range(n) for f in ('position', 'velocity')])
         self.tf_pub = None
         if self.p['publish_tf']:
             if TFMessage is None:
                 self.get_logger().info('tf2_msgs is not installed: not publishing /tf')
             else:
                 self.tf_pub = self.create_publisher(TFMessage, '/tf', 100)
+                bodies = [tractor] + trailer_frames(trailer, n)
                 self._tf_bytes = PackedMessage(TFMessage(transforms=[
                     make_transform(ns_to_time(0), frame, body, 0.0, 0.0, 0.0)
-                    for body in (tractor, trailer)]),
-                    ['transforms[0].header.stamp', 'transforms[1].header.stamp'],
-                    [f'transforms[{k}].transform.{f}' for k in (0, 1) for f in (
+                    for body in bodies]),
+                    [f'transforms[{k}].header.stamp' for k in range(len(bodies))],
+                    [f'transforms[{k}].transform.{f}' for k in range(len(bodies)) for f in (
                         'translation.x', 'translation.y', 'rotation.z', 'rotation.w')])
         self.owns_clock = bool(self.p['publish_clock'])
         if self.owns_clock:
@@ -110,7 +123,8 @@ class PlantSimulatorNode(Node):
         self._publish()
         cfg = self.plant.config
         self.get_logger().info(
-            f'plant: d = {self.d} m (true {self.plant.d} m), q0 = {q0.tolist()}, '
+            'plant: ' + (f'a train of {describe(self.train)}, tracked ' if self.train else '')
+            + f'd = {self.d} m (true {self.plant.d} m), q0 = {q0.tolist()}, '
             + ('ideal drive and sensors' if cfg.ideal else f'drive and sensors {cfg}') + ', '
             + ('publishing /clock' if self.owns_clock else 'following the node clock'))
 
@@ -206,9 +220,32 @@ class PlantSimulatorNode(Node):
         pz, pw = math.sin(0.5 * phi), math.cos(0.5 * phi)
         v, w = m.tractor_twist
         self.tractor_pub.publish(self._tractor_bytes.pack(stamp, px, py, pz, pw, v, w))
-        self.joint_pub.publish(self._joint_bytes.pack(stamp, m.hitch, w - m.trailer_rate))
+        if self.train is None:
+            self.joint_pub.publish(self._joint_bytes.pack(stamp, m.hitch, w - m.trailer_rate))
+            if self.tf_pub is not None:
+                self.tf_pub.publish(self._tf_bytes.pack(stamp, px, py, pz, pw, x, y, sz, cz))
+            return
+        joints = [c for b, r in zip(m.hitches, m.joint_rates) for c in (b, r)]
+        self.joint_pub.publish(self._joint_bytes.pack(stamp, *joints))
         if self.tf_pub is not None:
-            self.tf_pub.publish(self._tf_bytes.pack(stamp, px, py, pz, pw, x, y, sz, cz))
+            values = [px, py, pz, pw]
+            # (the middle trailers: their axles and headings as measured, from the joints)
+            heading = phi
+            points = axles(self._measured_q(m), self.train)
+            for i, b in enumerate(m.hitches):
+                heading -= b
+                if i + 1 < self.train.n:
+                    values += [points[i + 1][0], points[i + 1][1], math.sin(0.5 * heading),
+                               math.cos(0.5 * heading)]
+            values += [x, y, sz, cz]
+            self.tf_pub.publish(self._tf_bytes.pack(stamp, *values))
+
+    def _measured_q(self, m: Measurement) -> np.ndarray:
+        """Return the train's q as measured: the last axle, the tractor's and the joints."""
+        headings = [m.tractor[2]]
+        for b in m.hitches:
+            headings.append(headings[-1] - b)
+        return np.array([m.trailer[0], m.trailer[1], *headings])
 
 
 def main(args: Optional[list] = None) -> int:

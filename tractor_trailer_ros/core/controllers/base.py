@@ -19,6 +19,7 @@ from ..drive import rate_limit
 from ..flatness import flat_to_state, FlatState, REST_SPEED
 from ..parameters import CONTROLLER, default, node_params, param
 from ..planner import FlatSample, Reference
+from ..train import describe, Train, vehicle_train
 
 
 def _d(name: str) -> Any:
@@ -46,6 +47,8 @@ class ControllerConfig:
 
     controller: str = _d('controller')
     hitch_length: float = _d('hitch_length')
+    hitch_lengths: Tuple[float, ...] = _d('hitch_lengths')
+    hitch_offsets: Tuple[float, ...] = _d('hitch_offsets')
     control_rate: float = _d('control_rate')
     omega_max: float = _d('omega_max')
     v_max: float = _d('v_max')
@@ -70,6 +73,27 @@ class ControllerConfig:
             object.__setattr__(self, name, param(name, CONTROLLER).check(getattr(self, name)))
         if self.initial_speed is not None and not math.isfinite(self.initial_speed):
             raise ValueError('initial_speed must be finite')
+        train = vehicle_train(self.hitch_lengths, self.hitch_offsets)  # (ValueError naming it)
+        if self.hitch_lengths:
+            train = Train(self.hitch_lengths, self.hitch_offsets)
+            # (model (1) itself for one on-axle trailer: every law drives it; for a train, the
+            # last trailer's: what the end of a plan and the markers use)
+            object.__setattr__(self, 'hitch_length', train.hitch_lengths[-1])
+            if train.n == 1 and train.on_axle:
+                pass
+            elif self.controller in ('paper', 'optimal'):
+                raise ValueError(f'the {self.controller} law drives one on-axle trailer, not '
+                                 f'this train ({describe(train)}): use controller: '
+                                 + ('flat or mpc' if train.on_axle else 'mpc'))
+            elif self.controller == 'flat' and not train.on_axle:
+                raise ValueError('the flat law drives on-axle trains only, not this one '
+                                 f'({describe(train)}: an off-axle hitch is not flat): use '
+                                 'controller: mpc')
+
+    @property
+    def train(self) -> Optional[Train]:
+        """Return the vehicle as a train, or None for model (1) (one on-axle trailer)."""
+        return vehicle_train(self.hitch_lengths, self.hitch_offsets)
 
     @property
     def dt(self) -> float:

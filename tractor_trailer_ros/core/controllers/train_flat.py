@@ -12,22 +12,27 @@ prod cos(beta_i) (the hold interval's mean, as ``flat``) and omega. N = 1 is the
 linearisation. The first joint, the one omega drives, is kept within ``hitch_limit``
 (``limit_omega``, as ``flat``); every other joint moves with the tractor's speed only
 (beta_i' = v g_i(beta), i >= 2), so |v| is held where that joint would pass the limit within
-the drive's braking (``limit_speed_for_joints``). The drive's rate limits are not applied yet.
+the drive's braking (``limit_speed_for_joints``). The drive: v leads by ``drive_lag`` times its
+rate, v is rate-limited from the command in force as the drive will (``accel_limit``), and
+under that limit the speed extension follows the drive (anti-windup, as ``flat``); omega's rate
+limit is left to the drive (the hitch guard plans with it).
 
 Below ``v_eps`` the omega channel's gain, which goes as |v_N|^(N + 1), is floored at its value
 at v_eps (the ``flat`` law's regularisation); |v| <= v_max and the plan's sign clamp v with
 the same anti-windup as ``flat`` (the extension stops only in the direction the clamp held).
 """
 
+import dataclasses
 import math
 from typing import List, Optional, Sequence, Tuple
 
 import numpy as np
 
-from .base import braking_rate, clamp, Command, ControllerConfig, limit_omega
-from ..flatness import REST_SPEED
-from ..planner import Reference
-from ..train import hitch_angles, Jet, Train
+from .base import braking_rate, clamp, Command, Controller, ControllerConfig, limit_omega
+from ..drive import rate_limit
+from ..flatness import FlatState, REST_SPEED
+from ..planner import FlatSample, Reference
+from ..train import flat_inverse, hitch_angles, Jet, Train
 
 
 def train_series(q: Sequence[float], xi: Sequence[float], mu: float, omega: float,
@@ -91,11 +96,14 @@ def limit_speed_for_joints(v: float, beta: Sequence[float], train: Train,
     # angular_accel_limit alpha): |v g_1| <= omega_max + what the room to the limit allows
     g_1 = -math.sin(beta[0]) / train.hitch_lengths[0]
     if v * g_1 * beta[0] > 0.0:
-        room = cfg.hitch_limit - abs(beta[0])
+        # (less the period's travel the rate-limited speed may still make past omega_max)
+        room = cfg.hitch_limit - abs(beta[0]) - max(0.0, abs(v * g_1) - cfg.omega_max) * dt
         alpha = cfg.angular_accel_limit
         rate = room / dt if room > 0.0 else 0.0
         if alpha > 0.0 and room > 0.0:
             rate = min(rate, braking_rate(room, alpha, dt))
+        if a > 0.0 and room > 0.0:  # (what omega_max cannot counter shrinks as v brakes)
+            rate = min(rate, braking_rate(room, a * abs(g_1), dt))
         allowed = (cfg.omega_max + rate) / abs(g_1)
     g = joint_rates_per_speed(beta, train)
     for beta_i, g_i in zip(beta[1:], g):
@@ -139,6 +147,7 @@ class TrainFlatTracker:
         self.xi = np.zeros(n + 1)
         self._omega: Optional[float] = None  # the law's last omega (rad/s), before the hold
         self._omega_sent = 0.0  # the omega in force (rad/s), for the hitch guard
+        self._v_sent = 0.0  # the v in force (m/s), for the drive's rate limit
 
     def reset(self, t: float, q: Sequence[float], omega_now: float = 0.0) -> None:
         """
@@ -158,6 +167,7 @@ class TrainFlatTracker:
         self.xi = _derivatives(speed)[:n + 1]
         self._omega = None
         self._omega_sent = float(omega_now)
+        self._v_sent = float(self.xi[0]) / max(float(np.prod(np.cos(hitch_angles(q)))), 1e-3)
 
     def step(self, t: float, q: Sequence[float]) -> Command:
         """Command (v, omega) for the measured train q at t (s); advance xi by dt."""
@@ -212,19 +222,101 @@ class TrainFlatTracker:
         cos_all = float(np.prod(np.cos(hitch_angles(q))))
         mean = sum(xi[k] * dt ** k / math.factorial(k + 1) for k in range(n + 1))
         mean += mu * dt ** (n + 1) / math.factorial(n + 2)
-        v_wanted = mean / cos_all
+        # with a drive lag tau, lead by tau dv/dt so that the wheels realise v (as ``flat``;
+        # dv/dt of the tractor from v_N' with the joints as they are)
+        lead = cfg.drive_lag * float(xi[1]) / cos_all
+        v_wanted = mean / cos_all + lead
         v, v_sat = clamp(v_wanted, cfg.v_max)
         if (v < 0.0) if not self.reference.reverse else (v > 0.0):
             v, v_sat = 0.0, True
         v, joints_held = limit_speed_for_joints(v, hitch_angles(q), self.train, cfg)
         v_sat = v_sat or joints_held
+        v_out = rate_limit(v, self._v_sent, cfg.accel_limit, dt)
+        drive_held = v_out != v
+        v, self._v_sent = v_out, v_out
         new = np.array([sum(xi[j] * dt ** (j - k) / math.factorial(j - k)
                             for j in range(k, n + 1))
                         + mu * dt ** (n + 1 - k) / math.factorial(n + 1 - k)
                         for k in range(n + 1)])
-        if v_sat:  # (anti-windup: the extension stops in the direction the clamp held)
+        if v_sat or drive_held:  # (anti-windup: the speed follows what is sent; at a clamp the
+            # extension's derivatives stop in the direction it held, as ``flat``)
+            new[0] = (v - lead) * cos_all + (new[0] - mean)
+        if v_sat:
             held = v_wanted - v
-            new[0] = v * cos_all + (new[0] - mean)
             new[1:] = [0.0 if c * held > 0.0 else c for c in new[1:]]
         self.xi = new
-        return v, v_sat, joints_held
+        return v, v_sat or drive_held, joints_held
+
+
+def train_reference_state(law: Controller, train: Train, sample: FlatSample) -> FlatState:
+    """
+    Return the reference's state at a sample as ``FlatState`` for a train (its last trailer).
+
+    x, y, theta: the last axle and its heading; phi, v, omega: the tractor's from the flat
+    inverse (on-axle, in motion); else the single trailer of the last hitch as an estimate.
+    """
+    base = Controller.reference_state(law, sample)
+    if not train.on_axle or math.hypot(*sample.dz) < REST_SPEED:
+        return base
+    try:
+        q, u = flat_inverse(law.reference.derivatives(sample.t, train.n + 2), train,
+                            law.reference.reverse)
+    except ValueError:
+        return base
+    return dataclasses.replace(base, theta=float(q[-1]), phi=float(q[2]), v=float(u[0]),
+                               omega=float(u[1]))
+
+
+class TrainController(Controller):
+    """A train's law as a ``Controller`` the supervisor runs (plans, hand-overs, the end)."""
+
+    def __init__(self, config: ControllerConfig, reference: Reference) -> None:
+        super().__init__(config, reference)
+        train = config.train
+        if train is None:
+            raise ValueError(f'{type(self).__name__} needs a train (hitch_lengths)')
+        self.train = train
+
+    def reference_state(self, sample: FlatSample) -> FlatState:
+        """Return the train's reference state (``train_reference_state``)."""
+        return train_reference_state(self, self.train, sample)
+
+
+class TrainFlatController(TrainController):
+    """``controller: flat`` for an on-axle train (``hitch_lengths``): ``TrainFlatTracker``."""
+
+    name = 'flat'
+
+    def __init__(self, config: ControllerConfig, reference: Reference) -> None:
+        super().__init__(config, reference)
+        self.law = TrainFlatTracker(config, self.train, reference)
+
+    def reset(self, t: float, q: np.ndarray) -> None:
+        """Start at t (s) from q at the reference's speed, from the command in force."""
+        self.law.reference = self.reference
+        self.law.reset(t, q, float(self.u_sent[1]))
+        if any(self.u_sent):
+            self.law._v_sent = float(self.u_sent[0])
+
+    def take_over(self, t: float, q: np.ndarray, u: Sequence[float]) -> None:
+        """Start at t (s) from q in motion under u = (v, omega): v_N from v, no acceleration."""
+        self.start_from(u)
+        self.reset(t, q)
+        cos_all = float(np.prod(np.cos(hitch_angles(q))))
+        self.law.xi = np.zeros_like(self.law.xi)
+        self.law.xi[0] = float(u[0]) * cos_all
+
+    def follow_reference(self, reference: Reference) -> None:
+        """Track ``reference`` from now on, keeping the extension state."""
+        self.reference = self.law.reference = reference
+
+    def reconfigure(self, config: ControllerConfig) -> None:
+        """Take new limits at run time (the train is fixed at start)."""
+        super().reconfigure(config)
+        self.law.config = config
+
+    def command(self, q: np.ndarray, sample: FlatSample) -> Command:
+        """One period of the tracker at the sample's time (within the drive's rate limits)."""
+        cmd = self.law.step(sample.t, q)
+        self.u_sent = np.array([cmd.v, cmd.omega])
+        return cmd
