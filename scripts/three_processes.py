@@ -89,6 +89,8 @@ def main() -> int:
     ap.add_argument('--controller', default=None, help='tracking law (default: the yaml)')
     ap.add_argument('--start-delay', type=float, default=None,
                     help="trajectory_publisher's start_delay (s; default: the yaml's)")
+    ap.add_argument('--hitch-lengths', default=None, metavar='D1,D2,...',
+                    help='a tugger train (plant and controller): its hitch_lengths (m)')
     ap.add_argument('--path', action='store_true',
                     help="publish one dense, noisy nav_msgs/Path with a 90 deg turn on 'plan' "
                     "(trajectory_publisher's path_topic) instead of the S-curve")
@@ -116,6 +118,11 @@ def main() -> int:
                                          + ['-p', 'trajectory_publisher:path_topic:=plan'])
         path_xy = turn_path()
         args.goal = tuple(path_xy[-1])
+    if args.hitch_lengths:
+        value = '[' + ','.join(str(float(v)) for v in args.hitch_lengths.split(',')) + ']'
+        for n in ('flatness_controller', 'plant_simulator'):
+            extra[n] = (extra[n] or (['--ros-args'] if not ros_args else [])) + [
+                '-p', f'{n}:hitch_lengths:={value}']
     procs = [subprocess.Popen(command(n) + ros_args + extra[n], env=env, stdout=subprocess.PIPE,
                               stderr=subprocess.STDOUT, text=True) for n in NODES]
     rclpy.init()
@@ -155,6 +162,19 @@ def main() -> int:
             s = msg.header.stamp
             state['start_ns'] = s.sec * 10 ** 9 + s.nanosec
 
+    from sensor_msgs.msg import JointState
+    seen = {'joints': [], 'frames': set()}
+
+    def on_joints(msg: JointState) -> None:
+        seen['joints'] = list(msg.name)
+
+    node.create_subscription(JointState, 'joint_states', on_joints, 10)
+    try:
+        from tf2_msgs.msg import TFMessage
+        node.create_subscription(TFMessage, '/tf', lambda m: seen['frames'].update(
+            (t.header.frame_id, t.child_frame_id) for t in m.transforms), 100)
+    except ImportError:  # (tf2_msgs is in ros-extras only)
+        pass
     trail = []
     node.create_subscription(Odometry, 'trailer/odom', on_odom, 10)
     node.create_subscription(Odometry, 'trailer/odom', lambda m: trail.append(
@@ -204,6 +224,8 @@ def main() -> int:
                               (state['first_move_ns'] - state['start_ns']) * 1e-9
                               if state['first_move_ns'] and state['start_ns'] else None),
                           'ready_before_start': state['ready'],
+                          'joints': seen['joints'],
+                          'tf': sorted(f'{a} -> {b}' for a, b in seen['frames']),
                           'diagnostics': state['values']}
                 break
         else:

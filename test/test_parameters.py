@@ -57,7 +57,7 @@ def test_the_config_file_lists_every_parameter_at_its_default_and_nothing_else()
             assert _same(value, p.default), f'{node}: {name} = {value!r}, schema {p.default!r}'
 
 
-@pytest.mark.parametrize('name', ['realistic.yaml', 'stress.yaml', 'fleet.yaml'])
+@pytest.mark.parametrize('name', ['realistic.yaml', 'stress.yaml', 'fleet.yaml', 'tugger.yaml'])
 def test_the_presets_set_only_parameters_of_their_sections(name):
     data = read_params_file(str(CONFIG.parent / name))
     for section, body in data.items():

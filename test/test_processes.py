@@ -205,3 +205,22 @@ def test_ctrl_c_stops_a_fleet_at_once_with_what_it_has():
     result = json.loads(out.strip().splitlines()[-1])
     assert any('interrupted' in e for e in result['errors'])
     assert all(isinstance(v['status'], str) for v in result['vehicles'])
+
+
+def test_three_processes_drive_a_tugger_train_to_the_goal():
+    """hitch_lengths [0.5, 0.5] on the realistic preset: the last cart within 5 cm (#26)."""
+    cmd = [sys.executable, str(ROOT / 'scripts' / 'three_processes.py'), '--preset',
+           'realistic', '--hitch-lengths', '0.5,0.5', '--tolerance', '0.05']
+    out = subprocess.run(cmd, capture_output=True, text=True, timeout=150)
+    assert out.returncode == 0, out.stdout + out.stderr
+    result = json.loads(out.stdout.strip().splitlines()[-1])
+    assert result['ok'] and result['final_error'] < 0.05
+    assert result['status'].startswith('goal reached')
+    assert result['joints'] == ['hitch_joint_1', 'hitch_joint_2']
+    assert result['diagnostics']['jackknifes'] == '0'
+    try:
+        import tf2_msgs  # noqa: F401
+    except ImportError:
+        pytest.skip('tf2_msgs (ros-extras) is not installed: /tf not checked')
+    assert result['tf'] == ['odom -> base_link', 'odom -> trailer_link',
+                            'odom -> trailer_link_1']

@@ -136,7 +136,7 @@ def test_goal_and_duration_set_the_s_curve(capsys):
 @pytest.mark.parametrize('argv,needle', [
     (['--hitch-lengths', '0.5,0.5', '--hitch-offsets', '0.2,0', '--controller', 'flat'],
      '--controller mpc'),
-    (['--hitch-lengths', '0.5,0.5', '--plant', 'realistic'], 'ideal loop'),
+    (['--hitch-lengths', '0.5,0.5', '--route', 'dock'], 'not a --route'),
     (['--hitch-lengths', '0.5,0.5', '--controller', 'paper'], '--controller mpc'),
     (['--hitch-lengths', '0.5,0,0.5'], 'hitch length'),
     (['--scenario', 'figure-eight', '--goal', '1,2'], 'paper-consistent'),
@@ -145,3 +145,12 @@ def test_train_and_s_curve_mistakes_are_one_line(capsys, argv, needle):
     assert main(argv) == 1
     err = capsys.readouterr().err
     assert err.startswith('simulate: error:') and needle in err and err.count('\n') == 1
+
+
+def test_a_tugger_train_on_the_realistic_plant_reaches_the_goal(capsys):
+    """The supervised loop for two carts: drive limits, lag, noise, delay (#26)."""
+    r = _json(capsys, '--scenario', 'paper-consistent', '--plant', 'realistic',
+              '--hitch-lengths', '0.5,0.5')
+    assert r['goal_reached'] and r['goal_error'] < 0.05, r['status']
+    assert len(r['max_hitch_angles']) == 2 and not r['jackknifed']
+    assert r['errors']['position']['rms'] < 0.03  # (10.8 mm, seed 0)

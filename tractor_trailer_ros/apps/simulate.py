@@ -59,7 +59,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help="... in this many seconds (default the paper's 10 s)")
     p.add_argument('--hitch-lengths', type=_floats, default=None, metavar='D1,D2,...',
                    help='a tugger train: d_i of each trailer (m), tractor first; the last '
-                        'axle is tracked (ideal loop; flat for on-axle hitches, or mpc)')
+                        'axle is tracked (flat for on-axle hitches, or mpc; with --plant the '
+                        "supervised loop of a robot, else the paper's ideal loop)")
     p.add_argument('--hitch-offsets', type=_floats, default=None, metavar='A1,A2,...',
                    help="each trailer's hitch this far behind the previous axle (m; default 0)")
     p.add_argument('--json', action='store_true', help='print one JSON object (SI units)')
@@ -163,7 +164,10 @@ def run(args: argparse.Namespace) -> Dict[str, Any]:
                               ('omega_max', args.omega_max), ('v_max', args.v_max),
                               ('initial_speed', args.initial_speed)) if v is not None}
     if args.hitch_lengths is not None or args.hitch_offsets is not None:
-        if args.plant is None and not args.route:
+        if args.route:
+            raise ValueError('a train follows a scenario so far, not a --route (routes are '
+                             'planned for one trailer)')
+        if args.plant is None:
             return run_train(args, files, over)
         # (the supervised loop of a robot: the train in the controller's parameters)
         over = dict(over, hitch_lengths=tuple(args.hitch_lengths or ()),
@@ -195,9 +199,6 @@ def run_train(args: argparse.Namespace, files: Sequence[str], over: Dict[str, An
     from ..core.train import simulate_train, start_state, Train
     lengths = args.hitch_lengths or [over.get('hitch_length', default('hitch_length'))]
     train = Train(tuple(lengths), tuple(args.hitch_offsets or ()))
-    if args.plant is not None or args.route:
-        raise ValueError('a train runs the ideal loop of a scenario so far: no --plant, no '
-                         '--route')
     ctl = load_layers(files, CONTROLLER)
     name = args.controller or ('flat' if train.on_axle else 'mpc')
     if name not in ('flat', 'mpc') or (name == 'flat' and not train.on_axle):

@@ -75,6 +75,8 @@ def overrides(values: Dict[str, Any], node_name: str) -> List[Parameter]:
         elif p is not None and p.kind is list and isinstance(value, list) and value and all(
                 isinstance(v, num) and not isinstance(v, bool) for v in value):
             value = [float(v) for v in value]
+        elif p is not None and p.kind is list and value == [] and not p.default:
+            continue  # (its default, unset: rclpy would type an empty override BYTE_ARRAY)
         elif p is not None and p.kind is list and value == []:
             first = p.default[0] if p.default else 0.0
             out.append(Parameter(name, Parameter.Type.STRING_ARRAY if isinstance(first, str)

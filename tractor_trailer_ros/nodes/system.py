@@ -38,7 +38,9 @@ def _for(node: str, params: Dict[str, Any]) -> Dict[str, Any]:
 
 
 def _params(values: Dict[str, Any]) -> List[Parameter]:
-    return [Parameter(k, value=v) for k, v in values.items()]
+    # (an empty list is its parameter's default, unset: rclpy would type it BYTE_ARRAY)
+    return [Parameter(k, value=v) for k, v in values.items() if not (isinstance(
+        v, (list, tuple)) and not v)]
 
 
 @dataclass
