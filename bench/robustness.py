@@ -10,8 +10,11 @@ the paper scenario's J = integral |p_K - p_r|^2 over the plan (median), with J /
 ``--bound`` computes the drive-limited lower bound (bench/limit.py) in the same run.
 
     python bench/robustness.py [--seeds 20] [--first-seed 100] [--plants realistic,stress]
-        [--laws paper,flat]
+        [--laws paper,flat] [--vehicle 0.5,0.5[/0.2,0]]
                                [--json FILE] [--figure doc/realistic_run.png] [--bound]
+
+``--vehicle``: a tugger train (``hitch_lengths`` / ``hitch_offsets``); the hitch angle columns
+are then the largest |beta_i| over every joint.
 """
 
 import argparse
@@ -59,14 +62,27 @@ def plant_files(plant: str, tmp: str) -> List[str]:
     return _effect_file(plant, tmp) if plant in EFFECTS else preset_files(plant)
 
 
+def vehicle(text: str) -> Dict[str, Any]:
+    """Parse ``--vehicle D1,D2[/A1,A2]``: a train's hitch_lengths (and hitch_offsets), m."""
+    lengths, _, offsets = text.partition('/')
+    try:
+        out = {'hitch_lengths': tuple(float(v) for v in lengths.split(','))}
+        if offsets:
+            out['hitch_offsets'] = tuple(float(v) for v in offsets.split(','))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f'D1,D2[/A1,A2] expected, got {text!r}') from None
+    return out
+
+
 def _one(job: tuple) -> Dict[str, Any]:
-    plant, files, scenario, law, seed = job
+    plant, files, scenario, law, seed, train = job
     t0 = time.perf_counter()
-    r = run_scenario(scenario, files, True, law, seed)
+    r = run_scenario(scenario, files, True, law, seed, dict(train))
     return {'plant': plant, 'scenario': scenario, 'law': law, 'seed': seed,
             'goal_error': r['goal_error'], 'jackknifed': r['jackknifed'],
             'goal_reached': r['goal_reached'], 'non_finite': r['non_finite_commands'],
             'max_hitch_angle': r['max_hitch_angle'], 'status': r['status'],
+            'max_hitch_angles': r.get('max_hitch_angles', [r['max_hitch_angle']]),
             'J': r['errors']['position']['integral_sq'], 'wall': time.perf_counter() - t0}
 
 
@@ -165,6 +181,8 @@ def main(argv: Optional[List[str]] = None) -> int:
     p.add_argument('--workers', type=int, default=os.cpu_count() or 1)
     p.add_argument('--json', help='write every run and the summary here')
     p.add_argument('--figure', help='draw one realistic run of each scenario into this PNG')
+    p.add_argument('--vehicle', type=vehicle, default={},
+                   help='a tugger train D1,D2[/A1,A2]: its hitch_lengths [/hitch_offsets] (m)')
     p.add_argument('--bound', action='store_true',
                    help='compute J*_acc (bench/limit.py) for the J ratio (about a minute)')
     args = p.parse_args(argv)
@@ -177,7 +195,8 @@ def main(argv: Optional[List[str]] = None) -> int:
                     noisy = plant not in ('ideal', 'drive-limits', 'lag', 'delay', 'hitch-5%')
                     seeds = (range(args.first_seed, args.first_seed + args.seeds) if noisy
                              else [args.first_seed])
-                    jobs += [(plant, files, scenario, law, s) for s in seeds]
+                    jobs += [(plant, files, scenario, law, s, tuple(args.vehicle.items()))
+                             for s in seeds]
         t0 = time.perf_counter()
         with ProcessPoolExecutor(args.workers) as pool:
             rows = list(pool.map(_one, jobs, chunksize=2))

@@ -30,6 +30,7 @@
     control_rate: 100.0           # (Hz)
     paper_poles: [-40.0, -40.0]   # * error poles of the paper's law, eq. (4) (1/s)
     flat_poles: [-6.0, -6.0, -6.0]  # * error poles of the exact flat tracker (1/s)
+    train_pole: -1.5              # * a train's flat law: its N + 2 poles (1/s, < 0)
     v_eps: 0.05                   # * speed below which 1/v is regularised (m/s)
     low_speed_fade: false         # * below v_eps fade the steering out (no turning on the spot)
     filter_time_constant: 0.0     # * odometry observer (s); 0 = each measurement as it is

@@ -25,6 +25,7 @@ def _start(reference, train):
 
 def _run(train, reference, t_end, offset=None, **cfg):
     """Track from the start (plus ``offset``): the last axle's errors (m), the largest |beta|."""
+    cfg = {'train_pole': -2.0, **cfg}  # (the law's own tests: the ideal loop's poles)
     config = ControllerConfig(controller='flat', hitch_length=train.hitch_lengths[-1], **cfg)
     law = TrainFlatTracker(config, train, reference)
     q = _start(reference, train) + (0.0 if offset is None else np.asarray(offset))

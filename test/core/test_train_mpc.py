@@ -83,7 +83,8 @@ def test_when_the_solves_fail_an_on_axle_train_falls_back_and_an_off_axle_one_br
     """After MAX_AGE_PERIODS failed mpc periods: flat drives an on-axle train, off-axle stops."""
     train = VEHICLES[name]
     sc = make_scenario('paper', 0.5)
-    cfg = ControllerConfig(controller='mpc', hitch_length=0.5, **LIMITS)
+    # (the fallback's poles as in the ideal loop of the paper: -2)
+    cfg = ControllerConfig(controller='mpc', hitch_length=0.5, train_pole=-2.0, **LIMITS)
     law = TrainMpcTracker(cfg, train, sc.reference)
     q0 = start_state(sc.q0, train)
     law.reset(0.0, q0)

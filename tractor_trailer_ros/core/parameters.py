@@ -139,6 +139,9 @@ SCHEMA: Tuple[Param, ...] = (
           'each < 0', _C, (-1e4, -1e-6), runtime=True, length=2),
     Param('flat_poles', [-6.0, -6.0, -6.0], '1/s', 'three error poles of the flat tracker, '
           'each < 0', _C, (-1e4, -1e-6), runtime=True, length=3),
+    Param('train_pole', -1.5, '1/s', "a train's flat law (hitch_lengths): its N + 2 error "
+          'poles, all at this value (< 0; slower for a drive with more lag and delay)', _C,
+          (-100.0, -1e-3), runtime=True),
     Param('hitch_limit', math.radians(85.0), 'rad', 'the laws never command |phi - theta| '
           'beyond this', _CT, (0.01, 1.5607), runtime=True),
     Param('v_eps', 0.05, 'm/s', 'speed below which the 1/v of the omega channel is '

@@ -237,8 +237,9 @@ def _supervised(controller: Controller, q0: np.ndarray, t_end: Optional[float],
                     st.startswith('goal') or st == 'finished'):
                 stop_at = tk + settle
         sample = reference.sample(tp)
-        rs = (reference.state(tp, cfg.hitch_length) if sup.route is not None
-              else sup.controller.reference_state(sample))
+        if train is None or k % sub == 0:  # (a train's flat inverse: at the control steps)
+            rs = (reference.state(tp, cfg.hitch_length) if sup.route is not None
+                  else sup.controller.reference_state(sample))
         q[k], cmd[k], ref_z[k] = plant.q, plant.drive.actual, sample.z
         ref_vk[k], ref_v[k], sat[k] = rs.v_trailer, rs.v, limited
         if tk >= stop_at:

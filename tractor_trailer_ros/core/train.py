@@ -145,12 +145,14 @@ def symbolic(q: Any, u: Any, train: Train) -> Any:
 
 def rk4_step(q: np.ndarray, u: Sequence[float], train: Train, dt: float) -> np.ndarray:
     """Advance the train by one classical Runge-Kutta step of ``dt`` s with ``u`` held."""
-    q = np.asarray(q, dtype=float)
-    k1 = dynamics(q, u, train)
-    k2 = dynamics(q + 0.5 * dt * k1, u, train)
-    k3 = dynamics(q + 0.5 * dt * k2, u, train)
-    k4 = dynamics(q + dt * k3, u, train)
-    return q + dt / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+    x = [float(c) for c in q]  # (on floats: a third of the time of numpy's small arrays)
+    uu = [float(u[0]), float(u[1])]
+    k1 = rates(x, uu, train)
+    k2 = rates([a + 0.5 * dt * b for a, b in zip(x, k1)], uu, train)
+    k3 = rates([a + 0.5 * dt * b for a, b in zip(x, k2)], uu, train)
+    k4 = rates([a + dt * b for a, b in zip(x, k3)], uu, train)
+    return np.array([a + dt / 6.0 * (b1 + 2.0 * b2 + 2.0 * b3 + b4)
+                     for a, b1, b2, b3, b4 in zip(x, k1, k2, k3, k4)])
 
 
 def axles(q: Sequence[float], train: Train) -> np.ndarray:

@@ -54,6 +54,7 @@ class ControllerConfig:
     v_max: float = _d('v_max')
     paper_poles: Tuple[float, ...] = _d('paper_poles')
     flat_poles: Tuple[float, ...] = _d('flat_poles')
+    train_pole: float = _d('train_pole')
     hitch_limit: float = _d('hitch_limit')
     v_eps: float = _d('v_eps')
     accel_limit: float = _d('accel_limit')

@@ -6,8 +6,8 @@ z^(N + 2), and so does the (N + 1)-th derivative of the last axle's speed v_N. T
 the state by xi = (v_N, v_N', ..., v_N^(N)) (a chain of integrators with input mu = v_N^(N+1))
 and linearises exactly: from the measured train and xi, truncated Taylor series (``Jet``) of
 the train's motion give z^(1 ... N + 1) and z^(N + 2) = A + B (mu, omega), affine in the new
-inputs; the virtual input w = z_r^(N+2) - sum_j k_j (z^(j) - z_r^(j)) (poles ``train_poles``,
-N + 2 of them) is met by solving B (mu, omega) = w - A. The tractor is commanded v = v_N /
+inputs; the virtual input w = z_r^(N+2) - sum_j k_j (z^(j) - z_r^(j)) (N + 2 poles, all at
+``train_pole``) is met by solving B (mu, omega) = w - A. The tractor is commanded v = v_N /
 prod cos(beta_i) (the hold interval's mean, as ``flat``) and omega. N = 1 is the ``flat`` law's
 linearisation. The first joint, the one omega drives, is kept within ``hitch_limit``
 (``limit_omega``, as ``flat``); every other joint moves with the tractor's speed only
@@ -140,14 +140,18 @@ class TrainFlatTracker:
                              'flat): use the mpc law')
         self.config, self.train, self.reference = config, train, reference
         n = train.n
-        poles = list(poles) if poles is not None else [-2.0] * (n + 2)
-        if len(poles) != n + 2 or any(p >= 0.0 for p in poles):
-            raise ValueError(f'{n} trailers need {n + 2} poles, all < 0, got {poles!r}')
-        self.gains = np.real(np.poly(poles))[1:][::-1]  # k_0 ... k_{N+1}
+        self.set_poles(list(poles) if poles is not None else [config.train_pole] * (n + 2))
         self.xi = np.zeros(n + 1)
         self._omega: Optional[float] = None  # the law's last omega (rad/s), before the hold
         self._omega_sent = 0.0  # the omega in force (rad/s), for the hitch guard
         self._v_sent = 0.0  # the v in force (m/s), for the drive's rate limit
+
+    def set_poles(self, poles: Sequence[float]) -> None:
+        """Place the N + 2 error poles (1/s, each < 0); ValueError otherwise."""
+        n = self.train.n
+        if len(poles) != n + 2 or any(p >= 0.0 for p in poles):
+            raise ValueError(f'{n} trailers need {n + 2} poles, all < 0, got {list(poles)!r}')
+        self.gains = np.real(np.poly(list(poles)))[1:][::-1]  # k_0 ... k_{N+1}
 
     def reset(self, t: float, q: Sequence[float], omega_now: float = 0.0) -> None:
         """
@@ -311,9 +315,10 @@ class TrainFlatController(TrainController):
         self.reference = self.law.reference = reference
 
     def reconfigure(self, config: ControllerConfig) -> None:
-        """Take new limits at run time (the train is fixed at start)."""
+        """Take new limits and poles at run time (the train is fixed at start)."""
         super().reconfigure(config)
         self.law.config = config
+        self.law.set_poles([config.train_pole] * (self.train.n + 2))
 
     def command(self, q: np.ndarray, sample: FlatSample) -> Command:
         """One period of the tracker at the sample's time (within the drive's rate limits)."""
