@@ -18,7 +18,7 @@
   ros__parameters:
     flat_poles: [-1.0, -1.0, -1.0]  # slower than realistic: 0.25 s of lag + delay
     paper_poles: [-1.0, -1.0]
-    train_pole: -1.0              # a train's flat law (hitch_lengths): slower too
+    train_pole: -0.7              # a train's flat law (hitch_lengths): slower too (-1 oscillated backing)
     v_eps: 0.3
     filter_time_constant: 0.1
     low_speed_fade: true

@@ -139,8 +139,11 @@ class GoalApproach:
         if dist < 1e-4:
             end = start + (-1.0 if reverse else 1.0) * 1e-4 * self.axis
         # the exact tracker drives every segment, whichever law tracked the plan: it corrects
-        # the lateral offset (the paper's law does not, erratum 4)
-        cfg = self.config.with_controller('flat')
+        # the lateral offset (the paper's law does not, erratum 4); a train with an off-axle
+        # hitch has none (not flat): the mpc law
+        train = self.config.train
+        cfg = self.config.with_controller('mpc' if train is not None and not train.on_axle
+                                          else 'flat')
         self.segment = self.factory(cfg, CubicSCurve(start, end, duration, reverse))
         self.segment.start_from(self.u_now)
         self.segment.reset(0.0, q)

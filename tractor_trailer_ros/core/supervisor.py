@@ -55,7 +55,7 @@ from .parameters import CONTROLLER, default
 from .planner import Reference
 from .replan import continues, Shifted
 from .timescale import fit_rate, TimeScaled
-from .train import hitch_angles
+from .train import chain, hitch_angles
 
 
 #: Straightening a hitch (rule 7): the law resumes below this |beta| (rad), turning at this gain
@@ -162,6 +162,8 @@ class Supervisor:
         self.law_offset = 0.0
         self.braking: Optional[Tuple[float, str]] = None  # (steady time at rest, why)
         self.straightening = False  # stopped backing up, turning the hitch straight
+        #: A train stopped for a joint about to pass jackknife_limit: (steady time, why).
+        self.joint_hold: Optional[Tuple[float, str]] = None
         self._inputs_late = False
         self._shift = 0.0  # s to move the plan's start by (after braking)
         #: The status without a plan (the Nav2 server waits for a goal, not a topic).
@@ -228,6 +230,7 @@ class Supervisor:
         self.law_offset = 0.0
         self.braking = None
         self.straightening = False
+        self.joint_hold = None
         self._inputs_late = False  # the plan started before its inputs' first message
         return self.controller
 
@@ -485,7 +488,7 @@ class Supervisor:
             return self._zero(Status(Level.ERROR, f'jackknife: {joint} = {abs(beta):.3f} '
                                      f'rad > jackknife_limit {self.limits.jackknife_limit:.3f} '
                                      'rad'))
-        straighten = self._straighten(beta) if len(q) == 4 else None
+        straighten = self._straighten(beta) if len(q) == 4 else self._hold_joints(now, q)
         if straighten is not None:
             return straighten
         if finished:
@@ -553,6 +556,43 @@ class Supervisor:
         w = -math.copysign(min(self.config.omega_max, STRAIGHTEN_GAIN * abs(beta)), beta)
         self.status = Status(Level.WARN, 'straightening the hitch (stopped backing up)')
         return Decision(0.0, w, self.status)
+
+    def _hold_joints(self, now: float, q: np.ndarray) -> Optional[Decision]:
+        """
+        A train: stop where a joint would pass ``jackknife_limit`` before the drive could stop.
+
+        Each joint's rate under the command in force (``core.train.chain``), over the time
+        the drive takes to stop (braking from |v| at ``accel_limit``: half of it; the lag and
+        one period in full). Held at rest that long, then the law takes over again if no
+        joint is still heading past the limit. None while there is nothing to do.
+        """
+        train, cfg = self.config.train, self.config
+        if train is None:
+            return None
+        v, w = self.u_last
+        within = (0.5 * abs(v) / cfg.accel_limit if cfg.accel_limit > 0.0 else 0.0) + \
+            cfg.drive_lag + cfg.dt
+        if self.joint_hold is not None:
+            if now < self.joint_hold[0]:
+                return self._zero(Status(Level.WARN, self.joint_hold[1]))
+            self.joint_hold = None
+            self.started = False  # (the law takes over again, from rest)
+            self.events.append((Level.WARN, 'at rest after a joint stop: tracking again'))
+            return None
+        _, _, rates = chain([float(c) for c in q], (v, w), train)
+        betas = hitch_angles(q)
+        ahead = betas + (np.array(rates[:-1]) - np.array(rates[1:])) * within
+        worst = int(np.argmax(np.abs(ahead)))
+        limit = self.limits.jackknife_limit
+        if abs(ahead[worst]) <= limit or abs(ahead[worst]) <= abs(betas[worst]):
+            return None
+        self.counts['hitch_stops'] += 1
+        why = (f'stopped: hitch {worst + 1} at {abs(betas[worst]):.3f} rad would pass '
+               f'jackknife_limit {limit:.3f} rad within the {within:.2f} s the drive takes to '
+               'stop')
+        self.events.append((Level.ERROR, why))
+        self.joint_hold = (now + within + cfg.drive_lag, why)
+        return self._zero(Status(Level.WARN, why))
 
     def _hitch_ahead(self, beta: float) -> Tuple[float, float]:
         """
