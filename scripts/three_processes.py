@@ -91,6 +91,8 @@ def main() -> int:
                     help="trajectory_publisher's start_delay (s; default: the yaml's)")
     ap.add_argument('--hitch-lengths', default=None, metavar='D1,D2,...',
                     help='a tugger train (plant and controller): its hitch_lengths (m)')
+    ap.add_argument('--hitch-offsets', default=None, metavar='A1,A2,...',
+                    help='... and its hitch_offsets (m)')
     ap.add_argument('--path', action='store_true',
                     help="publish one dense, noisy nav_msgs/Path with a 90 deg turn on 'plan' "
                     "(trajectory_publisher's path_topic) instead of the S-curve")
@@ -118,11 +120,13 @@ def main() -> int:
                                          + ['-p', 'trajectory_publisher:path_topic:=plan'])
         path_xy = turn_path()
         args.goal = tuple(path_xy[-1])
-    if args.hitch_lengths:
-        value = '[' + ','.join(str(float(v)) for v in args.hitch_lengths.split(',')) + ']'
-        for n in ('flatness_controller', 'plant_simulator'):
-            extra[n] = (extra[n] or (['--ros-args'] if not ros_args else [])) + [
-                '-p', f'{n}:hitch_lengths:={value}']
+    for name, text in (('hitch_lengths', args.hitch_lengths),
+                       ('hitch_offsets', args.hitch_offsets)):
+        if text:
+            value = '[' + ','.join(str(float(v)) for v in text.split(',')) + ']'
+            for n in ('flatness_controller', 'plant_simulator'):
+                extra[n] = (extra[n] or (['--ros-args'] if not ros_args else [])) + [
+                    '-p', f'{n}:{name}:={value}']
     procs = [subprocess.Popen(command(n) + ros_args + extra[n], env=env, stdout=subprocess.PIPE,
                               stderr=subprocess.STDOUT, text=True) for n in NODES]
     rclpy.init()

@@ -371,3 +371,35 @@ def test_a_step_that_comes_late_first_steps_the_law_through_the_periods_it_misse
     # m/s; not caught up, the law lags two thirds of the time: 1.09 m/s off)
     worst = max(abs(late[k] - each[k]) for k in common)
     assert worst < 0.025 * max(abs(v) for v in each.values()), worst
+
+
+def test_a_train_stops_where_a_joint_would_pass_the_jackknife_limit_before_the_drive_can():
+    """Two carts backing with joint 2 at 80 deg and opening: zero, then the law again (#26)."""
+    from tractor_trailer_ros.core.planner import CubicSCurve
+    cfg = ControllerConfig(controller='flat', hitch_lengths=(0.5, 0.5), accel_limit=1.0)
+    sup = Supervisor(cfg, SafetyLimits(TIMEOUT, math.radians(88.0)), INPUTS)
+    plan = CubicSCurve((0.0, 0.0), (-4.0, 0.0), 8.0, reverse=True)
+    sup.set_plan(plan)
+    _feed(sup, 0.0)
+    straight = np.array([0.0, 0.0, 0.0, 0.0, 0.0])
+    assert sup.decide(0.0, 0.5, straight).active
+    # (the command in force: backing at 1 m/s; joint 2 opens at v sin(beta_2) / d_2)
+    sup.u_last = (-1.0, 0.0)
+    bent = np.array([0.0, 0.0, 0.0, 0.0, -math.radians(80.0)])  # beta_2 = 80 deg
+    _feed(sup, 1.0)
+    d = sup.decide(1.0, 1.0, bent)
+    assert (d.v, d.omega) == (0.0, 0.0) and d.status.level == Level.WARN
+    assert 'hitch 2' in d.status.message and sup.counts['hitch_stops'] == 1
+    assert not sup.counts['jackknifes']
+    # held at rest while the drive stops, then the law tracks again
+    _feed(sup, 1.2)
+    assert not sup.decide(1.2, 1.2, bent).active
+    _feed(sup, 3.0)
+    sup.u_last = (0.0, 0.0)
+    d = sup.decide(3.0, 3.0, straight)
+    assert d.active and sup.joint_hold is None
+    # the same joint closing (forward, restoring) is no stop
+    sup.u_last = (1.0, 0.0)
+    _feed(sup, 3.01)
+    assert sup.decide(3.01, 3.01, bent).status.level != Level.ERROR
+    assert sup.counts['hitch_stops'] == 1

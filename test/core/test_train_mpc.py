@@ -115,3 +115,28 @@ def test_when_the_solves_fail_an_on_axle_train_falls_back_and_an_off_axle_one_br
         stop = r['t'][after][np.argmax(speeds == 0.0)]
         assert stop - lost <= 3.0 / LIMITS['accel_limit'] + 0.1  # (at the drive's limit)
     assert all(math.isfinite(v) for v in r['v'])
+
+
+@pytest.mark.parametrize('name', sorted(VEHICLES))
+def test_the_node_law_of_a_train_is_the_mpc_controller_with_the_trains_fallback(name):
+    """make_controller: MpcController on the train's problem; without solves, its fallback."""
+    from tractor_trailer_ros.core.controllers import make_controller, MpcController
+    from tractor_trailer_ros.core.controllers.mpc import BrakeController
+    train = VEHICLES[name]
+    cfg = ControllerConfig(controller='mpc', hitch_lengths=train.hitch_lengths,
+                           hitch_offsets=train.hitch_offsets, **LIMITS)
+    sc = make_scenario('paper', 0.5)
+    law = make_controller(cfg, sc.reference)
+    assert isinstance(law, MpcController) and law.settings.train == train
+    assert isinstance(law.fallback, BrakeController) == (not train.on_axle)
+    q = start_state(sc.q0, train)
+    law.problem = None  # (no solves: the fallback drives from the command in force)
+    law.start_from((1.0, 0.5))
+    law.reset(2.0, q)
+    cmd = law.step(2.0, q, sc.reference.sample(2.0))
+    if train.on_axle:  # (the exact flat law of the train: it moves)
+        assert law.fallback.name == 'flat' and abs(cmd.v) > 0.0
+    else:  # (braking at the drive's limits: one period's worth less)
+        assert cmd.v == pytest.approx(1.0 - LIMITS['accel_limit'] * cfg.dt)
+        assert cmd.omega == pytest.approx(0.5 - LIMITS['angular_accel_limit'] * cfg.dt)
+    assert any(('braking' in n) != train.on_axle for _, n in law.take_notes())

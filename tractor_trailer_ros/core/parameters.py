@@ -235,7 +235,8 @@ SCHEMA: Tuple[Param, ...] = (
     Param('cmd_stamped', False, '', "cmd_vel is geometry_msgs/TwistStamped (as ros2_control's "
           'diff_drive_controller takes in Jazzy) instead of Twist', (CONTROLLER, PLANT)),
     Param('hitch_joint', 'hitch_joint', '', 'joint name of the hitch angle phi - theta in '
-          'joint_states', (CONTROLLER, PLANT)),
+          "joint_states (a train's: <it>_1 ... <it>_N, every one in each message)",
+          (CONTROLLER, PLANT)),
     # -- the plant simulator -----------------------------------------------------------------
     Param('cmd_timeout', 0.5, 's', 'cmd_vel older than this stops the simulated tractor', _P,
           (1e-3, 60.0)),
@@ -249,7 +250,8 @@ SCHEMA: Tuple[Param, ...] = (
           'lock-step with cmd_vel, as fast as possible', _P, (0.0, 10000.0)),
     Param('lockstep_timeout', 0.05, 's', 'lock-step: advance anyway after this wall time', _P,
           (1e-4, 10.0)),
-    Param('trailer_frame_id', 'trailer_link', '', 'child frame of trailer/odom and of its TF', _P),
+    Param('trailer_frame_id', 'trailer_link', '', "child frame of trailer/odom and of its TF (a "
+          "train's last cart; the others <it>_1 ... <it>_(N-1))", _P),
     Param('publish_tf', True, '', 'broadcast odom -> base_link and odom -> trailer_link on /tf '
           '(REP-105), stamped like the odometry (skipped, with one log line, without tf2_msgs)',
           _P),

@@ -559,7 +559,7 @@ class Supervisor:
 
     def _hold_joints(self, now: float, q: np.ndarray) -> Optional[Decision]:
         """
-        A train: stop where a joint would pass ``jackknife_limit`` before the drive could stop.
+        Stop a train where a joint would pass ``jackknife_limit`` before the drive could stop.
 
         Each joint's rate under the command in force (``core.train.chain``), over the time
         the drive takes to stop (braking from |v| at ``accel_limit``: half of it; the lag and

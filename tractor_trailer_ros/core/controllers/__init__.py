@@ -35,12 +35,9 @@ def make_controller(config: ControllerConfig, reference: Reference,
     ``background``: a law that solves as it goes (``mpc``) solves in a worker thread, so a
     step never waits for it (the node); else inside the step (the core's lock-step loops).
     """
-    if config.train is not None:  # (a tugger train: ControllerConfig let only these pass)
-        from .train_flat import TrainFlatController
-        from .train_mpc import TrainMpcController
-        law = TrainMpcController if config.controller == MpcController.name else \
-            TrainFlatController
-        return law(config, reference)
+    if config.train is not None and config.controller != MpcController.name:
+        from .train_flat import TrainFlatController  # (a tugger train's: flat or mpc only)
+        return TrainFlatController(config, reference)
     if config.controller == MpcController.name:
         return MpcController(config, reference, asynchronous=background)
     return REGISTRY[config.controller](config, reference)
@@ -57,11 +54,7 @@ def warm_up(config: ControllerConfig) -> Optional[str]:
         return None
     from .mpc import POOL, settings_of
     t0 = time.monotonic()
-    if config.train is not None:
-        from .train_mpc import train_settings
-        POOL.warm(train_settings(config, config.train))
-    else:
-        POOL.warm(settings_of(config))
+    POOL.warm(settings_of(config))
     return f'mpc problem built in {time.monotonic() - t0:.2f} s'
 
 

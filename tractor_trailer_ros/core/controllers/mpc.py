@@ -28,6 +28,7 @@ from .flat import FlatTracker
 from ..drive import Drive
 from ..model import hitch_angle
 from ..planner import FlatSample, Reference
+from ..train import hitch_angles
 
 #: A solution older than this many mpc periods is not used; the flat tracker drives instead.
 MAX_AGE_PERIODS = 10
@@ -58,7 +59,44 @@ def settings_of(config: ControllerConfig) -> Any:
                        config.hitch_limit - NODE_MARGIN,
                        config.accel_limit, config.angular_accel_limit, config.drive_lag,
                        horizon=config.mpc_horizon, step=step, dt=config.dt,
-                       solver=config.mpc_solver, jit=config.mpc_jit)
+                       solver=config.mpc_solver, jit=config.mpc_jit, train=config.train)
+
+
+def fallback_for(config: ControllerConfig, reference: Reference) -> Controller:
+    """
+    Return the law that drives while the mpc law has no solution.
+
+    The exact flat tracker of the vehicle (model (1), or an on-axle train), or for a train with
+    an off-axle hitch, which has none (not flat), braking to rest at the drive's limits.
+    """
+    train = config.train
+    if train is None:
+        return FlatTracker(config.with_controller('flat'), reference)
+    if train.on_axle:
+        from .train_flat import TrainFlatController
+        return TrainFlatController(config.with_controller('flat'), reference)
+    return BrakeController(config, reference)
+
+
+class BrakeController(Controller):
+    """To rest at the drive's limits from the command in force: (0, 0), rate-limited."""
+
+    name = 'brake'
+
+    def reset(self, t: float, q: np.ndarray) -> None:
+        """Nothing to start (the command in force is ``u_sent``)."""
+
+    def follow(self, v: float, beta: float) -> None:
+        """Nothing to keep warm."""
+
+    def reconfigure(self, config: ControllerConfig) -> None:
+        """Take the new limits."""
+        self.config = config
+
+    def command(self, q: np.ndarray, sample: FlatSample) -> Command:
+        """Brake: zero through the drive's rate limits."""
+        v, w, v_lim, w_lim = self.drive_limit(0.0, 0.0)
+        return Command(v, w, v_lim, w_lim)
 
 
 class _Pool:
@@ -216,7 +254,8 @@ class MpcController(Controller):
     def __init__(self, config: ControllerConfig, reference: Reference,
                  asynchronous: bool = False) -> None:
         super().__init__(config, reference)
-        self.fallback = FlatTracker(config.with_controller('flat'), reference)
+        self.fallback = fallback_for(config, reference)
+        self._braking_fallback = isinstance(self.fallback, BrakeController)
         self._gains()
         self.asynchronous = asynchronous
         self.settings = settings_of(config)
@@ -240,7 +279,8 @@ class MpcController(Controller):
         self.solve_times: Deque[float] = deque(maxlen=2000)  # s, the latest solves
 
     def _gains(self) -> None:
-        self.fallback.reconfigure(self.config.with_controller('flat'))
+        self.fallback.reconfigure(self.config if self._braking_fallback
+                                  else self.config.with_controller('flat'))
         self._guard_config = dataclasses.replace(
             self.config, hitch_limit=min(self.config.hitch_limit + GUARD_MARGIN, 1.5607))
         new = settings_of(self.config)
@@ -272,7 +312,8 @@ class MpcController(Controller):
     # -- solving --------------------------------------------------------------------------
     def _job(self, t: float, q: np.ndarray) -> Tuple:
         """Return a solve job from state q at t (s): the stage state, the reference, warm."""
-        x0 = [float(c) for c in q[:4]] + [float(self.u_sent[0]), float(self.u_sent[1])]
+        x0 = [float(c) for c in q[:self.settings.nq]]
+        x0 += [float(self.u_sent[0]), float(self.u_sent[1])]
         if self.settings.drive_lag > 0.0:
             x0 += [float(c) for c in self.drive.actual]
         return (t, np.array(x0), self.reference, self.solution)
@@ -352,6 +393,7 @@ class MpcController(Controller):
             fresh = False  # (made for where the vehicle was: the flat tracker drives on)
             self.stats['handbacks_refused'] += 1
         beta = hitch_angle(float(q[2]), float(q[3]))
+        joints = beta if self.settings.train is None else hitch_angles(q)  # (to follow)
         if not fresh:
             if not self.using_fallback:
                 self.using_fallback = True
@@ -359,14 +401,14 @@ class MpcController(Controller):
                     pass  # (said when the solves became slow)
                 elif self.stats['solves'] == 0 and self.problem is not None:
                     # unprepared (the plan came after its start): not a fault
-                    self.notes.append((False, 'mpc: the first solve is running; the flat '
-                                       'tracker drives meanwhile'))
+                    self.notes.append((False, 'mpc: the first solve is running; '
+                                       f'{self._fallback_text} meanwhile'))
                 else:
                     self.notes.append((True, 'mpc: no solution within '
-                                       f'{MAX_AGE_PERIODS * cfg.mpc_period:g} s: the flat '
-                                       'tracker drives'))
+                                       f'{MAX_AGE_PERIODS * cfg.mpc_period:g} s: '
+                                       + self._fallback_text))
                 self.fallback.reset(t, q)
-                self.fallback.follow(float(self.u_sent[0]), beta)
+                self.fallback.follow(float(self.u_sent[0]), joints)
                 self.fallback.u_sent = self.u_sent.copy()
             self.stats['fallback_steps'] += 1
             cmd = self.fallback.command(q, sample)
@@ -378,20 +420,28 @@ class MpcController(Controller):
             self.notes.append((False, 'mpc: solving again, the mpc law drives'))
         u = sol.command(t, cfg.dt)
         # the solution keeps hitch_limit itself (no reverse speed guard: the model knows the
-        # hitch); the guard stays as a backstop GUARD_MARGIN beyond it
+        # hitch); the guard stays as a backstop GUARD_MARGIN beyond it (model (1)'s; a train's
+        # every joint is the solution's constraint)
         v, v_sat = clamp(float(u[0]), cfg.v_max)
         w, w_sat = clamp(float(u[1]), cfg.omega_max)
-        w, w_sat2, hitch = self.hitch_guard(w, v, beta, self._guard_config)
+        w_sat2 = hitch = False
+        if self.settings.train is None:
+            w, w_sat2, hitch = self.hitch_guard(w, v, beta, self._guard_config)
         v, w, v_lim, w_lim = self.drive_limit(v, w)
         self.drive.step(self.u_sent, cfg.dt)
-        self.fallback.follow(v, beta)
+        self.fallback.follow(v, joints)
         self.fallback.u_sent = self.u_sent.copy()
         return Command(v, w, v_sat or v_lim, w_sat or w_sat2 or w_lim, hitch)
+
+    @property
+    def _fallback_text(self) -> str:
+        return ('braking (an off-axle train has no exact tracker)' if self._braking_fallback
+                else 'the flat tracker drives')
 
     def diagnostics(self) -> Dict[str, str]:
         """Key values for the node's diagnostics: solve counts and times, the fallback."""
         out = solve_diagnostics(self)
-        out['mpc_fallback'] = 'flat' if self.using_fallback else 'none'
+        out['mpc_fallback'] = self.fallback.name if self.using_fallback else 'none'
         out['mpc_too_slow'] = str(self.slow).lower()
         return out
 

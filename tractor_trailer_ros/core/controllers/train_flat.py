@@ -314,6 +314,15 @@ class TrainFlatController(TrainController):
         """Track ``reference`` from now on, keeping the extension state."""
         self.reference = self.law.reference = reference
 
+    def follow(self, v: float, beta: Sequence[float]) -> None:
+        """
+        Track a command another law applied (v in m/s; every hitch angle, rad).
+
+        Keeps v_N warm (v_N = v prod cos(beta_i)), so that a switch to this law is bumpless.
+        """
+        self.law.xi[0] = v * float(np.prod(np.cos(np.atleast_1d(beta))))
+        self.law._v_sent = float(v)
+
     def reconfigure(self, config: ControllerConfig) -> None:
         """Take new limits and poles at run time (the train is fixed at start)."""
         super().reconfigure(config)

@@ -15,16 +15,15 @@ is a note. Synchronous: the solve runs inside the step (the core loop, ``simulat
 import dataclasses
 import math
 from typing import Any, Dict, List, Optional, Sequence, Tuple
-import weakref
 
 import numpy as np
 
 from .base import clamp, Command, ControllerConfig
 from .mpc import (_solve, MAX_AGE_PERIODS, POOL, settings_of, solve_diagnostics,
                   take_result)
-from .train_flat import TrainController, TrainFlatTracker
+from .train_flat import TrainFlatTracker
 from ..drive import Drive, rate_limit
-from ..planner import FlatSample, Reference
+from ..planner import Reference
 from ..train import Train
 
 
@@ -123,57 +122,3 @@ class TrainMpcTracker:
         """Return and clear the law's events: (is a warning, line)."""
         out, self.notes = self.notes, []
         return out
-
-
-class TrainMpcController(TrainController):
-    """
-    ``controller: mpc`` for a train (``hitch_lengths``): ``TrainMpcTracker`` as a Controller.
-
-    Synchronous: the solve runs inside the step that is due (every ``mpc_period``); in the
-    node a late step is caught up (``step_caught_up``); ``mpc_jit`` shortens the solves.
-    """
-
-    name = 'mpc'
-
-    def __init__(self, config: ControllerConfig, reference: Reference) -> None:
-        super().__init__(config, reference)
-        self.law = TrainMpcTracker(config, self.train, reference)
-        weakref.finalize(self, self.law.close)  # (its problem back to the pool, for the next)
-
-    def reset(self, t: float, q: np.ndarray) -> None:
-        """Start at t (s) from q, from the command in force: solve once."""
-        self.law.reference = self.reference
-        if self.law.fallback is not None:
-            self.law.fallback.reference = self.reference
-        self.law.reset(t, q)
-        self.law.u_sent = np.array(self.u_sent, dtype=float)
-
-    def take_over(self, t: float, q: np.ndarray, u: Sequence[float]) -> None:
-        """Start at t (s) from q in motion under u = (v, omega): solved from that command."""
-        self.start_from(u)
-        self.law.reference = self.reference
-        self.law.u_sent = np.array(u, dtype=float)
-        self.law.drive.reset(self.law.u_sent)
-        self.law.solution = None
-        self.law._solve(t, np.asarray(q, dtype=float))
-
-    def follow_reference(self, reference: Reference) -> None:
-        """Track ``reference`` from now on (the next solve sees it)."""
-        self.reference = self.law.reference = reference
-        if self.law.fallback is not None:
-            self.law.fallback.reference = reference
-        self.law.last_request = -math.inf  # (solve at the next step)
-
-    def command(self, q: np.ndarray, sample: FlatSample) -> Command:
-        """One period of the tracker at the sample's time (clamped and rate-limited there)."""
-        cmd = self.law.step(sample.t, q)
-        self.u_sent = np.array([cmd.v, cmd.omega])
-        return cmd
-
-    def diagnostics(self) -> Dict[str, str]:
-        """Key values of the solves."""
-        return self.law.diagnostics()
-
-    def take_notes(self) -> List[Tuple[bool, str]]:
-        """Return and clear the law's events."""
-        return self.law.take_notes()
