@@ -250,7 +250,7 @@ SCHEMA: Tuple[Param, ...] = (
           'lock-step with cmd_vel, as fast as possible', _P, (0.0, 10000.0)),
     Param('lockstep_timeout', 0.05, 's', 'lock-step: advance anyway after this wall time', _P,
           (1e-4, 10.0)),
-    Param('trailer_frame_id', 'trailer_link', '', "child frame of trailer/odom and of its TF (a "
+    Param('trailer_frame_id', 'trailer_link', '', 'child frame of trailer/odom and of its TF (a '
           "train's last cart; the others <it>_1 ... <it>_(N-1))", _P),
     Param('publish_tf', True, '', 'broadcast odom -> base_link and odom -> trailer_link on /tf '
           '(REP-105), stamped like the odometry (skipped, with one log line, without tf2_msgs)',
