@@ -109,6 +109,12 @@ def test_a_tugger_train_over_topics_tracks_its_last_axle(ctx, tmp_path):
     assert len(q) == 5 and np.hypot(q[0] - 5.0, q[1] - 15.0) < 1e-3
     # the plan's quintic knots give the flat law z'''' exactly (finite differences of a
     # sampled plan's z''' left 21 mm RMS)
-    assert analyze(str(bag), hitch_length=0.5).errors['position']['rms'] < 1e-4
+    a = analyze(str(bag), hitch_length=0.5)
+    assert a.errors['position']['rms'] < 1e-4
     joints = read_bag(str(bag), ['/joint_states']).messages['/joint_states']
     assert joints and list(joints[-1][1].name) == ['hitch_joint_1', 'hitch_joint_2']
+    # analyze reports every joint (the S-curve is a line: both stay near straight; the goal
+    # approach at rest turns joint 1 by 3.3 deg, noted)
+    assert set(a.max_hitch_angles) == {'hitch_joint_1', 'hitch_joint_2'}
+    assert max(a.max_hitch_angles.values()) < 0.1
+    assert any('2 hitch joints' in n for n in a.notes)

@@ -12,7 +12,8 @@ from ..decoding import stamp_ns, trajectory_from_msg
 
 DEFAULT_TOPICS = {'trailer': 'trailer/odom', 'tractor': 'tractor/odom',
                   'trajectory': 'reference/trajectory', 'active': 'reference/active',
-                  'reference': 'reference/odom', 'cmd': 'cmd_vel', 'diagnostics': 'diagnostics'}
+                  'reference': 'reference/odom', 'cmd': 'cmd_vel', 'diagnostics': 'diagnostics',
+                  'joints': 'joint_states'}
 #: The limits the controller reports on diagnostics (the values in force, set at run time too).
 LIMITS = ('v_max', 'omega_max')
 
@@ -42,6 +43,9 @@ class Analysis:
     limits: Dict[str, List[Tuple[float, float]]] = field(default_factory=dict)
     #: The analysis window (s on the plan's axis).
     window: Tuple[float, float] = (0.0, 0.0)
+    #: The largest |position| (rad) of each joint on joint_states in the window, by name: every
+    #: hitch of a tugger train (``hitch_joint_1 ... _N``); empty without joint_states.
+    max_hitch_angles: Dict[str, float] = field(default_factory=dict)
 
 
 def _stamp(msg: Any) -> int:
@@ -159,6 +163,20 @@ def _against_samples(refs: Any, stamps: np.ndarray, t_start: Optional[float],
     return keep, tau[keep], xr, yr, vkr, vkr, t0, window
 
 
+def joint_maxima(msgs: Any, origin_ns: int, window: Tuple[float, float]) -> Dict[str, float]:
+    """Return the largest |position| (rad) of each joint of ``msgs`` stamped in ``window`` (s)."""
+    out: Dict[str, float] = {}
+    lo, hi = window
+    for _, msg in msgs:
+        t = (stamp_ns(msg) - origin_ns) * 1e-9
+        if not lo <= t <= hi:
+            continue
+        for name, value in zip(msg.name, msg.position):
+            if np.isfinite(value):
+                out[name] = max(out.get(name, 0.0), abs(float(value)))
+    return out
+
+
 def _commands(cmds: Any, origin_ns: int) -> tuple:
     """Return (t in s from ``origin_ns``, v, omega) of the recorded cmd_vel."""
     if isinstance(cmds, TwistColumns):
@@ -225,5 +243,10 @@ def analyze(path: str, topics: Optional[Dict[str, str]] = None, t_start: Optiona
     series = TrackingSeries(t_rel, x[keep], y[keep], xr, yr, v_k[keep], vkr, v[keep], vr)
     cmd_t, cmd_v, cmd_w = _commands(contents.messages[names['cmd']], origin)
     law, limits = diagnostics_of(contents.messages.get(names['diagnostics'], []), origin)
+    joints = joint_maxima(contents.messages.get(names['joints'], []), origin, window)
+    if len(joints) > 1:
+        notes.append(f"{len(joints)} hitch joints on {names['joints']} (a train): the "
+                     f'tractor speed reference is that of one trailer of d = {d:g} m, not of '
+                     'the train')
     return Analysis(series, tracking_errors(series), cmd_t, cmd_v, cmd_w, d, notes,
-                    contents.complete, law, limits, window)
+                    contents.complete, law, limits, window, joints)

@@ -1,6 +1,7 @@
 """The Table-3 report as Markdown and as the JSON object shared by simulate, demo and analyze."""
 
 import json
+import math
 from typing import Any, Dict, Optional
 
 from ..core.paper_fidelity import PAPER_TABLE3
@@ -45,4 +46,8 @@ def markdown_table(report: Dict[str, Any]) -> str:
     lines.append(f"Position error |p_K - p_r|: RMS {pos['rms'] * 1e3:.4g} mm, "
                  f"max {pos['max'] * 1e3:.4g} mm, J = integral |e|^2 dt = "
                  f"{pos['integral_sq']:.6g} m^2 s")
+    joints = report.get('max_hitch_angles')
+    if joints:
+        lines.append('Largest hitch angle per joint: ' + ', '.join(
+            f'{name} {math.degrees(value):.1f} deg' for name, value in joints.items()))
     return '\n'.join(lines)

@@ -44,8 +44,11 @@ def build_parser() -> argparse.ArgumentParser:
 def report_of(a: Analysis, scenario: str, controller: str,
               control_rate: Optional[float]) -> Dict[str, Any]:
     """Build the JSON report of an Analysis (same shape as ``simulate --json``)."""
+    extra: Dict[str, Any] = {'complete': a.complete, 'notes': a.notes}
+    if a.max_hitch_angles:  # (joint_states recorded: every hitch of a train)
+        extra['max_hitch_angles'] = dict(a.max_hitch_angles)
     return report_dict(scenario, controller, a.hitch_length, control_rate, len(a.series.t),
-                       a.errors, {'complete': a.complete, 'notes': a.notes})
+                       a.errors, extra)
 
 
 def write_csv(a: Analysis, path: str) -> None:

@@ -18,8 +18,10 @@ under that limit the speed extension follows the drive (anti-windup, as ``flat``
 limit is left to the drive (the hitch guard plans with it).
 
 Below ``v_eps`` the omega channel's gain, which goes as |v_N|^(N + 1), is floored at its value
-at v_eps (the ``flat`` law's regularisation); |v| <= v_max and the plan's sign clamp v with
-the same anti-windup as ``flat`` (the extension stops only in the direction the clamp held).
+at v_eps (the ``flat`` law's regularisation), and with ``low_speed_fade`` omega fades out as
+(v_N / v_eps)^2 (as ``flat``: at rest the tractor does not turn on the spot); |v| <= v_max
+and the plan's sign clamp v with the same anti-windup as ``flat`` (the extension stops only in
+the direction the clamp held).
 """
 
 import dataclasses
@@ -200,6 +202,8 @@ class TrainFlatTracker:
             b_omega = math.copysign(max(abs(b_omega) * scale, 1e-12), b_omega or 1.0)
         omega = float(normal @ need) / b_omega
         mu = float(tangent @ (need - b[:, 1] * omega)) / float(tangent @ b[:, 0])
+        if cfg.low_speed_fade and abs(v_n) < cfg.v_eps:
+            omega *= (v_n / cfg.v_eps) ** 2  # (at rest the tractor does not turn on the spot)
         # (held for dt, omega is sent as the law's value mid-interval: extrapolated from the
         # last one, as ``flat`` sends v_K's mean; it removes an O(dt) lag the chain amplifies)
         last, self._omega = self._omega, omega
