@@ -261,3 +261,30 @@ def test_backing_up_on_20_hz_odometry_reaches_the_goal(tmp_path):
     f.write_text('/**/plant_simulator:\n  ros__parameters:\n    odom_rate: 20.0\n')
     r = run_scenario('reverse', preset_files('realistic') + [str(f)], True, 'flat', 0)
     assert r['goal_reached'] and not r['jackknifed'] and r['max_hitch_angle'] < 0.2
+
+
+@pytest.mark.parametrize('pose_source,heading_source', [
+    ('trailer_odom', 'tractor_odom'), ('trailer_odom', 'joint_states'),
+    ('tractor_and_hitch', 'tractor_odom')])
+@pytest.mark.parametrize('offsets', [(), (0.2, 0.1)])
+def test_a_trains_estimate_from_what_its_plant_reports_is_its_state(pose_source, heading_source,
+                                                                    offsets):
+    """Every input combination gives the train's q back (issue #26), and predicts with it."""
+    from tractor_trailer_ros.core.estimation import HITCH, StateEstimator, TRACTOR, TRAILER
+    from tractor_trailer_ros.core.train import Train
+    train = Train((0.5, 0.6), offsets)
+    q = np.array([1.0, 2.0, 0.9, 0.5, 0.2])  # (beta_1 = 0.4, beta_2 = 0.3 rad)
+    plant = Plant(q, 0.6, PlantConfig(), train)
+    plant.advance(np.array([0.8, 0.3]), 0.001, 200)  # (moving: the drive's state is not rest)
+    m = plant.true_measurement(0.2)
+    assert len(m.hitches) == 2 and m.hitch == m.hitches[0]
+    est = StateEstimator(0.6, pose_source, heading_source, predict_latency=True, train=train)
+    assert HITCH in est.required
+    for name, values in ((TRAILER, m.trailer), (TRACTOR, m.tractor), (HITCH, m.hitches)):
+        est.update(name, values, 0.2)
+    np.testing.assert_allclose(est.state(0.2), plant.q, atol=1e-12)
+    # 50 ms later, under the command in force: the train's model, not model (1)'s
+    est.applied(0.8, 0.3, 0.2)
+    later = est.state(0.25)
+    plant.advance(np.array([0.8, 0.3]), 0.001, 50)
+    np.testing.assert_allclose(later, plant.q, atol=1e-6)

@@ -101,3 +101,28 @@ def test_encoded_diagnostics_equal_rclpy_serialization():
         raw = encode_diagnostics(ns, statuses, frame)
         assert len(raw) == len(serialize_message(expected))
         assert deserialize_message(raw, DiagnosticArray) == expected
+
+
+def test_packed_train_markers_draw_every_cart_as_rclpy_serializes_them():
+    """A tugger train's markers (#26): one outline per cart, every drawbar, packed in place."""
+    pytest.importorskip('visualization_msgs.msg', reason='visualization_msgs is not installed')
+    from visualization_msgs.msg import MarkerArray
+    from tractor_trailer_ros.core.train import axles, Train
+    from tractor_trailer_ros.nodes.markers import outlines, vehicle_markers, VehiclePacker
+    train = Train((0.5, 0.6, 0.4), (0.0, 0.2, 0.1))
+    packer = VehiclePacker(0.4, 'odom', train)
+    rng = random.Random(7)
+    for _ in range(20):
+        ns = rng.randrange(0, 2 ** 40)
+        q = [rng.uniform(-10, 10), rng.uniform(-10, 10)]
+        q += [rng.uniform(-3, 3) for _ in range(4)]
+        msg = vehicle_markers(q, 0.4, 'odom', ns_to_time(ns), train=train)
+        assert [(m.ns, m.id) for m in msg.markers] == [('tractor', 0), ('trailer', 0),
+                                                       ('hitch', 0), ('trailer', 1),
+                                                       ('trailer', 2)]
+        assert deserialize_message(packer.pack(ns, q), MarkerArray) == deserialize_message(
+            serialize_message(msg), MarkerArray)
+        # every drawbar ends on an axle: the last cart's K, ..., the tractor's P
+        bars = outlines(q, 0.4, train)['hitch']
+        ends = {(round(x, 9), round(y, 9)) for x, y in bars[0::4] + bars[3::4]}
+        assert ends == {(round(x, 9), round(y, 9)) for x, y in axles(q, train)}

@@ -138,12 +138,12 @@ class StateEstimator:
             x, y = px - self.d * math.cos(theta), py - self.d * math.sin(theta)
         return np.array([x, y, theta + hitch_angle(phi, theta), theta]), stamp
 
-    def _measured_train(self) -> Tuple[np.ndarray, float]:
+    def _measured_train(self) -> Optional[Tuple[np.ndarray, float]]:
         """Return (q, stamp) of a train: its last axle, the tractor's and every heading."""
         lt, train = self.latest, self.train
         betas = list(lt[HITCH][0][:train.n])
         if len(betas) < train.n:
-            raise ValueError(f'joint_states has {len(betas)} of the {train.n} hitch angles')
+            return None  # (not every joint: no state; the intake refuses such a message)
         if TRAILER in lt:
             (x, y, last), stamp = lt[TRAILER]
             headings = [last]
