@@ -140,3 +140,19 @@ def test_the_node_law_of_a_train_is_the_mpc_controller_with_the_trains_fallback(
         assert cmd.v == pytest.approx(1.0 - LIMITS['accel_limit'] * cfg.dt)
         assert cmd.omega == pytest.approx(0.5 - LIMITS['angular_accel_limit'] * cfg.dt)
     assert any(('braking' in n) != train.on_axle for _, n in law.take_notes())
+
+
+@pytest.mark.parametrize('name', sorted(VEHICLES))
+def test_slow_solves_hand_over_to_the_flat_law_but_never_to_braking(name):
+    """A busy machine: an on-axle train's flat law drives; an off-axle one keeps its solutions."""
+    from types import SimpleNamespace
+    from tractor_trailer_ros.core.controllers import make_controller
+    from tractor_trailer_ros.core.controllers.mpc import SLOW_ABOVE, SLOW_SOLVES
+    train = VEHICLES[name]
+    cfg = ControllerConfig(controller='mpc', hitch_lengths=train.hitch_lengths,
+                           hitch_offsets=train.hitch_offsets, **LIMITS)
+    law = make_controller(cfg, make_scenario('paper', 0.5).reference)
+    law.asynchronous = True  # (the node's: slow solves are judged there)
+    for _ in range(SLOW_SOLVES):  # (every solve past the slow mark)
+        law._accept(SimpleNamespace(success=True, solve_time=1.5 * SLOW_ABOVE * cfg.mpc_period))
+    assert law.slow == train.on_axle

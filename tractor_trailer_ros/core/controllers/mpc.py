@@ -321,7 +321,10 @@ class MpcController(Controller):
     def _accept(self, res: Any) -> None:
         if not take_result(self, res):
             return
-        if self.asynchronous and len(self.solve_times) >= SLOW_SOLVES:
+        # (slow solves hand over to the flat tracker; braking, an off-axle train's fallback,
+        # is worse than a solution up to MAX_AGE_PERIODS old: it keeps them)
+        if self.asynchronous and not self._braking_fallback and \
+                len(self.solve_times) >= SLOW_SOLVES:
             recent = sorted(list(self.solve_times)[-SLOW_SOLVES:])
             median, period = recent[SLOW_SOLVES // 2], self.config.mpc_period
             if not self.slow and median > SLOW_ABOVE * period:
