@@ -144,11 +144,27 @@ with teardown_watchdog(0.3):
     time.sleep(30)
 """
 
+GIL_HELD = """
+import ctypes
+from tractor_trailer_ros.nodes import common
+common.TEARDOWN_GRACE = 0.5
+with common.teardown_watchdog(0.3):
+    ctypes.PyDLL(None).sleep(30)  # (a C call that keeps the GIL: no Python thread runs)
+"""
+
 
 def test_the_teardown_watchdog_ends_a_hung_block_and_lets_a_quick_one_pass():
     out = subprocess.run([sys.executable, '-c', WATCHDOG], capture_output=True, text=True,
                          timeout=60)
-    assert out.returncode == 1 and out.stderr.count('Timeout (0:00:00.300000)!') == 1, out.stderr
+    assert out.returncode == 1 and out.stderr.count('Timeout (0.3 s)') == 1, out.stderr
+    assert 'line 7 in <module>' in out.stderr  # the hung thread's traceback
+
+
+def test_the_teardown_watchdog_ends_a_block_that_holds_the_gil():
+    """The Python thread cannot run: faulthandler's C watchdog ends it TEARDOWN_GRACE later."""
+    out = subprocess.run([sys.executable, '-c', GIL_HELD], capture_output=True, text=True,
+                         timeout=60)
+    assert out.returncode == 1 and 'Timeout (0:00:00.800000)!' in out.stderr, out.stderr
 
 
 HUNG_TEARDOWN = """
@@ -169,7 +185,7 @@ def test_a_worker_whose_teardown_hangs_reports_first_then_exits_on_its_watchdog(
     (line,) = [ln for ln in out.stdout.splitlines() if ln.startswith('[{')]
     (vehicle,) = json.loads(line)
     assert vehicle['namespace'] == '/agv1' and vehicle['reached']
-    assert 'Timeout' in out.stderr  # faulthandler's watchdog, with the threads' tracebacks
+    assert 'Timeout (1.0 s)' in out.stderr  # the watchdog, with the threads' tracebacks
 
 
 def test_ctrl_c_stops_a_fleet_at_once_with_what_it_has():

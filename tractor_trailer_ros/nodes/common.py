@@ -8,6 +8,7 @@ import gc
 import os
 import signal
 import sys
+import threading
 from typing import Any, Callable, Iterator, List, Optional, Tuple
 
 import rclpy
@@ -151,20 +152,47 @@ def teardown_watchdog(timeout: float = TEARDOWN_TIMEOUT) -> Iterator[None]:
     Destroying a node can deadlock inside Fast DDS 2.14: the participant's destruction
     (``DomainParticipant::set_listener``) spins at 100 % CPU waiting for a discovery callback
     that waits for it in turn, seen when another process's participant left at the same
-    instant. faulthandler's watchdog is a C thread, so it fires with the GIL held.
+    instant. A Python thread dumps the tracebacks holding the GIL (faulthandler's own
+    watchdog walks the threads' frames without it, and a thread still running Python under
+    it crashed the process, SIGSEGV); faulthandler's C watchdog, ``TEARDOWN_GRACE`` s later,
+    ends a teardown that holds the GIL itself.
     """
+    err = _stderr_with_fd()
+    if err is None:  # pragma: no cover - no stderr with a file descriptor at all: no watchdog
+        yield
+        return
+    done = threading.Event()
+
+    def expire() -> None:
+        if done.wait(timeout):
+            return
+        err.write(f'Timeout ({timeout:.1f} s): the teardown did not end\n')
+        err.flush()
+        faulthandler.dump_traceback(file=err, all_threads=True)
+        os._exit(1)
+
+    threading.Thread(target=expire, name='teardown-watchdog', daemon=True).start()
+    faulthandler.dump_traceback_later(timeout + TEARDOWN_GRACE, exit=True, file=err)
+    try:
+        yield
+    finally:
+        done.set()
+        faulthandler.cancel_dump_traceback_later()
+
+
+#: Seconds after TEARDOWN_TIMEOUT at which a teardown holding the GIL is ended too.
+TEARDOWN_GRACE = 5.0
+
+
+def _stderr_with_fd() -> Optional[Any]:
+    """Return sys.stderr, else sys.__stderr__, whichever has a file descriptor (or None)."""
     for err in (sys.stderr, sys.__stderr__):  # (a captured stderr, e.g. pytest's, has no fd)
         try:
             err.fileno()
         except (AttributeError, OSError, ValueError):
             continue
-        faulthandler.dump_traceback_later(timeout, exit=True, file=err)
-        try:
-            yield
-        finally:
-            faulthandler.cancel_dump_traceback_later()
-        return
-    yield  # pragma: no cover - no stderr with a file descriptor at all: no watchdog
+        return err
+    return None
 
 
 def command_line_overrides(argv: List[str], node_name: str) -> Tuple[List[Any], List[str]]:

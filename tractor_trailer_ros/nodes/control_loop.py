@@ -295,7 +295,15 @@ class ControlLoop:
         self.cmd_pub.publish(self._cmd_bytes.pack(now_ns, float(v), float(omega)))
 
     def stop(self, wait: float = 0.0) -> None:
-        """Publish a zero command; with ``wait`` (s), wait that long for every reader's ack."""
+        """
+        End the control: the watchdog thread, then a zero command, the node's last.
+
+        With ``wait`` (s), wait that long for every reader's ack. After it the node publishes
+        no command (nor diagnostics from the watchdog) while its executor is torn down.
+        """
+        watchdog = getattr(self, 'watchdog', None)
+        if watchdog is not None:
+            watchdog.stop()
         self.publish(0.0, 0.0)
         if wait > 0.0:  # on shutdown: the process must not exit before the zero is delivered
             self.cmd_pub.wait_for_all_acked(Duration(nanoseconds=int(wait * 1e9)))
