@@ -53,6 +53,22 @@ def spin(executor):
     return lambda condition, timeout=10.0: spin_until(executor, condition, timeout)
 
 
+def pytest_addoption(parser):
+    parser.addoption('--run-slow', action='store_true',
+                     help='also run the tests marked slow (optimal-control bounds, repeats)')
+
+
 def pytest_configure(config):
     for marker in ('flake8', 'linter', 'pep257'):
         config.addinivalue_line('markers', f'{marker}: lint check')
+    config.addinivalue_line('markers', 'slow: a long test, run with --run-slow (or -m slow)')
+
+
+def pytest_collection_modifyitems(config, items):
+    """Skip the slow tests unless ``--run-slow`` or a ``-m`` expression names them."""
+    if config.getoption('--run-slow') or 'slow' in (config.getoption('-m') or ''):
+        return
+    skip = pytest.mark.skip(reason='slow: run with --run-slow')
+    for item in items:
+        if item.get_closest_marker('slow') is not None:
+            item.add_marker(skip)

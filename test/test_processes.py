@@ -10,7 +10,8 @@ import pytest
 ROOT = Path(__file__).resolve().parents[1]
 
 
-@pytest.mark.parametrize('preset,tolerance', [(None, 0.02), ('realistic', 0.05)])
+@pytest.mark.parametrize('preset,tolerance', [
+    pytest.param(None, 0.02, marks=pytest.mark.slow), ('realistic', 0.05)])
 def test_three_processes_reach_the_goal(preset, tolerance):
     """Realistic: drive limits, lag, noise, 30 ms delay, d 5 % off, on the wall clock."""
     cmd = [sys.executable, str(ROOT / 'scripts' / 'three_processes.py'),
@@ -23,7 +24,7 @@ def test_three_processes_reach_the_goal(preset, tolerance):
     assert result['cmd_vel_nonzero'] > 500
 
 
-@pytest.mark.parametrize('preset', [None, 'realistic'])
+@pytest.mark.parametrize('preset', [pytest.param(None, marks=pytest.mark.slow), 'realistic'])
 def test_three_processes_with_the_mpc_law_start_at_once_and_reach_the_goal(preset):
     """controller: mpc, wall clock, an ordinary 1 s start_delay: prepared, solving in a thread."""
     cmd = [sys.executable, str(ROOT / 'scripts' / 'three_processes.py'), '--controller', 'mpc',
@@ -43,7 +44,7 @@ def test_three_processes_with_the_mpc_law_start_at_once_and_reach_the_goal(prese
     assert result['first_command_delay'] is not None and result['first_command_delay'] > 0.0
 
 
-@pytest.mark.parametrize('preset', [None, 'realistic'])
+@pytest.mark.parametrize('preset', [pytest.param(None, marks=pytest.mark.slow), 'realistic'])
 def test_three_processes_follow_a_planners_path(preset):
     """A dense, noisy nav_msgs/Path with a 90 deg turn, sent once on 'plan', wall clock."""
     cmd = [sys.executable, str(ROOT / 'scripts' / 'three_processes.py'), '--path',

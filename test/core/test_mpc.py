@@ -64,6 +64,7 @@ def test_with_drive_limits_it_comes_within_1_10_of_the_drive_limited_bound():
     assert law.stats['failed'] == 0 and law.stats['fallback_steps'] == 0
 
 
+@pytest.mark.slow
 def test_without_drive_limits_it_comes_within_1_10_of_the_bound():
     """The same without the rate limits, against J* (|phi - theta| <= 90 deg, as the bound)."""
     sc = make_scenario('paper', 0.5)

@@ -41,6 +41,7 @@ def _simulate_json(capsys, *argv):
     return json.loads(capsys.readouterr().out)
 
 
+@pytest.mark.slow
 def test_bound_is_stable_under_restarts_and_replays_exactly(bound_05):
     sc, cfg, runs = bound_05
     js = [r.J for r in runs.values()]
@@ -54,6 +55,7 @@ def test_bound_is_stable_under_restarts_and_replays_exactly(bound_05):
     assert abs(j_replay - best.J) / best.J < REPLAY_TOL
 
 
+@pytest.mark.slow
 def test_table3_is_below_the_physical_limit(bound_05):
     """Table 3's x and y RMS over 10 s imply a J far below what any admissible command reaches."""
     _, _, runs = bound_05
@@ -61,6 +63,7 @@ def test_table3_is_below_the_physical_limit(bound_05):
     assert min(r.J for r in runs.values()) > 10 * j_table3
 
 
+@pytest.mark.slow
 def test_optimal_controller_within_1_25_of_the_bound(bound_05, capsys):
     _, _, runs = bound_05
     j_star = min(r.J for r in runs.values())
@@ -82,6 +85,7 @@ def test_optimal_controller_respects_the_limits_at_every_step():
     assert np.abs(r.q[:, 2] - r.q[:, 3]).max() <= cfg.hitch_limit + 1e-3
 
 
+@pytest.mark.slow
 def test_optimal_within_1_5_of_the_bound_at_one_metre():
     sc = make_scenario('paper', 1.0)
     cfg = ControllerConfig(hitch_length=1.0)

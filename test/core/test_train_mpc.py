@@ -60,6 +60,7 @@ def test_one_on_axle_trailer_as_a_train_is_the_problem_of_model_1():
                                model.rk4_step(q, u, 0.5, 0.01), atol=1e-15)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize('name', sorted(VEHICLES))
 def test_on_the_paper_scenario_it_comes_within_1_10_of_the_drive_limited_bound(name):
     """J <= 1.10 J*_acc, the bound solved here for the same train (every |beta_i| <= 85 deg)."""
