@@ -121,6 +121,15 @@ def test_a_train_of_two_carts_tracks_the_papers_s_curve_and_reports_each_joint(c
     assert r['goal_reached'] and 0.5 < min(r['max_hitch_angles']) < 1.2  # (it turns)
 
 
+@pytest.mark.slow
+def test_a_train_on_the_stress_preset_reaches_the_goal_its_approach_driven_by_mpc(capsys):
+    """Two carts, flat: the end of a figure-eight 7 cm beside the goal, then within 5 cm."""
+    r = _json(capsys, '--scenario', 'figure-eight', '--controller', 'flat', '--hitch-lengths',
+              '0.5,0.5', '--plant', 'stress', '--seed', '0')
+    assert r['controller'] == 'flat' and not r['jackknifed']
+    assert r['goal_reached'] and r['goal_error'] < 0.05, r['status']
+
+
 def test_an_off_axle_hitch_is_driven_by_the_mpc_law(capsys):
     r = _json(capsys, '--hitch-lengths', '0.5', '--hitch-offsets', '0.2', '--t-end', '1')
     assert r['controller'] == 'mpc' and r['hitch_offsets'] == [0.2]

@@ -242,6 +242,22 @@ def test_limits_change_at_run_time_in_place_and_the_vehicle_model_rebuilds():
     assert law.solution is not None and law.solution.t0 == pytest.approx(t)
 
 
+def test_the_pool_hands_a_built_problem_out_for_other_limits_with_their_bounds():
+    """A goal approach's tighter hitch limit takes the warm problem: no build mid-run."""
+    from tractor_trailer_ros.core.controllers.mpc import _Pool
+    pool = _Pool()
+    cfg = ControllerConfig(controller='mpc')
+    built = pool.acquire(settings_of(cfg))
+    pool.release(built)
+    tight = settings_of(dataclasses.replace(cfg, hitch_limit=0.5, v_max=1.0))
+    again = pool.acquire(tight)
+    assert again is built and again.settings == tight
+    assert again._ubg.max() == pytest.approx(tight.hitch_limit)
+    pool.release(again)
+    other = pool.acquire(settings_of(dataclasses.replace(cfg, hitch_length=0.6)))
+    assert other is not built  # (the vehicle: a problem of its own)
+
+
 def test_unprepared_and_asynchronous_the_flat_tracker_bridges_the_first_solve():
     """A plan that came after its start: INFO (not a fault), flat until the first solution."""
     sc = make_scenario('paper', 0.5)

@@ -228,6 +228,29 @@ def test_a_trailer_at_rest_beside_its_goal_backs_off_and_drives_in(reverse):
     assert approach.segments >= 2  # a back-off (forward plan) or pull-forward (reverse), then in
 
 
+def test_a_train_at_rest_beside_its_goal_is_driven_in_by_the_mpc_law():
+    """Two carts 60 mm beside the goal on a laggy drive (the stress preset's): in within 5 cm."""
+    from tractor_trailer_ros.core.goal import GoalApproach, REACHED
+    from tractor_trailer_ros.core.planner import CubicSCurve
+    drive = {'accel_limit': 0.5, 'angular_accel_limit': 1.0, 'drive_lag': 0.15}
+    cfg = ControllerConfig(controller='flat', hitch_lengths=(0.5, 0.5), train_pole=-0.7,
+                           v_eps=0.3, low_speed_fade=True, **drive)
+    plan = CubicSCurve((0.0, 0.0), (4.0, 0.0), 8.0, False)
+    goal = GoalConfig(tolerance=0.05)
+    approach = GoalApproach(plan, cfg, goal, make_controller)
+    plant = Plant(np.array([plan.goal[0] - 0.02, 0.06, 0.0, 0.0, 0.0]), D, PlantConfig(**drive),
+                  cfg.train)
+    t, laws = plan.duration, set()
+    while approach.phase == 'approaching' and t < plan.duration + goal.timeout + 1.0:
+        cmd, _ = approach.step(t, plant.q.copy())
+        laws.add(approach.segment.name if approach.segment is not None else None)
+        plant.advance(np.zeros(2) if cmd is None else np.array([cmd.v, cmd.omega]), cfg.dt)
+        t += cfg.dt
+    # (the flat train law's slow poles left it 64 mm off after two back-offs: 8 segments)
+    assert approach.phase == REACHED, approach.reason
+    assert approach.distance(plant.q) <= goal.tolerance and laws - {None} == {'mpc'}
+
+
 def test_sensor_imperfections_rate_bias_and_wheel_scale():
     """odom_rate: a measurement only every 1/rate s; heading_bias on theta; speed_scale."""
     cfg = PlantConfig(odom_rate=20.0, heading_bias=0.02, speed_scale=1.01)

@@ -398,6 +398,9 @@ def test_a_train_stops_where_a_joint_would_pass_the_jackknife_limit_before_the_d
     sup.u_last = (0.0, 0.0)
     d = sup.decide(3.0, 3.0, straight)
     assert d.active and sup.joint_hold is None
+    # the plan waited for the train: the law takes over where the plan was at the stop, and
+    # the caller moves the plan's start by the 2 s held (chased, the plan ran 2 s ahead)
+    assert sup.law_time == pytest.approx(1.0) and sup.take_shift() == pytest.approx(2.0)
     # the same joint closing (forward, restoring) is no stop
     sup.u_last = (1.0, 0.0)
     _feed(sup, 3.01)

@@ -16,7 +16,8 @@ overshot G (going back past the goal is a route plan's job, not a terminal corre
 beside it once more after its back-offs, or longer than ``timeout`` (s) after the end of the
 plan. It does not make a miss worse: on a segment towards G it stops when K gets farther from G
 than when the segment began (by more than ``tolerance``), and its segments keep the hitch within
-the largest angle the plan itself used (``WORSE_HITCH`` more, within ``hitch_limit``).
+the largest angle the plan itself used (``WORSE_HITCH`` more, within ``hitch_limit``). A train's
+segments are driven by the mpc law (``_plan_segment``).
 """
 
 import dataclasses
@@ -139,11 +140,11 @@ class GoalApproach:
         if dist < 1e-4:
             end = start + (-1.0 if reverse else 1.0) * 1e-4 * self.axis
         # the exact tracker drives every segment, whichever law tracked the plan: it corrects
-        # the lateral offset (the paper's law does not, erratum 4); a train with an off-axle
-        # hitch has none (not flat): the mpc law
-        train = self.config.train
-        cfg = self.config.with_controller('mpc' if train is not None and not train.on_axle
-                                          else 'flat')
+        # the lateral offset (the paper's law does not, erratum 4); a train, the mpc law: an
+        # off-axle hitch has no flat tracker (not flat), and the on-axle train's, its N + 2
+        # poles held slow by the drive's lag, corrected a few cm of lateral offset too little
+        # over a segment (two carts on the stress preset stopped 5-12 cm beside the goal)
+        cfg = self.config.with_controller('flat' if self.config.train is None else 'mpc')
         self.segment = self.factory(cfg, CubicSCurve(start, end, duration, reverse))
         self.segment.start_from(self.u_now)
         self.segment.reset(0.0, q)

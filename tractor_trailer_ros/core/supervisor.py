@@ -163,7 +163,7 @@ class Supervisor:
         self.braking: Optional[Tuple[float, str]] = None  # (steady time at rest, why)
         self.straightening = False  # stopped backing up, turning the hitch straight
         #: A train stopped for a joint about to pass jackknife_limit: (steady time, why).
-        self.joint_hold: Optional[Tuple[float, str]] = None
+        self.joint_hold: Optional[Tuple[float, str, float]] = None  # (until, why, since)
         self._inputs_late = False
         self._shift = 0.0  # s to move the plan's start by (after braking)
         #: The status without a plan (the Nav2 server waits for a goal, not a topic).
@@ -488,9 +488,13 @@ class Supervisor:
             return self._zero(Status(Level.ERROR, f'jackknife: {joint} = {abs(beta):.3f} '
                                      f'rad > jackknife_limit {self.limits.jackknife_limit:.3f} '
                                      'rad'))
+        shift = self._shift
         straighten = self._straighten(beta) if len(q) == 4 else self._hold_joints(now, q)
         if straighten is not None:
             return straighten
+        if self._shift != shift:  # (a joint stop ended: the plan resumes where it stopped)
+            t -= self._shift - shift
+            finished = t > self.reference.duration
         if finished:
             return self._approach(t, q)
         if self.route is not None:
@@ -575,9 +579,13 @@ class Supervisor:
         if self.joint_hold is not None:
             if now < self.joint_hold[0]:
                 return self._zero(Status(Level.WARN, self.joint_hold[1]))
+            # the law takes over again, from rest, where the plan was when the train stopped:
+            # the plan waited (chasing a plan that ran on, two carts fell 4 m behind)
+            self._shift += now - self.joint_hold[2]
             self.joint_hold = None
-            self.started = False  # (the law takes over again, from rest)
-            self.events.append((Level.WARN, 'at rest after a joint stop: tracking again'))
+            self.started = False
+            self.events.append((Level.WARN, 'at rest after a joint stop: tracking again, the '
+                                'plan resumed where it stopped'))
             return None
         _, _, rates = chain([float(c) for c in q], (v, w), train)
         betas = hitch_angles(q)
@@ -591,7 +599,7 @@ class Supervisor:
                f'jackknife_limit {limit:.3f} rad within the {within:.2f} s the drive takes to '
                'stop')
         self.events.append((Level.ERROR, why))
-        self.joint_hold = (now + within + cfg.drive_lag, why)
+        self.joint_hold = (now + within + cfg.drive_lag, why, now)
         return self._zero(Status(Level.WARN, why))
 
     def _hitch_ahead(self, beta: float) -> Tuple[float, float]:

@@ -47,15 +47,17 @@ def warm_up(config: ControllerConfig) -> Optional[str]:
     """
     Build now what the law of ``config`` builds before its first solve; return a line to log.
 
-    ``mpc``: its NLP (seconds; then kept for every plan of the same settings). Raises what the
-    build raises (the law then says so and drives with its fallback).
+    ``mpc``: its NLP (seconds; then kept for every plan of the same settings); a train's too,
+    whichever law tracks its plans (its goal approach drives with mpc, ``core.goal``). Raises
+    what the build raises (the law then says so and drives with its fallback).
     """
-    if config.controller != MpcController.name:
+    if config.controller != MpcController.name and config.train is None:
         return None
     from .mpc import POOL, settings_of
     t0 = time.monotonic()
     POOL.warm(settings_of(config))
-    return f'mpc problem built in {time.monotonic() - t0:.2f} s'
+    why = '' if config.controller == MpcController.name else ' (for the goal approach)'
+    return f'mpc problem built in {time.monotonic() - t0:.2f} s{why}'
 
 
 __all__ = ['char_poly', 'Command', 'CommandReplay', 'Controller', 'ControllerConfig',

@@ -100,23 +100,37 @@ class BrakeController(Controller):
 
 
 class _Pool:
-    """Built problems by settings (building takes 0.1-1 s); one user at a time each."""
+    """
+    Built problems (building takes 0.1-1 s), one user at a time each.
+
+    Problems whose settings differ in ``MpcProblem.LIMITS`` only (bounds: a goal approach's
+    tighter hitch limit, a ``ros2 param set v_max``) are the same problem: the pool hands one
+    out with the bounds of the settings asked for.
+    """
 
     def __init__(self) -> None:
         self.lock = threading.Lock()
         self.free: Dict[Any, List[Any]] = {}
 
+    @staticmethod
+    def _key(settings: Any) -> Any:
+        from ..mpc_problem import MpcProblem
+        return dataclasses.replace(settings, **dict.fromkeys(MpcProblem.LIMITS, 0.0))
+
     def acquire(self, settings: Any) -> Any:
         with self.lock:
-            free = self.free.get(settings)
-            if free:
-                return free.pop()
+            free = self.free.get(self._key(settings))
+            problem = free.pop() if free else None
+        if problem is not None:
+            if problem.settings != settings:
+                problem.update_limits(settings)
+            return problem
         from ..mpc_problem import MpcProblem
         return MpcProblem(settings)
 
     def release(self, problem: Any) -> None:
         with self.lock:
-            self.free.setdefault(problem.settings, []).append(problem)
+            self.free.setdefault(self._key(problem.settings), []).append(problem)
 
     def warm(self, settings: Any) -> None:
         """Build one problem for ``settings`` now (a node does it at start, not mid-run)."""
