@@ -406,3 +406,18 @@ def test_a_train_stops_where_a_joint_would_pass_the_jackknife_limit_before_the_d
     _feed(sup, 3.01)
     assert sup.decide(3.01, 3.01, bent).status.level != Level.ERROR
     assert sup.counts['hitch_stops'] == 1
+
+
+def test_an_off_axle_trailer_is_a_train_of_one_for_the_joint_stop():
+    """Forward, joint opening under omega: the train's stop (model (1)'s rule is for backing)."""
+    from tractor_trailer_ros.core.planner import CubicSCurve
+    cfg = ControllerConfig(controller='mpc', hitch_lengths=(0.5,), hitch_offsets=(0.2,),
+                           accel_limit=1.0)
+    sup = Supervisor(cfg, SafetyLimits(TIMEOUT, math.radians(88.0)), INPUTS)
+    sup.set_plan(CubicSCurve((0.0, 0.0), (4.0, 0.0), 8.0))
+    _feed(sup, 1.0)
+    sup.started, sup.u_last = True, (0.2, 1.0)  # (turning hard at 0.2 m/s: beta_1 opens)
+    bent = np.array([0.0, 0.0, 1.5, 0.0])  # phi - theta = 86 deg
+    d = sup.decide(1.0, 1.0, bent)
+    assert (d.v, d.omega) == (0.0, 0.0) and 'stopped: hitch 1' in d.status.message
+    assert sup.counts['hitch_stops'] == 1 and not sup.counts['jackknifes']

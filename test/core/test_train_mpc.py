@@ -157,3 +157,37 @@ def test_slow_solves_hand_over_to_the_flat_law_but_never_to_braking(name):
     for _ in range(SLOW_SOLVES):  # (every solve past the slow mark)
         law._accept(SimpleNamespace(success=True, solve_time=1.5 * SLOW_ABOVE * cfg.mpc_period))
     assert law.slow == train.on_axle
+
+
+def test_a_train_drives_in_its_plans_direction_and_from_beyond_it_comes_back_at_the_drives_rate():
+    """On a forward plan v >= 0 at every node (an off-axle trailer backed at 2.5 m/s, #26)."""
+    from tractor_trailer_ros.core.controllers import make_controller
+    from tractor_trailer_ros.core.controllers.mpc import TRAIN_REVERSE_ALLOWANCE
+    cfg = ControllerConfig(controller='mpc', hitch_lengths=(0.5,), hitch_offsets=(0.2,),
+                           accel_limit=0.5, angular_accel_limit=1.0)
+    sc = make_scenario('paper', 0.5)
+    law = make_controller(cfg, sc.reference)
+    p = law.problem
+    zr = np.array([sc.reference.sample(float(t)).z for t in p.reference_times(0.0)])
+    x0 = np.array(law._job(0.0, np.zeros(4))[1])
+    x0[p.nq] = -1.0  # (backing at 1 m/s as the plan starts)
+    sol = p.solve(0.0, x0, zr, None, p.direction_bounds(-1.0, 1.0, TRAIN_REVERSE_ALLOWANCE))
+    v = sol.X[:, p.nq]
+    assert sol.success and v[0] == pytest.approx(-1.0)
+    ramp = -1.0 + cfg.accel_limit * p.settings.step * np.arange(len(v))
+    assert np.all(v >= np.minimum(ramp, -TRAIN_REVERSE_ALLOWANCE) - 1e-7)
+    assert v[-1] >= -1e-7  # (forward once the drive could have come back)
+    lo, hi = p.direction_bounds(0.5, -1.0, 0.0)  # a reverse plan, from 0.5 m/s forward
+    idx = np.arange(p.n + 1) * p._stride + p.nq
+    assert hi[idx][0] == pytest.approx(0.5) and hi[idx][-1] == pytest.approx(0.0)
+    assert np.array_equal(lo, p._lbw)
+
+
+def test_an_off_axle_trailer_on_the_stress_preset_reaches_the_papers_goal(capsys):
+    """The paper start, 71.6 deg off, with 0.15 s of lag: it jackknifed backing (10 of 10)."""
+    import json
+    from tractor_trailer_ros.apps.simulate import main
+    assert main(['--scenario', 'paper', '--hitch-lengths', '0.5', '--hitch-offsets', '0.2',
+                 '--plant', 'stress', '--seed', '0', '--json']) == 0
+    r = json.loads(capsys.readouterr().out)
+    assert r['controller'] == 'mpc' and not r['jackknifed'] and r['goal_reached'], r['status']

@@ -371,13 +371,34 @@ class MpcProblem:
         """Return the times (s) of the reference positions that a solve from t0 (s) takes."""
         return t0 + self._ref_offsets
 
+    def direction_bounds(self, v0: float, direction: float,
+                         allowance: float) -> Tuple[np.ndarray, np.ndarray]:
+        """
+        Return the variable bounds with v against ``direction`` (+1 / -1) within allowance.
+
+        ``allowance`` (m/s) against the plan's direction; from a v0 beyond it, v may come
+        back at the drive's acceleration (``accel_limit``), so that the bounds stay feasible.
+        """
+        lbw, ubw = self._lbw.copy(), self._ubw.copy()
+        s = self.settings
+        a = s.accel_limit or 1e3
+        idx = np.arange(self.n + 1) * self._stride + self.nq  # (v at each node)
+        t = np.arange(self.n + 1) * s.step
+        if direction > 0.0:
+            lbw[idx] = np.maximum(lbw[idx], np.minimum(-allowance, v0 + a * t))
+        else:
+            ubw[idx] = np.minimum(ubw[idx], np.maximum(allowance, v0 - a * t))
+        return lbw, ubw
+
     def solve(self, t0: float, x0: Sequence[float], zr: np.ndarray,
-              warm: Optional[MpcSolution] = None) -> MpcSolution:
+              warm: Optional[MpcSolution] = None,
+              bounds: Optional[Tuple[np.ndarray, np.ndarray]] = None) -> MpcSolution:
         """
         Solve from stage state x0 at t0 (s) along reference positions zr (N m + 1, 2).
 
         ``warm``: the previous solution, shifted to t0 for the initial guess (and its
-        multipliers reused); without it the guess is x0 held, zero rates.
+        multipliers reused); without it the guess is x0 held, zero rates. ``bounds``: the
+        variable bounds for this solve (``direction_bounds``), else the problem's.
         """
         n, nx = self.n, self.nx
         x0 = np.asarray(x0, dtype=float)
@@ -391,6 +412,8 @@ class MpcProblem:
         # (p: x0, then the reference column by column: x_0, y_0, x_1, y_1, ...)
         args = {'x0': w0, 'p': np.concatenate([x0, np.asarray(zr, float).reshape(-1)]),
                 'lbx': self._lbw, 'ubx': self._ubw, 'lbg': self._lbg, 'ubg': self._ubg}
+        if bounds is not None:
+            args['lbx'], args['ubx'] = bounds
         if self._lam_g is not None and warm is not None:
             args.update(lam_g0=self._lam_g, lam_x0=self._lam_x)
         t_start = time.perf_counter()

@@ -477,7 +477,8 @@ class Supervisor:
             return self._zero(Status(Level.OK, 'waiting for the state'))
         if not all(map(math.isfinite, q)):
             return self._zero(NON_FINITE_STATE)
-        if len(q) > 4:  # (a train: every joint)
+        train = self.config.train  # (None: model (1); an off-axle trailer is a train of one)
+        if train is not None:  # (every joint)
             betas = hitch_angles(q)
             worst = int(np.argmax(np.abs(betas)))
             beta, joint = float(betas[worst]), f'hitch {worst + 1} |beta_{worst + 1}|'
@@ -489,7 +490,7 @@ class Supervisor:
                                      f'rad > jackknife_limit {self.limits.jackknife_limit:.3f} '
                                      'rad'))
         shift = self._shift
-        straighten = self._straighten(beta) if len(q) == 4 else self._hold_joints(now, q)
+        straighten = self._straighten(beta) if train is None else self._hold_joints(now, q)
         if straighten is not None:
             return straighten
         if self._shift != shift:  # (a joint stop ended: the plan resumes where it stopped)

@@ -49,6 +49,12 @@ GUARD_MARGIN = 0.0
 #: periods (a machine too busy for mpc_period: each solution comes from a state that old, and
 #: is played open loop meanwhile), the flat tracker drives until it is back below SLOW_BELOW.
 SLOW_SOLVES, SLOW_ABOVE, SLOW_BELOW = 5, 2.0, 1.5
+#: A train's v against its plan's direction (m/s) at most: backing a train is unstable at
+#: every joint, and at speed the drive cannot stop it before a joint folds (an off-axle
+#: trailer on a forward plan, stress preset: the solutions backed it at 2.5 m/s into a
+#: jackknife, 10 of 10 paper runs; allowed 0.1 m/s, they backed at 0.1 m/s for 10 s, a local
+#: solution of the short horizon).
+TRAIN_REVERSE_ALLOWANCE = 0.0
 
 
 def settings_of(config: ControllerConfig) -> Any:
@@ -141,11 +147,20 @@ POOL = _Pool()
 
 
 def _solve(problem: Any, job: Tuple) -> Any:
-    """Run one solve job (t0, x0, reference, warm); an exception is returned, not raised."""
+    """
+    Run one solve job (t0, x0, reference, warm); an exception is returned, not raised.
+
+    A train drives in its plan's direction (``TRAIN_REVERSE_ALLOWANCE``).
+    """
     t0, x0, reference, warm = job
     try:
         zr = np.array([reference.sample(float(t)).z for t in problem.reference_times(t0)])
-        return problem.solve(t0, x0, zr, warm)
+        bounds = None
+        if problem.settings.train is not None:
+            bounds = problem.direction_bounds(float(x0[problem.nq]),
+                                              -1.0 if reference.reverse else 1.0,
+                                              TRAIN_REVERSE_ALLOWANCE)
+        return problem.solve(t0, x0, zr, warm, bounds)
     except Exception as exc:  # noqa: B902 - a solver crash is a failed solve
         return exc
 
