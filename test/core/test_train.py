@@ -8,7 +8,8 @@ import pytest
 from tractor_trailer_ros.core import model
 from tractor_trailer_ros.core.flatness import flat_to_state
 from tractor_trailer_ros.core.train import (atan2_jet, axles, dynamics, flat_inverse,
-                                            hitch_angles, Jet, rk4_step, Train)
+                                            headings_from_joints, hitch_angles, Jet, rk4_step,
+                                            Train)
 
 # the last axle's path: a polynomial (every derivative exact), moving from t = 0
 CX = [0.2, 1.0, 0.05, 0.004, -0.0003, 0.00001]  # x(t) = sum CX[k] t^k (m)
@@ -140,3 +141,10 @@ def test_an_off_axle_hitch_moves_the_trailer_as_its_hitch_point_drags_it():
 def test_a_train_that_cannot_be_is_refused_in_one_line(lengths, offsets, match):
     with pytest.raises(ValueError, match=match):
         Train(lengths, offsets)
+
+
+def test_headings_from_joints_are_the_inverse_of_hitch_angles():
+    betas = [0.3, -1.2, 2.9]
+    headings = headings_from_joints(3.0, betas)
+    assert headings[0] == 3.0 and len(headings) == 4
+    assert np.allclose(hitch_angles([0.0, 0.0, *headings]), betas)

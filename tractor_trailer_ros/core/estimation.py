@@ -18,7 +18,7 @@ import numpy as np
 
 from .drive import Drive
 from .model import check_positive, hitch_angle, rk4_scalar
-from .train import rk4_step, Train
+from .train import headings_from_joints, rk4_step, Train
 
 TRAILER, TRACTOR, HITCH = 'trailer/odom', 'tractor/odom', 'joint_states'
 POSE_SOURCES = ('trailer_odom', 'tractor_and_hitch')
@@ -153,9 +153,7 @@ class StateEstimator:
             phi = headings[0] + hitch_angle(phi, headings[0])
             return np.array([x, y, phi, *headings]), stamp
         (px, py, phi), stamp = lt[TRACTOR]
-        headings = [phi]
-        for b in betas:
-            headings.append(headings[-1] - b)
+        headings = headings_from_joints(phi, betas)
         point = np.array([px, py])
         for i in range(1, train.n + 1):  # (each hitch behind the previous axle, then the axle)
             prev, th = headings[i - 1], headings[i]

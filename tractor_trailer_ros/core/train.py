@@ -174,6 +174,14 @@ def hitch_angles(q: Sequence[float]) -> np.ndarray:
     return np.remainder(h[:-1] - h[1:] + math.pi, 2.0 * math.pi) - math.pi
 
 
+def headings_from_joints(first: float, betas: Sequence[float]) -> List[float]:
+    """Return the headings phi, theta_1 ... theta_N (rad) from phi and beta_1 ... beta_N."""
+    headings = [float(first)]
+    for b in betas:
+        headings.append(headings[-1] - float(b))
+    return headings
+
+
 class Jet:
     """
     A truncated Taylor series c_0 + c_1 s + ... + c_K s^K of a signal about t (c_k = f^(k)/k!).

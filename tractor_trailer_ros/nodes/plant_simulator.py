@@ -38,8 +38,8 @@ from ..cdr import CdrError, decode_twist
 from ..core.model import check_positive
 from ..core.parameters import PLANT
 from ..core.plant import Measurement, Plant, PlantConfig
-from ..core.train import (axles, describe, joint_names, start_state, trailer_frames,
-                          vehicle_train)
+from ..core.train import (axles, describe, headings_from_joints, joint_names, start_state,
+                          trailer_frames, vehicle_train)
 
 #: The simulated drive saturates |v| (m/s) and |omega| (rad/s) here, as a real one would.
 INPUT_LIMIT = 100.0
@@ -242,10 +242,8 @@ class PlantSimulatorNode(Node):
 
     def _measured_q(self, m: Measurement) -> np.ndarray:
         """Return the train's q as measured: the last axle, the tractor's and the joints."""
-        headings = [m.tractor[2]]
-        for b in m.hitches:
-            headings.append(headings[-1] - b)
-        return np.array([m.trailer[0], m.trailer[1], *headings])
+        return np.array([m.trailer[0], m.trailer[1],
+                         *headings_from_joints(m.tractor[2], m.hitches)])
 
 
 def main(args: Optional[list] = None) -> int:
