@@ -175,6 +175,10 @@ class TrainFlatTracker:
         self._omega_sent = float(omega_now)
         self._v_sent = float(self.xi[0]) / max(float(np.prod(np.cos(hitch_angles(q)))), 1e-3)
 
+    def speed_in_force(self, v: float) -> None:
+        """Take v (m/s) as the speed the drive was sent last: where its rate limit starts."""
+        self._v_sent = float(v)
+
     def step(self, t: float, q: Sequence[float]) -> Command:
         """Command (v, omega) for the measured train q at t (s); advance xi by dt."""
         if t > self.reference.duration:
@@ -304,7 +308,7 @@ class TrainFlatController(TrainController):
         self.law.reference = self.reference
         self.law.reset(t, q, float(self.u_sent[1]))
         if any(self.u_sent):
-            self.law._v_sent = float(self.u_sent[0])
+            self.law.speed_in_force(self.u_sent[0])
 
     def take_over(self, t: float, q: np.ndarray, u: Sequence[float]) -> None:
         """Start at t (s) from q in motion under u = (v, omega): v_N from v, no acceleration."""
@@ -325,7 +329,7 @@ class TrainFlatController(TrainController):
         Keeps v_N warm (v_N = v prod cos(beta_i)), so that a switch to this law is bumpless.
         """
         self.law.xi[0] = v * float(np.prod(np.cos(np.atleast_1d(beta))))
-        self.law._v_sent = float(v)
+        self.law.speed_in_force(v)
 
     def reconfigure(self, config: ControllerConfig) -> None:
         """Take new limits and poles at run time (the train is fixed at start)."""
