@@ -412,7 +412,7 @@ def test_an_off_axle_trailer_is_a_train_of_one_for_the_joint_stop():
     """Forward, joint opening under omega: the train's stop (model (1)'s rule is for backing)."""
     from tractor_trailer_ros.core.planner import CubicSCurve
     cfg = ControllerConfig(controller='mpc', hitch_lengths=(0.5,), hitch_offsets=(0.2,),
-                           accel_limit=1.0)
+                           accel_limit=1.0, angular_accel_limit=1.0)
     sup = Supervisor(cfg, SafetyLimits(TIMEOUT, math.radians(88.0)), INPUTS)
     sup.set_plan(CubicSCurve((0.0, 0.0), (4.0, 0.0), 8.0))
     _feed(sup, 1.0)
@@ -421,3 +421,23 @@ def test_an_off_axle_trailer_is_a_train_of_one_for_the_joint_stop():
     d = sup.decide(1.0, 1.0, bent)
     assert (d.v, d.omega) == (0.0, 0.0) and 'stopped: hitch 1' in d.status.message
     assert sup.counts['hitch_stops'] == 1 and not sup.counts['jackknifes']
+
+
+def test_the_joint_stop_predicts_each_joint_through_the_braking_not_at_the_rates_in_force():
+    """A turn at 1.15 m/s, 0.09 rad: the rates in force over the 1.3 s stop passed the limit."""
+    from tractor_trailer_ros.core.supervisor import joints_while_stopping
+    from tractor_trailer_ros.core.train import Train
+    drive = {'accel_limit': 0.5, 'angular_accel_limit': 1.0, 'drive_lag': 0.15}
+    cfg = ControllerConfig(controller='mpc', hitch_lengths=(0.5,), hitch_offsets=(0.2,),
+                           **drive)
+    q, u = [0.0, 0.0, 0.09, 0.0], (1.15, 0.93)
+    ahead, within = joints_while_stopping(q, u, Train((0.5,), (0.2,)), cfg)
+    assert within == pytest.approx(0.15 + 0.01 + 1.15 / 0.5)
+    assert 0.09 < ahead[0] < math.radians(60.0)  # (it opens, and stays well inside 88 deg)
+    sup = Supervisor(cfg, SafetyLimits(TIMEOUT, math.radians(88.0)), INPUTS)
+    from tractor_trailer_ros.core.planner import CubicSCurve
+    sup.set_plan(CubicSCurve((0.0, 0.0), (4.0, 0.0), 8.0))
+    _feed(sup, 1.0)
+    sup.started, sup.u_last = True, u
+    assert sup.decide(1.0, 1.0, np.array(q)).status.message in ('tracking', 'saturated')
+    assert sup.counts['hitch_stops'] == 0

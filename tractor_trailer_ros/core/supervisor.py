@@ -55,7 +55,7 @@ from .parameters import CONTROLLER, default
 from .planner import Reference
 from .replan import continues, Shifted
 from .timescale import fit_rate, TimeScaled
-from .train import chain, hitch_angles
+from .train import chain, hitch_angles, Train
 
 
 #: Straightening a hitch (rule 7): the law resumes below this |beta| (rad), turning at this gain
@@ -121,6 +121,43 @@ TRACKING = Status(Level.OK, 'tracking')
 SATURATED = Status(Level.WARN, 'saturated')
 NON_FINITE_STATE = Status(Level.ERROR, 'non-finite state')
 NON_FINITE_COMMAND = Status(Level.ERROR, 'controller produced a non-finite command')
+
+
+def joints_while_stopping(q: Sequence[float], u: Sequence[float], train: Train,
+                          cfg: ControllerConfig, step: float = 0.02
+                          ) -> Tuple[np.ndarray, float]:
+    """
+    Return each joint's angle (rad) of largest size through a stop begun now, and its time (s).
+
+    The command in force u = (v, omega) acts through ``drive_lag`` and one period, then v and
+    omega come down to zero at ``accel_limit`` and ``angular_accel_limit`` (at once where 0);
+    the headings follow ``core.train.chain``, Euler steps of ``step`` s. Extrapolating the
+    rates in force over the whole stop instead held a turning off-axle trailer at rest again
+    and again (predicted to pass the limit from 0.09 rad).
+    """
+    v, w = float(u[0]), float(u[1])
+    hold = cfg.drive_lag + cfg.dt
+    t_v = abs(v) / cfg.accel_limit if cfg.accel_limit > 0.0 else 0.0
+    t_w = abs(w) / cfg.angular_accel_limit if cfg.angular_accel_limit > 0.0 else 0.0
+    within = hold + max(t_v, t_w)
+    x = [float(c) for c in q]
+    betas = hitch_angles(x)
+    worst = betas.copy()
+    t = 0.0
+    while t < within:
+        h = min(step, within - t)
+        late = max(0.0, t + 0.5 * h - hold)  # (braking time at the step's middle)
+        vk = math.copysign(max(0.0, abs(v) - cfg.accel_limit * late), v) if t_v else (
+            v if late <= 0.0 else 0.0)
+        wk = math.copysign(max(0.0, abs(w) - cfg.angular_accel_limit * late), w) if t_w else (
+            w if late <= 0.0 else 0.0)
+        _, _, yaw = chain(x, (vk, wk), train)
+        for i, rate in enumerate(yaw):
+            x[2 + i] += rate * h
+        betas = hitch_angles(x)
+        worst = np.where(np.abs(betas) > np.abs(worst), betas, worst)
+        t += h
+    return worst, within
 
 
 class Supervisor:
@@ -566,17 +603,14 @@ class Supervisor:
         """
         Stop a train where a joint would pass ``jackknife_limit`` before the drive could stop.
 
-        Each joint's rate under the command in force (``core.train.chain``), over the time
-        the drive takes to stop (braking from |v| at ``accel_limit``: half of it; the lag and
-        one period in full). Held at rest that long, then the law takes over again if no
-        joint is still heading past the limit. None while there is nothing to do.
+        Each joint is predicted through a stop begun now (``joints_while_stopping``: the
+        command in force through the lag and one period, then v and omega braked to rest at
+        the drive's limits). Held at rest that long, then the law takes over again if no joint
+        is still heading past the limit. None while there is nothing to do.
         """
         train, cfg = self.config.train, self.config
         if train is None:
             return None
-        v, w = self.u_last
-        within = (0.5 * abs(v) / cfg.accel_limit if cfg.accel_limit > 0.0 else 0.0) + \
-            cfg.drive_lag + cfg.dt
         if self.joint_hold is not None:
             if now < self.joint_hold[0]:
                 return self._zero(Status(Level.WARN, self.joint_hold[1]))
@@ -588,9 +622,8 @@ class Supervisor:
             self.events.append((Level.WARN, 'at rest after a joint stop: tracking again, the '
                                 'plan resumed where it stopped'))
             return None
-        _, _, rates = chain([float(c) for c in q], (v, w), train)
         betas = hitch_angles(q)
-        ahead = betas + (np.array(rates[:-1]) - np.array(rates[1:])) * within
+        ahead, within = joints_while_stopping(q, self.u_last, train, cfg)
         worst = int(np.argmax(np.abs(ahead)))
         limit = self.limits.jackknife_limit
         if abs(ahead[worst]) <= limit or abs(ahead[worst]) <= abs(betas[worst]):
