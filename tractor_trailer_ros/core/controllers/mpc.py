@@ -155,12 +155,12 @@ def _solve(problem: Any, job: Tuple) -> Any:
     t0, x0, reference, warm = job
     try:
         zr = np.array([reference.sample(float(t)).z for t in problem.reference_times(t0)])
-        bounds = None
-        if problem.settings.train is not None:
-            bounds = problem.direction_bounds(float(x0[problem.nq]),
-                                              -1.0 if reference.reverse else 1.0,
-                                              TRAIN_REVERSE_ALLOWANCE)
-        return problem.solve(t0, x0, zr, warm, bounds)
+        if problem.settings.train is None:
+            return problem.solve(t0, x0, zr, warm)
+        bounds = problem.direction_bounds(float(x0[problem.nq]),
+                                          -1.0 if reference.reverse else 1.0,
+                                          TRAIN_REVERSE_ALLOWANCE)
+        return problem.solve(t0, x0, zr, warm, bounds=bounds)
     except Exception as exc:  # noqa: B902 - a solver crash is a failed solve
         return exc
 
