@@ -53,7 +53,8 @@ SLOW_SOLVES, SLOW_ABOVE, SLOW_BELOW = 5, 2.0, 1.5
 #: every joint, and at speed the drive cannot stop it before a joint folds (an off-axle
 #: trailer on a forward plan, stress preset: the solutions backed it at 2.5 m/s into a
 #: jackknife, 10 of 10 paper runs; allowed 0.1 m/s, they backed at 0.1 m/s for 10 s, a local
-#: solution of the short horizon).
+#: solution of the short horizon). An ideal drive (``accel_limit`` 0) stops at once: free there
+#: (bounded, the paper scenario's J / J* went from 1.040 to 1.282, two carts).
 TRAIN_REVERSE_ALLOWANCE = 0.0
 
 
@@ -150,13 +151,14 @@ def _solve(problem: Any, job: Tuple) -> Any:
     """
     Run one solve job (t0, x0, reference, warm); an exception is returned, not raised.
 
-    A train drives in its plan's direction (``TRAIN_REVERSE_ALLOWANCE``).
+    A train on a drive with ``accel_limit`` drives in its plan's direction
+    (``TRAIN_REVERSE_ALLOWANCE``).
     """
     t0, x0, reference, warm = job
     try:
         zr = np.array([reference.sample(float(t)).z for t in problem.reference_times(t0)])
-        if problem.settings.train is None:
-            return problem.solve(t0, x0, zr, warm)
+        if problem.settings.train is None or not problem.settings.accel_limit:
+            return problem.solve(t0, x0, zr, warm)  # (an ideal drive stops at once)
         bounds = problem.direction_bounds(float(x0[problem.nq]),
                                           -1.0 if reference.reverse else 1.0,
                                           TRAIN_REVERSE_ALLOWANCE)
