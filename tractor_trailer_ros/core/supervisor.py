@@ -124,16 +124,16 @@ NON_FINITE_COMMAND = Status(Level.ERROR, 'controller produced a non-finite comma
 
 
 def joints_while_stopping(q: Sequence[float], u: Sequence[float], train: Train,
-                          cfg: ControllerConfig, step: float = 0.02
+                          cfg: ControllerConfig, steps: int = 20
                           ) -> Tuple[np.ndarray, float]:
     """
     Return each joint's angle (rad) of largest size through a stop begun now, and its time (s).
 
     The command in force u = (v, omega) acts through ``drive_lag`` and one period, then v and
     omega come down to zero at ``accel_limit`` and ``angular_accel_limit`` (at once where 0);
-    the headings follow ``core.train.chain``, Euler steps of ``step`` s. Extrapolating the
-    rates in force over the whole stop instead held a turning off-axle trailer at rest again
-    and again (predicted to pass the limit from 0.09 rad).
+    the headings follow ``core.train.chain``, ``steps`` Euler steps over the stop (about
+    0.1 ms). Extrapolating the rates in force over the whole stop instead held a turning
+    off-axle trailer at rest again and again (predicted to pass the limit from 0.09 rad).
     """
     v, w = float(u[0]), float(u[1])
     hold = cfg.drive_lag + cfg.dt
@@ -141,12 +141,14 @@ def joints_while_stopping(q: Sequence[float], u: Sequence[float], train: Train,
     t_w = abs(w) / cfg.angular_accel_limit if cfg.angular_accel_limit > 0.0 else 0.0
     within = hold + max(t_v, t_w)
     x = [float(c) for c in q]
-    betas = hitch_angles(x)
-    worst = betas.copy()
-    t = 0.0
-    while t < within:
-        h = min(step, within - t)
-        late = max(0.0, t + 0.5 * h - hold)  # (braking time at the step's middle)
+    n, h = train.n, within / steps
+
+    def joints() -> List[float]:
+        return [math.remainder(x[1 + i] - x[2 + i], 2.0 * math.pi) for i in range(1, n + 1)]
+
+    worst = joints()
+    for k in range(steps):
+        late = max(0.0, (k + 0.5) * h - hold)  # (braking time at the step's middle)
         vk = math.copysign(max(0.0, abs(v) - cfg.accel_limit * late), v) if t_v else (
             v if late <= 0.0 else 0.0)
         wk = math.copysign(max(0.0, abs(w) - cfg.angular_accel_limit * late), w) if t_w else (
@@ -154,10 +156,8 @@ def joints_while_stopping(q: Sequence[float], u: Sequence[float], train: Train,
         _, _, yaw = chain(x, (vk, wk), train)
         for i, rate in enumerate(yaw):
             x[2 + i] += rate * h
-        betas = hitch_angles(x)
-        worst = np.where(np.abs(betas) > np.abs(worst), betas, worst)
-        t += h
-    return worst, within
+        worst = [b if abs(b) > abs(m) else m for b, m in zip(joints(), worst)]
+    return np.array(worst), within
 
 
 class Supervisor:
