@@ -284,21 +284,26 @@ def test_a_plan_that_reaches_the_robot_seconds_late_still_reaches_its_goal(contr
         assert not r.outcome.goal_reached and 'overshot' in r.outcome.status
 
 
-@pytest.mark.parametrize('seed', [31, 201])  # (never tuned on: on main 1.31 m and 1.85 m off)
-def test_the_paper_law_hands_a_reverse_plan_to_the_flat_tracker_and_says_so(seed):
+# (paper: never tuned on, 1.31 m and 1.85 m off once; optimal: the TV-LQR jackknifed, stress)
+@pytest.mark.parametrize('law, preset, seed', [('paper', 'realistic', 31),
+                                               ('paper', 'realistic', 201),
+                                               ('optimal', 'stress', 2)])
+def test_a_law_that_cannot_back_up_hands_a_reverse_plan_to_the_flat_tracker(law, preset, seed):
     from tractor_trailer_ros.apps.simulate import run_scenario
     from tractor_trailer_ros.config_file import preset_files
-    r = run_scenario('reverse', preset_files('realistic'), True, 'paper', seed)
+    r = run_scenario('reverse', preset_files(preset), True, law, seed)
     assert r['goal_reached'] and r['goal_error'] < 0.05 and not r['jackknifed']
 
 
-def test_the_hand_over_to_the_flat_tracker_is_logged_and_forward_plans_keep_the_paper_law():
+@pytest.mark.parametrize('law', ['paper', 'optimal'])
+def test_the_hand_over_to_the_flat_tracker_is_logged_and_forward_plans_keep_the_law(law):
     from tractor_trailer_ros.core.planner import CubicSCurve
-    sup = Supervisor(ControllerConfig(controller='paper'), SafetyLimits(), ['trailer/odom'])
-    law = sup.set_plan(CubicSCurve((0.0, 0.0), (5.0, 0.0), 10.0, reverse=True))
-    assert law.name == 'flat'
-    assert any('the paper law does not back a trailer' in line for _, line in sup.take_events())
-    assert sup.set_plan(CubicSCurve((0.0, 0.0), (5.0, 0.0), 10.0)).name == 'paper'
+    sup = Supervisor(ControllerConfig(controller=law), SafetyLimits(), ['trailer/odom'])
+    got = sup.set_plan(CubicSCurve((0.0, 0.0), (5.0, 0.0), 10.0, reverse=True))
+    assert got.name == 'flat'
+    assert any(f'the {law} law does not back a trailer' in line
+               for _, line in sup.take_events())
+    assert sup.set_plan(CubicSCurve((0.0, 0.0), (5.0, 0.0), 10.0)).name == law
 
 
 def test_backing_up_towards_a_jackknife_stops_and_straightens_the_hitch_first():

@@ -58,6 +58,12 @@ from .timescale import fit_rate, TimeScaled
 from .train import chain, hitch_angles, Train
 
 
+#: The laws that hand a reverse plan to the exact ``flat`` tracker, and why (a WARN says it).
+BACKS_UP_WITH_FLAT = {
+    'paper': 'no lateral correction in reverse, erratum 4',
+    'optimal': 'its TV-LQR on the lag-free model diverges backing up against a drive lag',
+}
+
 #: Straightening a hitch (rule 7): the law resumes below this |beta| (rad), turning at this gain
 #: (1/s, omega = -gain beta, within omega_max).
 RESUME_HITCH = math.radians(30.0)
@@ -256,7 +262,7 @@ class Supervisor:
             name = self._law_for(reference, self.config.controller)
             if name != self.config.controller:
                 self.events.append((Level.WARN, f'the {self.config.controller} law does not back '
-                                    'a trailer (no lateral correction in reverse, erratum 4): '
+                                    f'a trailer ({BACKS_UP_WITH_FLAT[self.config.controller]}): '
                                     f'the {name} law drives this reverse plan'))
             law = self.factory(self.config.with_controller(name), reference)
         self.controller = law
@@ -348,8 +354,9 @@ class Supervisor:
 
     @staticmethod
     def _law_for(reference: Reference, name: str) -> str:
-        """Return the law that drives ``reference``: 'flat' backs up for the paper's law."""
-        return 'flat' if name == 'paper' and getattr(reference, 'reverse', False) else name
+        """Return the law that drives ``reference`` (those of ``BACKS_UP_WITH_FLAT``: flat)."""
+        reverse = getattr(reference, 'reverse', False)
+        return 'flat' if reverse and name in BACKS_UP_WITH_FLAT else name
 
     def late_start(self, late: float) -> float:
         """
