@@ -124,3 +124,16 @@ def test_solver_failure_falls_back_to_the_exact_tracker(monkeypatch, failure):
     flat = simulate(make_controller(ControllerConfig(controller='flat'), sc.reference), sc.q0)
     np.testing.assert_allclose(r.q, flat.q, atol=1e-9)
     assert math.isfinite(tracking_errors(r.series())['position']['integral_sq'])
+
+
+def test_a_plan_longer_than_the_horizon_is_planned_for_the_horizon_then_tracked_by_flat():
+    """The OCP's cost follows ``horizon``, not the plan's length (a figure eight timed out)."""
+    sc = make_scenario('paper', 0.5)
+    ctl = make_controller(ControllerConfig(controller='optimal'), sc.reference)
+    ctl.horizon = 2.0
+    r = simulate(ctl, sc.q0)
+    assert not ctl.use_fallback and ctl.plan is not None
+    assert ctl.plan.t[-1] - ctl.plan.t[0] == pytest.approx(2.0)
+    e = np.hypot(*(r.q[:, :2] - r.ref_z).T)
+    assert np.all(np.isfinite(r.v)) and np.all(np.isfinite(r.omega))
+    assert e[-1] < 0.01  # flat took it on, to the end

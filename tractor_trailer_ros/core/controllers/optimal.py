@@ -2,11 +2,15 @@
 Plan the best rejoin from the measured state, then track the plan (``controller: optimal``).
 
 ``prepare`` solves the tracking OCP (``core.ocp``, the same problem as the lower bound) from the
-measured state over the rest of the reference, and a time-varying LQR around that plan: seconds,
-once, and safe to run in a thread before the start. Each step then applies u_k* - K_k (q - x_k*),
-saturated: microseconds. If the solver fails or exceeds ``max_plan_time``, or the state leaves
-the plan by more than ``max_deviation`` m, it falls back to the exact flat tracker, which is also
-what a consistent start reduces to (the plan is then the feedforward).
+measured state over the next ``horizon`` s of the reference (all of it, if shorter), and a
+time-varying LQR around that plan: seconds, once, and safe to run in a thread before the start.
+Each step then applies u_k* - K_k (q - x_k*), saturated: microseconds. Past the plan's end the
+exact flat tracker, which followed every command, tracks the rest: the rejoin is where the plan
+pays, and a longer plan only costs time before the start (a 34 s figure eight ran into
+``max_plan_time``, 60 s, and fell back to flat after that wait). If the solver fails or exceeds
+``max_plan_time``, or the state leaves the plan by more than ``max_deviation`` m, it falls back
+to the exact flat tracker, which is also what a consistent start reduces to (the plan is then
+the feedforward).
 """
 
 import math
@@ -31,9 +35,10 @@ class OptimalPlanController(Controller):
 
     def __init__(self, config: ControllerConfig, reference: Reference,
                  max_plan_time: float = 60.0, max_deviation: float = 0.25,
-                 plant_dt: float = 1e-3) -> None:
+                 plant_dt: float = 1e-3, horizon: float = 10.0) -> None:
         super().__init__(config, reference)
         self.max_plan_time = max_plan_time
+        self.horizon = horizon  # s of the reference the OCP plans (module docstring)
         self.max_deviation = max_deviation
         self.plant_dt = plant_dt
         self.fallback = FlatTracker(config.with_controller('flat'), reference)
@@ -58,7 +63,7 @@ class OptimalPlanController(Controller):
             self.plan_time = time.perf_counter() - t0
 
     def _solve(self, t: float, q: np.ndarray) -> None:
-        t_end = self.reference.duration
+        t_end = min(self.reference.duration, t + self.horizon)
         if t_end - t < 2 * self.config.dt:
             self.use_fallback, self.reason = True, 'too little of the plan left'
             return
