@@ -46,7 +46,7 @@
     diagnostics_rate: 2.0         # (Hz)
     max_plan_knots: 200000        # a reference/trajectory with more points is refused at once
     plan_in_background: true      # 'optimal', 'mpc': solve in a thread (false: lock-step sim time)
-    plan_receiver: node           # node | process (plans of 10^5 knots: no control step waits)
+    plan_receiver: process        # process | node (process: a 10^5-knot plan stalls no step)
     mpc_horizon: 3.0              # 'mpc': the span it optimises ahead (s)
     mpc_period: 0.05              # * 'mpc': re-solved this often (s)
     mpc_step: 0.05                # 'mpc': interval of its decisions (s, whole control periods)

@@ -84,3 +84,51 @@ def test_stop_signals_become_ignored_without_the_race_message_under_a_flood_of_s
     assert proc.stdout.startswith('turns'), proc.stdout + proc.stderr[-2000:]
     assert 'race condition' not in proc.stderr and 'Traceback' not in proc.stderr, \
         proc.stderr[-2000:]
+
+
+def _children(pid):
+    """Return the pids whose parent is ``pid`` (from /proc)."""
+    out = []
+    for entry in os.listdir('/proc'):
+        if entry.isdigit():
+            try:
+                with open(f'/proc/{entry}/stat') as f:
+                    stat = f.read()
+            except OSError:  # (gone meanwhile)
+                continue
+            if int(stat.rsplit(')', 1)[1].split()[1]) == pid:
+                out.append(int(entry))
+    return out
+
+
+def _execed(pid):
+    """Tell whether ``pid`` runs a Python of its own (past the fork, its exec done)."""
+    try:
+        with open(f'/proc/{pid}/cmdline', 'rb') as f:
+            args = f.read().split(b'\0')
+    except OSError:
+        return False
+    return b'-c' in args or b'-m' in args
+
+
+def test_a_terminals_ctrl_c_while_the_plan_relay_starts_exits_0_and_ends_the_child():
+    """``plan_receiver: process`` (the default): Ctrl-C reaches the whole foreground group."""
+    proc = subprocess.Popen([_executable('flatness_controller')], stdout=subprocess.PIPE,
+                            stderr=subprocess.STDOUT, text=True, start_new_session=True)
+    try:
+        children = []
+        while not children and proc.poll() is None:  # (the relay's child, in its imports:
+            children = [c for c in _children(proc.pid) if _execed(c)]  # past its exec)
+        assert children, proc.communicate()[0][-2000:]
+        os.killpg(proc.pid, signal.SIGINT)  # as a terminal does: the node's whole group
+        out, _ = proc.communicate(timeout=30)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.communicate()
+    assert proc.returncode == 0, out[-2000:]
+    assert 'Traceback' not in out and 'KeyboardInterrupt' not in out, out[-2000:]
+    assert 'plan relay process ended' not in out, out[-2000:]
+    for child in children:  # (stopped by the node: no orphan left)
+        assert not os.path.exists(f'/proc/{child}') or 'Z' in open(f'/proc/{child}/stat').read(
+        ).rsplit(')', 1)[1].split()[0]

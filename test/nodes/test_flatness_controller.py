@@ -107,7 +107,9 @@ except ImportError:
 
 
 def _controller(ctx, executor, **over):
-    params = {'use_sim_time': True, 'hitch_length': D, 'diagnostics_rate': 50.0}
+    # (the node takes its plans itself: test_plan_receiver_process_... test the child)
+    params = {'use_sim_time': True, 'hitch_length': D, 'diagnostics_rate': 50.0,
+              'plan_receiver': 'node'}
     params.update(over)
     node = FlatnessControllerNode(context=ctx, parameter_overrides=[
         Parameter(k, value=v) for k, v in params.items()])
@@ -560,7 +562,7 @@ def test_plan_receiver_process_takes_plans_through_a_child_and_falls_back(ctx, e
     """
     node = _controller(ctx, executor, plan_receiver='process')
     relay = node.plans.relay
-    assert relay is not None and relay.process.is_alive()
+    assert relay is not None and relay.process.poll() is None
     assert relay.topic == '/reference/trajectory'
     assert spin(relay.ready.is_set, 30.0)  # (subscribed: a latched plan reaches it)
     feed = Feeder(ctx, executor)
@@ -595,4 +597,4 @@ def test_plan_relay_child_ends_with_the_node(ctx, executor, spin):
     assert spin(node.plans.relay.ready.is_set, 30.0)
     executor.remove_node(node)
     node.destroy_node()
-    assert not process.is_alive() and process.exitcode is not None
+    assert process.poll() is not None  # (stopped: not left running)

@@ -207,10 +207,11 @@ SCHEMA: Tuple[Param, ...] = (
           "solve in a thread ('optimal': zero Twist meanwhile; false: in the executor, for "
           'lock-step sim time)',
           _C),
-    Param('plan_receiver', 'node', '', "who takes reference/trajectory: the 'node' itself, or "
-          "a child 'process' (rclpy takes a message holding the interpreter's lock: 63 ms for "
-          '10^5 knots, in which no control step runs; the child hands the bytes over a pipe; '
-          'controller_server plans its own paths: unused)',
+    Param('plan_receiver', 'process', '', "who takes reference/trajectory: a child 'process' "
+          "(rclpy takes a message holding the interpreter's lock: 63 ms for 10^5 knots, in "
+          'which no control step would run; the child hands the bytes over a pipe) or the '
+          "'node' itself (so with plan_in_background false); controller_server plans its own "
+          'paths: unused)',
           _C, choices=('node', 'process')),
     Param('base_frame_id', 'base_link', '', "the tractor's frame: of TwistStamped commands, and "
           "its pose with pose_source 'tf'", _C),

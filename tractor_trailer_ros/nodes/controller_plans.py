@@ -78,9 +78,9 @@ class PlanKeeper:
         if not subscribe:  # (controller_server plans its paths itself: ``take`` them)
             return
         if node.p.get('plan_receiver') == 'process':
-            node.get_logger().warning('plan_receiver process needs plan_in_background (plans '
-                                      'taken in lock-step are taken in the executor): the node '
-                                      'takes reference/trajectory itself')
+            node.get_logger().info('plan_receiver process needs plan_in_background (plans '
+                                   'taken in lock-step are taken in the executor): the node '
+                                   'takes reference/trajectory itself')
         self._subscribe()
 
     def _own_active(self) -> None:

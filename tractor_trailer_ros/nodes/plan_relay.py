@@ -3,20 +3,25 @@
 
 rclpy takes a message in one C call that holds the interpreter's lock: a 100 001-knot plan
 (18.4 MB) holds it for about 63 ms, six control periods in which the control step cannot run,
-whatever thread the subscription is in. Here a child process (spawned, with its own rclpy
-context and node ``<node>_plan_relay``, no global arguments) subscribes to the topic as the
-node resolved it (remaps and namespace applied) with the same QoS, and writes each plan's bytes
-to a pipe; a thread of the node reads them (the kernel copies them, the lock released) and hands
-them to ``PlanKeeper.on_raw`` as if the node had taken them. The child also publishes
-``reference/active`` for the node (``publish``): the plan as tracked is as big as the plan.
-The child exits when the node stops or dies (it polls its parent), and ignores SIGINT (the
-node stops it). If it dies, the node says so and subscribes itself.
+whatever thread the subscription is in. Here a child process (``python -m`` this module, with
+its own rclpy context and node ``<node>_plan_relay``, no global arguments) subscribes to the
+topic as the node resolved it (remaps and namespace applied) with the same QoS, and writes each
+plan's bytes to a pipe; a thread of the node reads them (the kernel copies them, the lock
+released) and hands them to ``PlanKeeper.on_raw`` as if the node had taken them. The child also
+publishes ``reference/active`` for the node (``publish``): the plan as tracked is as big as the
+plan. The child runs in a session of its own, so a terminal's Ctrl-C (sent to the whole
+foreground group) reaches the node only, never the child in the middle of its imports; it
+exits when the node stops it or dies (it polls its parent). If it dies, the node says so and
+subscribes itself.
 """
 
-import multiprocessing
+import json
+from multiprocessing.connection import Connection
 import os
 import signal
 import struct
+import subprocess
+import sys
 import threading
 from typing import Any, Callable, Optional
 
@@ -96,19 +101,22 @@ class PlanRelay:
         self.topic = node.resolve_topic_name(topic)
         #: Where ``publish`` sends (the child publishes it): reference/active, resolved.
         self.active = node.resolve_topic_name(active)
-        mp = multiprocessing.get_context('spawn')
-        self._conn, child = mp.Pipe(duplex=False)
-        child_requests, self._requests = mp.Pipe(duplex=False)
+        out_r, out_w = os.pipe()  # the child's plans, to the node
+        in_r, in_w = os.pipe()  # the node's reference/active, to the child
+        spec = json.dumps([self.topic, self.active, node.context.get_domain_id(),
+                           node.get_name() + RELAY_SUFFIX, node.get_namespace(), os.getpid(),
+                           out_w, in_r])
+        try:
+            self.process = subprocess.Popen(
+                [sys.executable, '-m', __name__, spec], pass_fds=(out_w, in_r),
+                start_new_session=True, stdin=subprocess.DEVNULL)
+        finally:
+            os.close(out_w)
+            os.close(in_r)
+        self._conn = Connection(out_r, writable=False)
+        self._requests = Connection(in_w, readable=False)
         self._stopping = False
         self.ready = threading.Event()
-        self.process = mp.Process(
-            target=_serve, name='plan-relay', daemon=True,
-            args=(self.topic, self.active, node.context.get_domain_id(),
-                  node.get_name() + RELAY_SUFFIX, node.get_namespace(), os.getpid(), child,
-                  child_requests))
-        self.process.start()
-        child.close()
-        child_requests.close()
         #: The bytes to publish, written to the child by a thread of their own (a write of 18
         #: MB waits for the child to read it; the lock is free meanwhile).
         self._sender = LatestWorker(self._send, 'plan-relay-sender')
@@ -167,11 +175,24 @@ class PlanRelay:
         """Stop the child and the reading thread."""
         self._stopping = True
         proc: Optional[Any] = self.process
-        if proc is not None and proc.is_alive():
+        if proc is not None and proc.poll() is None:
             proc.terminate()
-            proc.join(timeout)
-            if proc.is_alive():
+            try:
+                proc.wait(timeout)
+            except subprocess.TimeoutExpired:
                 proc.kill()
-                proc.join(timeout)
+                proc.wait(timeout)
         self._conn.close()
         self._requests.close()
+
+
+def main(argv: Optional[list] = None) -> None:  # pragma: no cover - runs in the child process
+    """Serve as ``PlanRelay``'s child: argv[1] is its JSON spec (``PlanRelay.__init__``)."""
+    topic, active, domain_id, name, namespace, parent, out_fd, in_fd = json.loads(
+        (argv or sys.argv)[1])
+    _serve(topic, active, domain_id, name, namespace, parent,
+           Connection(out_fd, readable=False), Connection(in_fd, writable=False))
+
+
+if __name__ == '__main__':
+    main()

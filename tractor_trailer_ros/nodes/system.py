@@ -115,7 +115,8 @@ def build_system(context: Context, scenario: str = 'paper', params: Optional[dic
     stamped = {'cmd_stamped': True}  # exact lock-step (plant_simulator docstring)
     # lock-step sim time stands still while the optimal plan or an mpc solve runs in the foreground
     ctl = FlatnessControllerNode(**kw, parameter_overrides=_params({
-        **_for(CONTROLLER, params), **sim, **stamped, 'plan_in_background': False}))
+        **_for(CONTROLLER, params), **sim, **stamped, 'plan_in_background': False,
+        'plan_receiver': 'node'}))
     plant = PlantSimulatorNode(**kw, parameter_overrides=_params({
         **_for(PLANT, params), **stamped, 'initial_state': q0,
         'publish_clock': publish_clock and sim_time,
