@@ -26,7 +26,7 @@ from tractor_trailer_ros.core.parameters import PLANT, SERVER
 from tractor_trailer_ros.launching import flag, overrides, params_files
 
 PACKAGE = 'tractor_trailer_ros'
-GIVEN = ('controller', 'use_sim_time', 'cmd_stamped')
+GIVEN = ('controller', 'use_sim_time', 'cmd_stamped', 'hitch_lengths', 'hitch_offsets')
 
 
 def _nodes(context, *args, **kwargs):
@@ -81,5 +81,9 @@ def generate_launch_description() -> LaunchDescription:
                               "Nav2's lifecycle_manager does)"),
         DeclareLaunchArgument('simulate', default_value='true',
                               description='run the plant simulator (false: a real robot)'),
+        DeclareLaunchArgument('hitch_lengths', default_value='',
+                              description="a tugger train's d_1,...,d_N (m), e.g. [0.5,0.5]"),
+        DeclareLaunchArgument('hitch_offsets', default_value='',
+                              description='each hitch a_i behind the previous axle (m)'),
         OpaqueFunction(function=_nodes),
     ])

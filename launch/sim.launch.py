@@ -4,6 +4,7 @@ The simulated system: plant simulator, controller, trajectory publisher, optiona
     ros2 launch tractor_trailer_ros sim.launch.py [namespace:=agv1] [controller:=flat|mpc|...]
         [plant:=ideal|realistic|stress|sensors] [params_file:=mine.yaml] [use_sim_time:=true]
         [record:=true] [route_file:=dock] [path_topic:=plan] [start_delay:=1.0]
+        [hitch_lengths:=[0.5,0.5]] [hitch_offsets:=[0.0,0.2]]
 
 Parameters, later winning: ``config/tractor_trailer.yaml``, the plant preset's overlay
 ``config/<plant>.yaml``, ``params_file`` (its bare node sections read inside ``namespace``, as
@@ -20,7 +21,8 @@ from tractor_trailer_ros.core.parameters import CONTROLLER, PLANT, RECORDER, TRA
 from tractor_trailer_ros.launching import flag, overrides, params_files
 
 PACKAGE = 'tractor_trailer_ros'
-GIVEN = ('controller', 'use_sim_time', 'route_file', 'path_topic', 'start_delay')
+GIVEN = ('controller', 'use_sim_time', 'route_file', 'path_topic', 'start_delay', 'hitch_lengths',
+         'hitch_offsets')
 
 
 def _nodes(context, *args, **kwargs):
@@ -58,5 +60,9 @@ def generate_launch_description() -> LaunchDescription:
                               description="plan each nav_msgs/Path on this topic (Nav2: 'plan')"),
         DeclareLaunchArgument('start_delay', default_value='',
                               description='s between the start trigger and the plan start'),
+        DeclareLaunchArgument('hitch_lengths', default_value='',
+                              description="a tugger train's d_1,...,d_N (m), e.g. [0.5,0.5]"),
+        DeclareLaunchArgument('hitch_offsets', default_value='',
+                              description='each hitch a_i behind the previous axle (m)'),
         OpaqueFunction(function=_nodes),
     ])

@@ -24,7 +24,7 @@ PACKAGE = 'tractor_trailer_ros'
 REMAPS = (('cmd_vel', 'cmd_vel'), ('trailer_odom', 'trailer/odom'),
           ('tractor_odom', 'tractor/odom'), ('joint_states', 'joint_states'))
 GIVEN = ('controller', 'cmd_stamped', 'use_sim_time', 'route_file', 'path_topic',
-         'start_delay')
+         'start_delay', 'hitch_lengths', 'hitch_offsets')
 
 
 def _nodes(context, *args, **kwargs):
@@ -57,5 +57,9 @@ def generate_launch_description() -> LaunchDescription:
         DeclareLaunchArgument('route_file', default_value=''),
         DeclareLaunchArgument('path_topic', default_value=''),
         DeclareLaunchArgument('start_delay', default_value=''),
+        DeclareLaunchArgument('hitch_lengths', default_value='',
+                              description="a tugger train's d_1,...,d_N (m), e.g. [0.5,0.5]"),
+        DeclareLaunchArgument('hitch_offsets', default_value='',
+                              description='each hitch a_i behind the previous axle (m)'),
         OpaqueFunction(function=_nodes),
     ])

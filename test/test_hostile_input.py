@@ -87,3 +87,15 @@ def test_a_params_file_that_is_not_utf8_is_one_line(tmp_path):
     with pytest.raises(ConfigError, match='not UTF-8') as exc:
         read_params_file(str(f))
     assert len(str(exc.value).splitlines()) == 1
+
+
+def test_a_params_file_as_launch_ros_writes_lists_is_read_with_lists(tmp_path):
+    """launch_ros dumps a launch file's list parameters as tuples (``!!python/tuple``)."""
+    import yaml
+    f = tmp_path / 'launch_params.yaml'
+    f.write_text(yaml.dump({'/**': {'ros__parameters': {'hitch_lengths': (0.5, 0.5)}}}))
+    assert '!!python/tuple' in f.read_text()
+    assert read_params_file(str(f)) == {'/**': {'ros__parameters': {'hitch_lengths': [0.5, 0.5]}}}
+    f.write_text('/**:\n  ros__parameters:\n    x: !!python/object/apply:os.system ["true"]\n')
+    with pytest.raises(ConfigError, match='not valid YAML'):  # (still a safe loader)
+        read_params_file(str(f))

@@ -199,7 +199,8 @@ def test_a_namespace_keeps_the_preset_the_launch_arguments_and_the_users_file(tm
     ('params_file:=latin1', 'is not UTF-8 text'),
     ('plant:=reallistic', 'plant must be one of'),
     ('route_file:=nowhere', "route_file 'nowhere'"),
-    ('use_sim_time:=maybe', 'use_sim_time must be true or false')])
+    ('use_sim_time:=maybe', 'use_sim_time must be true or false'),
+    ('hitch_lengths:=[0.5,1,1,1,1,1]', 'a train has 1 to 5 trailers')])
 def test_a_bad_launch_argument_is_one_line_and_a_non_zero_exit(arg, needle, tmp_path):
     if arg == 'params_file:=latin1':
         latin = tmp_path / 'latin1.yaml'
@@ -227,3 +228,26 @@ def test_use_sim_time_brings_its_own_clock_and_the_plan_runs_on_it():
         out = _stop(proc)
         mon.close()
     assert 'Traceback' not in out
+
+
+def test_a_tugger_trains_launch_arguments_reach_the_controller_and_the_plant_checked():
+    from tractor_trailer_ros.launching import LaunchError, overrides
+    names = ['controller', 'hitch_lengths', 'hitch_offsets']
+
+    def given(**args):
+        return overrides(lambda n: args.get(n, ''), names)
+
+    out = given(hitch_lengths='[0.5, 0.5]', hitch_offsets='0,0.2')
+    for node in ('flatness_controller', 'plant_simulator', 'controller_server'):
+        assert out[node] == {'hitch_lengths': [0.5, 0.5], 'hitch_offsets': [0.0, 0.2]}
+    assert out['trajectory_publisher'] == {}
+    assert given()['flatness_controller'] == {}  # (not given: the files' value)
+    for args, needle in (({'hitch_lengths': '[0.5,x]'}, 'must be a list of numbers'),
+                         ({'hitch_lengths': '0.5,-1'}, 'must be in'),
+                         ({'hitch_lengths': '0.5,0.5', 'hitch_offsets': '0.0,0.6'},
+                          'must be shorter than trailer 1'),
+                         ({'hitch_lengths': '0.5,0.5', 'hitch_offsets': '0.1'},
+                          'need 2 hitch offsets')):
+        with pytest.raises(LaunchError, match=needle) as err:
+            given(**args)
+        assert '\n' not in str(err.value)

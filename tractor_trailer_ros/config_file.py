@@ -14,10 +14,20 @@ class ConfigError(ValueError):
     """A params file that cannot be read or does not have the ROS 2 params layout."""
 
 
+class _ParamsLoader(yaml.SafeLoader):
+    """YAML's safe loader, plus launch_ros's ``!!python/tuple`` (its params files of lists)."""
+
+
+# (launch_ros writes a launch file's parameters=[{'hitch_lengths': [0.5, 0.5]}] as a tuple with
+# yaml.dump; rcl's parser ignores the tag, and so does this, as a plain list)
+_ParamsLoader.add_constructor('tag:yaml.org,2002:python/tuple',
+                              lambda loader, node: loader.construct_sequence(node))
+
+
 def read_params_file(path: str) -> Dict[str, Any]:
     """Return a params file's mapping of node names; ConfigError if unreadable or not one."""
     try:
-        data = yaml.safe_load(Path(path).read_text())
+        data = yaml.load(Path(path).read_text(), Loader=_ParamsLoader)  # (a safe loader)
     except OSError as exc:
         raise ConfigError(f'cannot read params file {path}: {exc.strerror}') from None
     except UnicodeDecodeError:

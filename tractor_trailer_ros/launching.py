@@ -5,7 +5,7 @@ Layers, later winning (``nodes.common.run_node`` applies them in this order): th
 ``config/tractor_trailer.yaml``, the plant preset's overlay, the user's ``params_file``, then
 the launch arguments given (an empty argument leaves the files' value). Every error here is one
 line that ``ros2 launch`` prints before it exits 1: a missing or unreadable params file, an
-unknown controller or preset, a bad number or boolean.
+unknown controller or preset, a bad number, boolean or vehicle.
 """
 
 import os
@@ -16,6 +16,7 @@ import yaml
 
 from .config_file import config_file, ConfigError, PRESETS, read_params_file, route_path
 from .core.parameters import CONTROLLER, param, PLANT, RECORDER, SERVER, TRAJECTORY
+from .core.train import vehicle_train
 
 
 class LaunchError(RuntimeError):
@@ -72,10 +73,29 @@ def _checked(name: str, text: str, node: str) -> Any:
     """Return a launch argument as the schema's value of ``name`` (a line if it does not fit)."""
     p = param(name, node)
     try:
-        value = float(text) if p.kind is float else flag(name, text) if p.kind is bool else text
+        if p.kind is list:  # '[0.5, 0.5]' or '0.5,0.5'
+            try:
+                value = [float(v) for v in text.strip().strip('[]').split(',') if v.strip()]
+            except ValueError:
+                raise ValueError(f'{name} must be a list of numbers, got {text!r}') from None
+        else:
+            value = (float(text) if p.kind is float else flag(name, text) if p.kind is bool
+                     else text)
         return p.check(value)
     except ValueError as exc:
         raise LaunchError(f'launch argument {exc}') from None
+
+
+def _vehicle(text: Dict[str, str]) -> Dict[str, Any]:
+    """Return the ``hitch_lengths`` and ``hitch_offsets`` arguments given, checked together."""
+    out = {n: list(_checked(n, text[n], CONTROLLER)) for n in ('hitch_lengths', 'hitch_offsets')
+           if text.get(n)}
+    if 'hitch_lengths' in out:  # (offsets alone: with lengths from a file, the node checks)
+        try:
+            vehicle_train(out.get('hitch_lengths', ()), out.get('hitch_offsets', ()))
+        except ValueError as exc:
+            raise LaunchError(f'launch arguments hitch_lengths / hitch_offsets: {exc}') from None
+    return out
 
 
 def overrides(get: Callable[[str], str], names: List[str]) -> Dict[str, Dict[str, Any]]:
@@ -98,6 +118,9 @@ def overrides(get: Callable[[str], str], names: List[str]) -> Dict[str, Dict[str
         for node in (CONTROLLER, TRAJECTORY, RECORDER):
             out[node]['use_sim_time'] = sim
         out[PLANT].update(publish_clock=sim, use_sim_time=False)
+    vehicle = _vehicle(text)  # (the controller's and the plant's)
+    out[CONTROLLER].update(vehicle)
+    out[PLANT].update(vehicle)
     for name in ('route_file', 'path_topic', 'start_delay'):
         if text.get(name):
             out[TRAJECTORY][name] = _checked(name, text[name], TRAJECTORY)
