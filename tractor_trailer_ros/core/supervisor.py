@@ -129,6 +129,13 @@ NON_FINITE_STATE = Status(Level.ERROR, 'non-finite state')
 NON_FINITE_COMMAND = Status(Level.ERROR, 'controller produced a non-finite command')
 
 
+def _braked(value: float, limit: float, late: float) -> float:
+    """Return ``value`` braked towards 0 at ``limit`` (per s) for ``late`` s (at once if 0)."""
+    if limit > 0.0:
+        return math.copysign(max(0.0, abs(value) - limit * late), value)
+    return value if late <= 0.0 else 0.0
+
+
 def joints_while_stopping(q: Sequence[float], u: Sequence[float], train: Train,
                           cfg: ControllerConfig, steps: int = 20
                           ) -> Tuple[np.ndarray, float]:
@@ -155,11 +162,8 @@ def joints_while_stopping(q: Sequence[float], u: Sequence[float], train: Train,
     worst = joints()
     for k in range(steps):
         late = max(0.0, (k + 0.5) * h - hold)  # (braking time at the step's middle)
-        vk = math.copysign(max(0.0, abs(v) - cfg.accel_limit * late), v) if t_v else (
-            v if late <= 0.0 else 0.0)
-        wk = math.copysign(max(0.0, abs(w) - cfg.angular_accel_limit * late), w) if t_w else (
-            w if late <= 0.0 else 0.0)
-        _, _, yaw = chain(x, (vk, wk), train)
+        u_k = (_braked(v, cfg.accel_limit, late), _braked(w, cfg.angular_accel_limit, late))
+        _, _, yaw = chain(x, u_k, train)
         for i, rate in enumerate(yaw):
             x[2 + i] += rate * h
         worst = [b if abs(b) > abs(m) else m for b, m in zip(joints(), worst)]
