@@ -179,7 +179,8 @@ def main(argv: Optional[List[str]] = None) -> int:
     p.add_argument('--laws', default='paper,flat')
     p.add_argument('--scenarios', default=','.join(SCENARIOS))
     p.add_argument('--workers', type=int, default=os.cpu_count() or 1)
-    p.add_argument('--json', help='write every run and the summary here')
+    p.add_argument('--json', help='write every run and the summary here (and each run as it '
+                   'ends to JSON.runs.jsonl)')
     p.add_argument('--figure', help='draw one realistic run of each scenario into this PNG')
     p.add_argument('--vehicle', type=vehicle, default={},
                    help='a tugger train D1,D2[/A1,A2]: its hitch_lengths [/hitch_offsets] (m)')
@@ -198,8 +199,20 @@ def main(argv: Optional[List[str]] = None) -> int:
                     jobs += [(plant, files, scenario, law, s, tuple(args.vehicle.items()))
                              for s in seeds]
         t0 = time.perf_counter()
+        rows = []
+        # (each run as it ends, one JSON line: a run stopped after an hour keeps its hour)
+        partial = Path(args.json + '.runs.jsonl') if args.json else None
+        if partial is not None:
+            partial.write_text('')
         with ProcessPoolExecutor(args.workers) as pool:
-            rows = list(pool.map(_one, jobs, chunksize=2))
+            for row in pool.map(_one, jobs, chunksize=2):
+                rows.append(row)
+                if partial is not None:
+                    with partial.open('a') as out:
+                        out.write(json.dumps(row) + '\n')
+                if len(rows) % max(1, len(jobs) // 20) == 0:
+                    print(f'{len(rows)} of {len(jobs)} runs, {time.perf_counter() - t0:.0f} s',
+                          file=sys.stderr, flush=True)
         wall = time.perf_counter() - t0
         if args.figure:
             figure(args.figure, preset_files('realistic'))
