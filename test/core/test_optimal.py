@@ -137,3 +137,11 @@ def test_a_plan_longer_than_the_horizon_is_planned_for_the_horizon_then_tracked_
     e = np.hypot(*(r.q[:, :2] - r.ref_z).T)
     assert np.all(np.isfinite(r.v)) and np.all(np.isfinite(r.omega))
     assert e[-1] < 0.01  # flat took it on, to the end
+
+
+def test_a_plan_a_little_longer_than_the_horizon_is_planned_whole_and_reaches_its_goal():
+    """Fitted to the realistic drive, the offset plan is 10.9 s: cut at 10 s it overshot 0.1 m."""
+    from tractor_trailer_ros.apps.simulate import run_scenario
+    from tractor_trailer_ros.config_file import preset_files
+    r = run_scenario('offset', preset_files('realistic'), True, 'optimal', 140)
+    assert r['goal_reached'] and r['goal_error'] < 0.05 and not r['jackknifed']

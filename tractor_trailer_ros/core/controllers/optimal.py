@@ -2,15 +2,16 @@
 Plan the best rejoin from the measured state, then track the plan (``controller: optimal``).
 
 ``prepare`` solves the tracking OCP (``core.ocp``, the same problem as the lower bound) from the
-measured state over the next ``horizon`` s of the reference (all of it, if shorter), and a
-time-varying LQR around that plan: seconds, once, and safe to run in a thread before the start.
-Each step then applies u_k* - K_k (q - x_k*), saturated: microseconds. Past the plan's end the
-exact flat tracker, which followed every command, tracks the rest: the rejoin is where the plan
-pays, and a longer plan only costs time before the start (a 34 s figure eight ran into
-``max_plan_time``, 60 s, and fell back to flat after that wait). If the solver fails or exceeds
-``max_plan_time``, or the state leaves the plan by more than ``max_deviation`` m, it falls back
-to the exact flat tracker, which is also what a consistent start reduces to (the plan is then
-the feedforward).
+measured state over the rest of the reference, or only its next ``horizon`` s where more than
+twice that is left, and a time-varying LQR around that plan: seconds, once, and safe to run in
+a thread before the start. Each step then applies u_k* - K_k (q - x_k*), saturated:
+microseconds. Past the plan's end the exact flat tracker, which followed every command, tracks
+the rest: the rejoin is where the plan pays, and a longer plan only costs time before the start
+(a 34 s figure eight ran into ``max_plan_time``, 60 s, and fell back to flat after that wait).
+Not a hand-over in the last braking: a 10.9 s plan cut at 10 s overshot its goal by 0.1 m.
+If the solver fails or exceeds ``max_plan_time``, or the state leaves the plan by more than
+``max_deviation`` m, it falls back to the exact flat tracker, which is also what a consistent
+start reduces to (the plan is then the feedforward).
 """
 
 import math
@@ -63,7 +64,9 @@ class OptimalPlanController(Controller):
             self.plan_time = time.perf_counter() - t0
 
     def _solve(self, t: float, q: np.ndarray) -> None:
-        t_end = min(self.reference.duration, t + self.horizon)
+        t_end = self.reference.duration
+        if t_end - t > 2.0 * self.horizon:
+            t_end = t + self.horizon
         if t_end - t < 2 * self.config.dt:
             self.use_fallback, self.reason = True, 'too little of the plan left'
             return
