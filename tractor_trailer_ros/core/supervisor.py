@@ -398,8 +398,8 @@ class Supervisor:
             self.segment += 1
             u = self.controller.u_sent
             seg = route.segments[self.segment]
-            # backing up from a cusp, the exact tracker drives (as in the goal approach): the
-            # paper's law has no lateral correction (erratum 4) and lost a third of the docks
+            # backing up from a cusp, the exact tracker drives for the laws of BACKS_UP_WITH_FLAT
+            # (as in the goal approach): the paper's law lost a third of the docks there
             name = self._law_for(seg, self.route_law)
             self.controller = self.factory(self.config.with_controller(name), seg)
             self.controller.start_from(u)

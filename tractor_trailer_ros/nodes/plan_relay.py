@@ -110,6 +110,10 @@ class PlanRelay:
             self.process = subprocess.Popen(
                 [sys.executable, '-m', __name__, spec], pass_fds=(out_w, in_r),
                 start_new_session=True, stdin=subprocess.DEVNULL)
+        except OSError:
+            os.close(out_r)  # (no child: the node's ends go too)
+            os.close(in_w)
+            raise
         finally:
             os.close(out_w)
             os.close(in_r)
