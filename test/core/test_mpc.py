@@ -333,6 +333,8 @@ def test_a_compiled_problem_is_cached_and_solves_as_the_interpreted_one(tmp_path
     stamp = files[0].stat().st_mtime_ns
     again = MpcProblem(settings_of(dataclasses.replace(cfg, mpc_jit=True)))
     assert files[0].stat().st_mtime_ns == stamp  # (loaded, not built again)
+    # (nor of the load: CasADi's loader left an empty jit_tmp*.c there each time)
+    assert [p.name for p in tmp_path.iterdir()] == [cache_dir().relative_to(tmp_path).parts[0]]
     zr = np.array([sc.reference.sample(float(t)).z for t in plain.reference_times(0.0)])
     a, b, c = (p.solve(0.0, np.zeros(6), zr) for p in (plain, compiled, again))
     assert a.success and b.success and c.success

@@ -378,6 +378,38 @@ def test_a_step_that_comes_late_first_steps_the_law_through_the_periods_it_misse
     assert worst < 0.025 * max(abs(v) for v in each.values()), worst
 
 
+def test_a_trains_late_step_catches_up_in_one_law_step_and_brakes_as_if_stepped_every_one():
+    """Two carts every third period: one law step per call (k made it later still), same v."""
+    from tractor_trailer_ros.core.controllers.train_flat import TrainFlatTracker
+    from tractor_trailer_ros.core.train import flat_inverse, Train
+    train = Train((0.5, 0.5))
+
+    def state(t):
+        return flat_inverse(REF.derivatives(min(max(t, 0.05), REF.duration - 0.05), 4),
+                            train)[0]
+
+    def run(every):
+        cfg = ControllerConfig(controller='flat', hitch_lengths=(0.5, 0.5), accel_limit=1.0,
+                               angular_accel_limit=2.0)
+        sup = Supervisor(cfg, SafetyLimits(TIMEOUT, math.radians(88.0)), INPUTS)
+        sup.set_plan(REF)
+        out, calls = {}, []
+        original = TrainFlatTracker.step
+        for k in range(5, int((REF.duration - 0.1) / PERIOD), every):
+            t = k * PERIOD
+            _feed(sup, t)
+            law = sup.controller.law
+            law.step = lambda *a, law=law: calls.append(1) or original(law, *a)
+            out[k] = sup.decide(t, t, state(t)).command.v
+        return out, len(calls)
+
+    (each, n_each), (late, n_late) = run(1), run(3)
+    assert n_late == len(late) and n_each == len(each)  # (stepped through: 3 per call)
+    common = sorted(set(each) & set(late))
+    worst = max(abs(late[k] - each[k]) for k in common)
+    assert worst < 0.025 * max(abs(v) for v in each.values()), worst
+
+
 def test_a_train_stops_where_a_joint_would_pass_the_jackknife_limit_before_the_drive_can():
     """Two carts backing with joint 2 at 80 deg and opening: zero, then the law again (#26)."""
     from tractor_trailer_ros.core.planner import CubicSCurve

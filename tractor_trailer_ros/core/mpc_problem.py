@@ -166,7 +166,14 @@ def compiled_solver(settings: MpcSettings, build: Callable[[Dict[str, Any]], Any
     path = cache_dir() / f'{settings.solver}-{key}.casadi'
     if path.is_file():
         try:
-            return ca.Function.load(str(path))
+            # (loading leaves an empty jit_tmp*.c in the working directory: a temporary one)
+            with tempfile.TemporaryDirectory(dir=path.parent) as tmp:
+                cwd = os.getcwd()
+                os.chdir(tmp)
+                try:
+                    return ca.Function.load(str(path))
+                finally:
+                    os.chdir(cwd)
         except RuntimeError:  # (unreadable: built again below)
             pass
     if shutil.which('gcc') is None:

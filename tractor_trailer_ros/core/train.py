@@ -143,14 +143,31 @@ def symbolic(q: Any, u: Any, train: Train) -> Any:
     return ca.vertcat(*rates(q, u, train, ca.cos, ca.sin))
 
 
+def _float_rates(x: List[float], v: float, w: float, lengths: Sequence[float],
+                 offsets: Sequence[float]) -> List[float]:
+    """``rates`` on floats, the same operations in the same order, without its lists."""
+    out = [0.0, 0.0, w]
+    for i, (d, a) in enumerate(zip(lengths, offsets)):
+        b = x[2 + i] - x[3 + i]
+        cb, sb = math.cos(b), math.sin(b)
+        if a:
+            w, v = (v * sb - a * w * cb) / d, v * cb + a * w * sb
+        else:
+            w, v = v * sb / d, v * cb
+        out.append(w)
+    out[0], out[1] = v * math.cos(x[-1]), v * math.sin(x[-1])
+    return out
+
+
 def rk4_step(q: np.ndarray, u: Sequence[float], train: Train, dt: float) -> np.ndarray:
     """Advance the train by one classical Runge-Kutta step of ``dt`` s with ``u`` held."""
     x = [float(c) for c in q]  # (on floats: a third of the time of numpy's small arrays)
-    uu = [float(u[0]), float(u[1])]
-    k1 = rates(x, uu, train)
-    k2 = rates([a + 0.5 * dt * b for a, b in zip(x, k1)], uu, train)
-    k3 = rates([a + 0.5 * dt * b for a, b in zip(x, k2)], uu, train)
-    k4 = rates([a + dt * b for a, b in zip(x, k3)], uu, train)
+    v, w = float(u[0]), float(u[1])
+    body = (v, w, train.hitch_lengths, train.hitch_offsets)
+    k1 = _float_rates(x, *body)
+    k2 = _float_rates([a + 0.5 * dt * b for a, b in zip(x, k1)], *body)
+    k3 = _float_rates([a + 0.5 * dt * b for a, b in zip(x, k2)], *body)
+    k4 = _float_rates([a + dt * b for a, b in zip(x, k3)], *body)
     return np.array([a + dt / 6.0 * (b1 + 2.0 * b2 + 2.0 * b3 + b4)
                      for a, b1, b2, b3, b4 in zip(x, k1, k2, k3, k4)])
 

@@ -262,11 +262,16 @@ def step_caught_up(law: 'Controller', last: Optional[float], t: float,
     law's states by one period while k passed, and let the drive's rate limits change the
     command by one period's worth: braking for the end of a plan at a fraction of
     ``accel_limit`` overran the goal (0.1-0.6 m under two busy loops). The missed periods (at
-    most ``CATCH_UP``) are stepped with the same measurement q, their commands dropped.
+    most ``CATCH_UP``) are stepped with the same measurement q, their commands dropped; a law
+    whose step is costly (``catch_up`` True) advances its states over them in one call instead
+    (k steps of a train's flat law, 1 ms each, made the next step later still).
     """
     dt = law.config.dt
     if last is not None and 1.5 * dt < t - last <= (CATCH_UP + 1.5) * dt:
-        for k in range(int(round((t - last) / dt)) - 1, 0, -1):
+        missed_periods = int(round((t - last) / dt)) - 1
+        if law.catch_up(missed_periods * dt):
+            return law.step(t, q, law.reference.sample(t))
+        for k in range(missed_periods, 0, -1):
             tk = t - k * dt
             missed = law.step(tk, q, law.reference.sample(tk))
             if missed.invalid or missed.finished:
@@ -370,6 +375,14 @@ class Controller:
 
     def _gains(self) -> None:
         """Recompute gains from ``self.config`` (laws with gains override it)."""
+
+    def catch_up(self, elapsed: float) -> bool:
+        """
+        Advance the law's states over ``elapsed`` s of missed periods; False: not done here.
+
+        The default leaves it to ``step_caught_up``, which steps the law through them.
+        """
+        return False
 
     def step(self, t: float, q: np.ndarray, sample: FlatSample) -> Command:
         """

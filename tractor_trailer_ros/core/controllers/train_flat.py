@@ -6,10 +6,11 @@ z^(N + 2), and so does the (N + 1)-th derivative of the last axle's speed v_N. T
 the state by xi = (v_N, v_N', ..., v_N^(N)) (a chain of integrators with input mu = v_N^(N+1))
 and linearises exactly: from the measured train and xi, truncated Taylor series (``Jet``) of
 the train's motion give z^(1 ... N + 1) and z^(N + 2) = A + B (mu, omega), affine in the new
-inputs; the virtual input w = z_r^(N+2) - sum_j k_j (z^(j) - z_r^(j)) (N + 2 poles, all at
-``train_pole``) is met by solving B (mu, omega) = w - A. The tractor is commanded v = v_N /
-prod cos(beta_i) (the hold interval's mean, as ``flat``) and omega. N = 1 is the ``flat`` law's
-linearisation. The first joint, the one omega drives, is kept within ``hitch_limit``
+inputs (B's columns in closed form, ``omega_gain``); the virtual input w = z_r^(N+2) -
+sum_j k_j (z^(j) - z_r^(j)) (N + 2 poles, all at ``train_pole``) is met by solving
+B (mu, omega) = w - A. The tractor is commanded v = v_N / prod cos(beta_i) (the hold
+interval's mean, as ``flat``) and omega. N = 1 is the ``flat`` law's linearisation. A late
+step advances xi over the periods it missed in one call (``catch_up``). The first joint, the one omega drives, is kept within ``hitch_limit``
 (``limit_omega``, as ``flat``); every other joint moves with the tractor's speed only
 (beta_i' = v g_i(beta), i >= 2), so |v| is held where that joint would pass the limit within
 the drive's braking (``limit_speed_for_joints``). The drive: v leads by ``drive_lag`` times its
@@ -66,6 +67,25 @@ def train_series(q: Sequence[float], xi: Sequence[float], mu: float, omega: floa
         derivs = [v_n * c_n, v_n * s_n] + rates
         states = [jet.integral(float(q[j])) for j, jet in enumerate(derivs)]
     return states[0], states[1]
+
+
+def omega_gain(q: Sequence[float], v_n: float, train: Train) -> float:
+    """
+    Return dz^(N+2)/domega along the last trailer's normal (m/s^(N+2) per rad/s).
+
+    omega first shows in phi' and so in theta_1'', and each joint passes the highest derivative
+    on with d theta_i' / d theta_{i-1} = v_i / (d_i cos^2 beta_i) (v_{i-1} = v_i / cos beta_i
+    moves with theta_{i-1} too); z^(N+2) holds it as v_N theta_N^(N+1) n(theta_N). Hence v_N
+    prod_i v_i / (d_i cos^2 beta_i): what one more ``train_series`` with omega = 1 measures
+    (to 1e-8 relative), at a fraction of its cost.
+    """
+    beta = hitch_angles(q)
+    gain, v = v_n, v_n
+    for i in range(train.n, 0, -1):  # (the last trailer first: v_{i-1} from v_i)
+        c = math.cos(float(beta[i - 1]))
+        gain *= v / (train.hitch_lengths[i - 1] * c * c)
+        v /= c
+    return gain
 
 
 def joint_rates_per_speed(beta: Sequence[float], train: Train) -> np.ndarray:
@@ -147,6 +167,8 @@ class TrainFlatTracker:
         self._omega: Optional[float] = None  # the law's last omega (rad/s), before the hold
         self._omega_sent = 0.0  # the omega in force (rad/s), for the hitch guard
         self._v_sent = 0.0  # the v in force (m/s), for the drive's rate limit
+        self._mu = 0.0  # the last step's mu, held over missed periods (``catch_up``)
+        self._late = 0.0  # missed time (s) the next step's rate limit allows for
 
     def set_poles(self, poles: Sequence[float]) -> None:
         """Place the N + 2 error poles (1/s, each < 0); ValueError otherwise."""
@@ -173,7 +195,23 @@ class TrainFlatTracker:
         self.xi = _derivatives(speed)[:n + 1]
         self._omega = None
         self._omega_sent = float(omega_now)
+        self._mu, self._late = 0.0, 0.0
         self._v_sent = float(self.xi[0]) / max(float(np.prod(np.cos(hitch_angles(q)))), 1e-3)
+
+    def catch_up(self, elapsed: float) -> None:
+        """
+        Advance xi over ``elapsed`` s of missed periods at once, the last mu held.
+
+        Exact for that mu (the chain's Taylor series); the next step's rate limit allows for
+        the time that passed. One call where stepping through the periods would cost a law
+        step each (``core.controllers.base.step_caught_up``).
+        """
+        n, xi = self.train.n, self.xi
+        self.xi = np.array([sum(xi[j] * elapsed ** (j - k) / math.factorial(j - k)
+                                for j in range(k, n + 1))
+                            + self._mu * elapsed ** (n + 1 - k) / math.factorial(n + 1 - k)
+                            for k in range(n + 1)])
+        self._late += elapsed
 
     def speed_in_force(self, v: float) -> None:
         """Take v (m/s) as the speed the drive was sent last: where its rate limit starts."""
@@ -188,18 +226,16 @@ class TrainFlatTracker:
         r = self.reference.derivatives(t, top)
         x0, y0 = train_series(q, self.xi, 0.0, 0.0, train)
         z = np.stack([_derivatives(x0), _derivatives(y0)], axis=1)  # (N + 3, 2)
-        xw, yw = train_series(q, self.xi, 0.0, 1.0, train)
         a = z[top]
         theta = float(q[-1])
         tangent = np.array([math.cos(theta), math.sin(theta)])
         normal = np.array([-tangent[1], tangent[0]])
         # (mu enters z^(N+2) = (v_N e(theta_N))^(N+1) only as mu e(theta_N): its column is
-        # the tangent; omega's is measured on one more series)
-        b = np.column_stack([tangent, [_derivatives(xw)[top] - a[0],
-                                       _derivatives(yw)[top] - a[1]]])
+        # the tangent; omega's is the normal times omega_gain)
+        b_omega = omega_gain(q, float(self.xi[0]), train)
+        b = np.column_stack([tangent, b_omega * normal])
         w = r[top] - sum(k * (z[j] - r[j]) for j, k in enumerate(self.gains))
         need = w - a
-        b_omega = float(normal @ b[:, 1])
         v_n = float(self.xi[0])
         if abs(v_n) < cfg.v_eps:  # (the gain goes as |v_N|^(N+1): floored at v_eps)
             scale = (cfg.v_eps / max(abs(v_n), 1e-9)) ** (n + 1)
@@ -243,7 +279,8 @@ class TrainFlatTracker:
             v, v_sat = 0.0, True
         v, joints_held = limit_speed_for_joints(v, hitch_angles(q), self.train, cfg)
         v_sat = v_sat or joints_held
-        v_out = rate_limit(v, self._v_sent, cfg.accel_limit, dt)
+        v_out = rate_limit(v, self._v_sent, cfg.accel_limit, dt + self._late)
+        self._late = 0.0
         drive_held = v_out != v
         v, self._v_sent = v_out, v_out
         new = np.array([sum(xi[j] * dt ** (j - k) / math.factorial(j - k)
@@ -257,6 +294,7 @@ class TrainFlatTracker:
             held = v_wanted - v
             new[1:] = [0.0 if c * held > 0.0 else c for c in new[1:]]
         self.xi = new
+        self._mu = 0.0 if v_sat or drive_held else mu  # (held only where nothing clamps)
         return v, v_sat or drive_held, joints_held
 
 
@@ -330,6 +368,11 @@ class TrainFlatController(TrainController):
         """
         self.law.xi[0] = v * float(np.prod(np.cos(np.atleast_1d(beta))))
         self.law.speed_in_force(v)
+
+    def catch_up(self, elapsed: float) -> bool:
+        """Advance the tracker over ``elapsed`` s of missed periods in one call (True)."""
+        self.law.catch_up(elapsed)
+        return True
 
     def reconfigure(self, config: ControllerConfig) -> None:
         """Take new limits and poles at run time (the train is fixed at start)."""
