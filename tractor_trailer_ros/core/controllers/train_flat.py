@@ -11,8 +11,8 @@ sum_j k_j (z^(j) - z_r^(j)) (N + 2 poles, all at ``train_pole``) is met by solvi
 B (mu, omega) = w - A. The tractor is commanded v = v_N / prod cos(beta_i) (the hold
 interval's mean, as ``flat``) and omega. N = 1 is the ``flat`` law's linearisation. A late
 step advances xi over the periods it missed in one call (``catch_up``). The first joint, the
-one omega drives, is kept within ``hitch_limit`` (``limit_omega``, as ``flat``); every other joint moves with the tractor's speed only
-(beta_i' = v g_i(beta), i >= 2), so |v| is held where that joint would pass the limit within
+one omega drives, is kept within ``hitch_limit`` (``limit_omega``, as ``flat``); every other
+joint moves with the tractor's speed only (beta_i' = v g_i(beta), i >= 2), so |v| is held where that joint would pass the limit within
 the drive's braking (``limit_speed_for_joints``). The drive: v leads by ``drive_lag`` times its
 rate, v is rate-limited from the command in force as the drive will (``accel_limit``), and
 under that limit the speed extension follows the drive (anti-windup, as ``flat``); omega's rate
