@@ -2,21 +2,21 @@
 The exact flat tracker of an on-axle tugger train: N trailers, the last axle tracked (#26).
 
 The last axle midpoint z is the train's flat output (``core.train``); omega first shows in
-z^(N + 2), and so does the (N + 1)-th derivative of the last axle's speed v_N. The law extends
-the state by xi = (v_N, v_N', ..., v_N^(N)) (a chain of integrators with input mu = v_N^(N+1))
-and linearises exactly: from the measured train and xi, truncated Taylor series (``Jet``) of
-the train's motion give z^(1 ... N + 1) and z^(N + 2) = A + B (mu, omega), affine in the new
-inputs (B's columns in closed form, ``omega_gain``); the virtual input w = z_r^(N+2) -
-sum_j k_j (z^(j) - z_r^(j)) (N + 2 poles, all at ``train_pole``) is met by solving
-B (mu, omega) = w - A. The tractor is commanded v = v_N / prod cos(beta_i) (the hold
-interval's mean, as ``flat``) and omega. N = 1 is the ``flat`` law's linearisation. A late
-step advances xi over the periods it missed in one call (``catch_up``). The first joint, the
-one omega drives, is kept within ``hitch_limit`` (``limit_omega``, as ``flat``); every other
-joint moves with the tractor's speed only (beta_i' = v g_i(beta), i >= 2), so |v| is held where that joint would pass the limit within
-the drive's braking (``limit_speed_for_joints``). The drive: v leads by ``drive_lag`` times its
-rate, v is rate-limited from the command in force as the drive will (``accel_limit``), and
-under that limit the speed extension follows the drive (anti-windup, as ``flat``); omega's rate
-limit is left to the drive (the hitch guard plans with it).
+z^(N+2), and so does the (N + 1)-th derivative of the last axle's speed v_N. The law extends the
+state by xi = (v_N, v_N', ..., v_N^(N)) (a chain of integrators with input mu = v_N^(N+1)) and
+linearises exactly: from the measured train and xi, truncated Taylor series (``Jet``) of the
+train's motion give z^(1 ... N + 1) and z^(N+2) = A + B (mu, omega), affine in the new inputs
+(B's columns in closed form, ``omega_gain``); the virtual input w = z_r^(N+2) - sum_j k_j
+(z^(j)-z_r^(j)) (N + 2 poles, all at ``train_pole``) is met by solving B (mu, omega) = w - A.
+The tractor is commanded v = v_N / prod cos(beta_i) (the hold interval's mean, as ``flat``) and
+omega. N = 1 is the ``flat`` law's linearisation. A late step advances xi over the periods it
+missed in one call (``catch_up``). The first joint, the one omega drives, is kept within
+``hitch_limit`` (``limit_omega``, as ``flat``); every other joint moves with the tractor's speed
+only (beta_i' = v g_i(beta), i >= 2), so |v| is held where that joint would pass the limit
+within the drive's braking (``limit_speed_for_joints``). The drive: v leads by ``drive_lag``
+times its rate, v is rate-limited from the command in force as the drive will (``accel_limit``),
+and under that limit the speed extension follows the drive (anti-windup, as ``flat``); omega's
+rate limit is left to the drive (the hitch guard plans with it).
 
 Below ``v_eps`` the omega channel's gain, which goes as |v_N|^(N + 1), is floored at its value
 at v_eps (the ``flat`` law's regularisation), and with ``low_speed_fade`` omega fades out as
