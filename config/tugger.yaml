@@ -6,6 +6,8 @@
 #   simulate --plant realistic --params-file config/tractor_trailer.yaml \
 #     --params-file config/realistic.yaml --params-file config/tugger.yaml
 # Laws: flat (the exact tracker of an on-axle train) or mpc (any train; hitch_offsets > 0).
+# With mpc, add mpc_jit: true (gcc, about a minute once, cached): interpreted, a train's solve
+# p99 is 40-65 ms against 13-22 ms compiled (bench/mpc.py --trains-only [--jit]).
 /**:
   ros__parameters:
     hitch_lengths: [0.5, 0.5]     # d_1, d_2 (m): each cart's axle to its hitch point
