@@ -173,3 +173,48 @@ def test_backing_from_an_offset_at_rest_never_folds_a_joint_past_hitch_limit(n):
     _, beta = _run(Train((0.5,) * n), reference, 12.0, offset=[0.05, -0.1] + [0.0] * (n + 1),
                    accel_limit=1.0, angular_accel_limit=2.0)
     assert math.degrees(beta) <= 85.0 + 0.1  # (it folded to 91-93 deg unguarded)
+
+
+@pytest.mark.parametrize('lengths', [(0.5,), (0.5, 0.5), (0.5, 0.4, 0.3),
+                                     (0.7, 0.3, 0.5, 0.4, 0.6)])
+def test_omegas_gain_in_closed_form_is_what_one_more_series_measures(lengths):
+    """dz^(N+2)/domega = v_N prod v_i / (d_i cos^2 beta_i) n(theta_N): the law's one series."""
+    from tractor_trailer_ros.core.controllers.train_flat import omega_gain, train_series
+    train, rng = Train(lengths), np.random.default_rng(len(lengths))
+    top = train.n + 2
+    for _ in range(20):
+        q = np.concatenate([[0.1, -0.2], rng.uniform(-0.4, 0.4, train.n + 1)])
+        xi = rng.uniform(-1.0, 1.0, train.n + 1)
+        z0, z1 = (np.array([math.factorial(top) * s.c[top]
+                            for s in train_series(q, xi, 0.0, w, train)]) for w in (0.0, 1.0))
+        normal = np.array([-math.sin(q[-1]), math.cos(q[-1])])
+        np.testing.assert_allclose(z1 - z0, omega_gain(q, xi[0], train) * normal,
+                                   rtol=1e-7, atol=1e-12)
+
+
+def test_a_late_step_advances_the_speed_chain_over_the_missed_time_in_one_call():
+    """catch_up(h): the chain's exact Taylor step with the last mu, as h / dt steps of it."""
+    from tractor_trailer_ros.core.controllers.train_flat import _advanced
+    cfg = ControllerConfig(controller='flat', hitch_lengths=(0.5, 0.5))
+    law = TrainFlatTracker(cfg, cfg.train, paper_reference())
+    law.xi, law._mu = np.array([1.0, 0.3, -0.2]), 0.4
+    stepped = law.xi.copy()
+    for _ in range(3):
+        stepped = _advanced(stepped, 0.4, cfg.dt)
+    law.catch_up(3 * cfg.dt)
+    np.testing.assert_allclose(law.xi, stepped, atol=1e-15)
+    assert law._late == pytest.approx(3 * cfg.dt)
+
+
+@pytest.mark.parametrize('offsets', [(0.0, 0.0), (0.2, 0.1)])
+def test_the_float_rk4_of_a_train_is_the_models_rates_stepped(offsets):
+    """rk4_step on floats: the same numbers as classical RK4 on ``rates`` (bit for bit)."""
+    from tractor_trailer_ros.core.train import rates
+    train, q, u, h = Train((0.5, 0.4), offsets), [0.3, -0.1, 0.4, 0.1, -0.3], (1.2, -0.5), 0.01
+    k1 = rates(q, u, train)
+    k2 = rates([a + 0.5 * h * b for a, b in zip(q, k1)], u, train)
+    k3 = rates([a + 0.5 * h * b for a, b in zip(q, k2)], u, train)
+    k4 = rates([a + h * b for a, b in zip(q, k3)], u, train)
+    want = [a + h / 6.0 * (b1 + 2.0 * b2 + 2.0 * b3 + b4)
+            for a, b1, b2, b3, b4 in zip(q, k1, k2, k3, k4)]
+    assert list(rk4_step(np.array(q), u, train, h)) == want

@@ -145,6 +145,14 @@ def limit_speed_for_joints(v: float, beta: Sequence[float], train: Train,
     return math.copysign(allowed, v), True
 
 
+def _advanced(xi: np.ndarray, mu: float, h: float) -> np.ndarray:
+    """Return the chain of integrators xi (xi_k' = xi_{k+1}, the last' = mu) h s later."""
+    n = len(xi) - 1
+    return np.array([sum(xi[j] * h ** (j - k) / math.factorial(j - k) for j in range(k, n + 1))
+                     + mu * h ** (n + 1 - k) / math.factorial(n + 1 - k)
+                     for k in range(n + 1)])
+
+
 def _derivatives(jet: Jet) -> np.ndarray:
     """Return f, f', ..., f^(K) of a series."""
     return np.array([c * math.factorial(k) for k, c in enumerate(jet.c)])
@@ -206,11 +214,7 @@ class TrainFlatTracker:
         the time that passed. One call where stepping through the periods would cost a law
         step each (``core.controllers.base.step_caught_up``).
         """
-        n, xi = self.train.n, self.xi
-        self.xi = np.array([sum(xi[j] * elapsed ** (j - k) / math.factorial(j - k)
-                                for j in range(k, n + 1))
-                            + self._mu * elapsed ** (n + 1 - k) / math.factorial(n + 1 - k)
-                            for k in range(n + 1)])
+        self.xi = _advanced(self.xi, self._mu, elapsed)
         self._late += elapsed
 
     def speed_in_force(self, v: float) -> None:
@@ -283,10 +287,7 @@ class TrainFlatTracker:
         self._late = 0.0
         drive_held = v_out != v
         v, self._v_sent = v_out, v_out
-        new = np.array([sum(xi[j] * dt ** (j - k) / math.factorial(j - k)
-                            for j in range(k, n + 1))
-                        + mu * dt ** (n + 1 - k) / math.factorial(n + 1 - k)
-                        for k in range(n + 1)])
+        new = _advanced(xi, mu, dt)
         if v_sat or drive_held:  # (anti-windup: the speed follows what is sent; at a clamp the
             # extension's derivatives stop in the direction it held, as ``flat``)
             new[0] = (v - lead) * cos_all + (new[0] - mean)
