@@ -18,6 +18,7 @@ positions at the sub-steps. Pure CasADi; imported lazily (only ``controller: mpc
 benchmarks need it).
 """
 
+import contextlib
 import dataclasses
 from dataclasses import dataclass
 import hashlib
@@ -27,7 +28,7 @@ from pathlib import Path
 import shutil
 import tempfile
 import time
-from typing import Any, Callable, Dict, Optional, Sequence, Tuple
+from typing import Any, Callable, Dict, Iterator, Optional, Sequence, Tuple
 
 import numpy as np
 
@@ -149,6 +150,24 @@ def cache_dir() -> Path:
     return Path(base) / 'tractor_trailer_ros' / 'mpc'
 
 
+@contextlib.contextmanager
+def _in_scratch_directory(parent: Path) -> Iterator[Path]:
+    """
+    Run the block in a new temporary directory under ``parent`` (removed after), then return.
+
+    CasADi writes its C sources, objects and (loading) an empty jit_tmp*.c into the working
+    directory. A node builds and loads at start, before it spins: nothing else here resolves
+    relative paths meanwhile.
+    """
+    with tempfile.TemporaryDirectory(dir=parent) as tmp:
+        cwd = os.getcwd()
+        os.chdir(tmp)
+        try:
+            yield Path(tmp)
+        finally:
+            os.chdir(cwd)
+
+
 def compiled_solver(settings: MpcSettings, build: Callable[[Dict[str, Any]], Any]) -> Any:
     """
     Return the solver of ``settings`` compiled to C: loaded from the cache, or built and cached.
@@ -166,34 +185,19 @@ def compiled_solver(settings: MpcSettings, build: Callable[[Dict[str, Any]], Any
     path = cache_dir() / f'{settings.solver}-{key}.casadi'
     if path.is_file():
         try:
-            # (loading leaves an empty jit_tmp*.c in the working directory: a temporary one)
-            with tempfile.TemporaryDirectory(dir=path.parent) as tmp:
-                cwd = os.getcwd()
-                os.chdir(tmp)
-                try:
-                    return ca.Function.load(str(path))
-                finally:
-                    os.chdir(cwd)
+            with _in_scratch_directory(path.parent):
+                return ca.Function.load(str(path))
         except RuntimeError:  # (unreadable: built again below)
             pass
     if shutil.which('gcc') is None:
         raise RuntimeError('mpc_jit needs gcc on the PATH (apt install gcc)')
     path.parent.mkdir(parents=True, exist_ok=True)
-    with tempfile.TemporaryDirectory(dir=path.parent) as tmp:
-        # CasADi writes its C sources and objects into the working directory: the build runs
-        # in the temporary one (a node builds at start, before it spins; nothing else here
-        # resolves relative paths meanwhile)
-        cwd = os.getcwd()
-        os.chdir(tmp)
-        try:
-            solver = build({'jit': True, 'compiler': 'shell', 'jit_serialize': 'embed',
-                            'jit_cleanup': False,
-                            'jit_options': {'flags': ['-O1'], 'verbose': False,
-                                            'cleanup': False}})
-            solver.save(path.name)
-        finally:
-            os.chdir(cwd)
-        os.replace(Path(tmp) / path.name, path)
+    with _in_scratch_directory(path.parent) as tmp:
+        solver = build({'jit': True, 'compiler': 'shell', 'jit_serialize': 'embed',
+                        'jit_cleanup': False,
+                        'jit_options': {'flags': ['-O1'], 'verbose': False, 'cleanup': False}})
+        solver.save(path.name)
+        os.replace(tmp / path.name, path)
     return solver
 
 
